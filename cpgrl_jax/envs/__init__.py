@@ -1,0 +1,1 @@
+"""Task environments (Brax API over MJX)."""

@@ -1,0 +1,353 @@
+"""CpgEnv: policy action -> CPG -> pattern formation -> IK -> PD -> mjx.step, at 1 kHz.
+
+One ``jax.lax.scan`` of ``physics.substeps`` steps per 100 Hz policy action; each step
+integrates the CPG, recomputes the foot targets and q_des, applies the torque-limited PD
+torque and advances MJX by ``physics.timestep``. Task envs (flat, gap) subclass CpgEnv and
+supply the observation's task blocks, the reward and the terrain.
+
+The env follows Brax's unbatched API: ``reset(rng) -> State``, ``step(state, action) -> State``,
+with the CPG state, command and bookkeeping in ``State.info`` and per-step numbers in
+``State.metrics``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from brax import math as bmath
+from brax.envs.base import Env, State
+from mujoco import mjx
+
+from cpgrl_jax import control, kinematics
+from cpgrl_jax.cpg import oscillator, pattern
+from cpgrl_jax.envs import scene
+from cpgrl_jax.observations import PROPRIO_SIZE, add_noise, proprioception
+from cpgrl_jax.robots import get_robot
+from cpgrl_jax.robots.spec import (LEG_NAMES, TRUNK_BODY, TRUNK_COLLISION_GEOM, RobotSpec, foot_geom_name,
+                                   joint_names)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class TerminationConfig:
+    """When an episode ends early (a fall).
+
+    Attributes:
+      min_base_height: base height above the ground under it below which the robot has fallen (m).
+      max_roll: |roll| above which the robot has fallen (rad).
+      max_pitch: |pitch| above which the robot has fallen (rad).
+      trunk_contact: end the episode when the trunk touches the terrain.
+    """
+
+    min_base_height: float = 0.15
+    max_roll: float = 0.8
+    max_pitch: float = 0.8
+    trunk_contact: bool = True
+
+    def __post_init__(self):
+        if self.min_base_height < 0.0 or self.max_roll <= 0.0 or self.max_pitch <= 0.0:
+            raise ValueError("TerminationConfig: heights must be >= 0 and angle limits positive")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class CpgEnvConfig:
+    """Configuration shared by every CPG task.
+
+    Attributes:
+      robot: robot name ("go1" or "a1").
+      physics: simulation options (1 ms physics, 10 substeps per policy step).
+      cpg: oscillator constants, including the gait coupling.
+      ranges: physical ranges of the policy outputs.
+      pattern: pattern-formation constants.
+      pd: joint PD gains.
+      foot_offsets: include a_off = x_off in R^4 in the action (action size 12 instead of 8).
+      episode_length: policy steps per episode (1000 = 10 s).
+      termination: fall conditions.
+      obs_noise: amplitude of uniform observation noise (0 = none), in observation units.
+      init_joint_noise: amplitude of uniform noise on the initial joint angles (rad).
+      contact_force_threshold: normal force above which a foot counts as in contact (N).
+    """
+
+    robot: str = "go1"
+    physics: scene.PhysicsConfig = dataclasses.field(default_factory=scene.PhysicsConfig)
+    cpg: oscillator.CPGParams = dataclasses.field(default_factory=oscillator.CPGParams)
+    ranges: pattern.ActionRanges = dataclasses.field(default_factory=pattern.ActionRanges)
+    pattern: pattern.PatternParams = dataclasses.field(default_factory=pattern.PatternParams)
+    pd: control.PDGains = dataclasses.field(default_factory=control.PDGains)
+    foot_offsets: bool = False
+    episode_length: int = 1000
+    termination: TerminationConfig = dataclasses.field(default_factory=TerminationConfig)
+    obs_noise: float = 0.0
+    init_joint_noise: float = 0.05
+    contact_force_threshold: float = 1.0
+
+    def __post_init__(self):
+        get_robot(self.robot)  # raises on an unknown name
+        if self.episode_length < 1:
+            raise ValueError(f"episode_length must be >= 1, got {self.episode_length}")
+        if self.obs_noise < 0.0 or self.init_joint_noise < 0.0:
+            raise ValueError("obs_noise and init_joint_noise must be >= 0")
+        if abs(self.cpg.dt - self.physics.timestep) > 1e-12:
+            raise ValueError(f"cpg.dt ({self.cpg.dt}) must equal physics.timestep ({self.physics.timestep}): "
+                             "the CPG is integrated inside the physics loop")
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelIndex:
+    """Addresses looked up by name in the compiled model (no magic indices elsewhere).
+
+    Attributes:
+      joint_qpos: (12,) qpos addresses of the leg joints, leg-major.
+      joint_dof: (12,) qvel addresses of the leg joints.
+      root_qpos: first qpos address of the free joint (position 3, quaternion 4).
+      root_dof: first qvel address of the free joint (linear 3 world, angular 3 local).
+      trunk_body: body id of the trunk.
+      foot_geoms: (4,) geom ids of the feet.
+      foot_contacts: (4, K) contact slots of each foot (one per terrain geom).
+      trunk_contacts: (M,) contact slots of the trunk.
+      contact_efc: (ncon,) first constraint row of each contact slot.
+      contact_rows: constraint rows per contact (pyramidal cone: 2 * (condim - 1)).
+    """
+
+    joint_qpos: np.ndarray
+    joint_dof: np.ndarray
+    root_qpos: int
+    root_dof: int
+    trunk_body: int
+    foot_geoms: np.ndarray
+    foot_contacts: np.ndarray
+    trunk_contacts: np.ndarray
+    contact_efc: np.ndarray
+    contact_rows: int
+
+
+def build_index(mj_model: mujoco.MjModel, mjx_model: mjx.Model, qpos0: np.ndarray) -> ModelIndex:
+    """Looks up joint, body, geom and contact-slot addresses by name."""
+    names = joint_names()
+    for i, name in enumerate(names):
+        if mj_model.actuator(i).trnid[0] != mj_model.joint(name).id:
+            raise ValueError(f"actuator {i} must drive joint {name}: keep the MJCF actuator order leg-major")
+    root = mj_model.joint(0)
+    if root.type[0] != mujoco.mjtJoint.mjJNT_FREE:
+        raise ValueError("the first joint of the robot must be its free joint")
+    foot_geoms = np.array([mj_model.geom(foot_geom_name(leg)).id for leg in LEG_NAMES])
+    trunk_geom = mj_model.geom(TRUNK_COLLISION_GEOM).id
+    data = mjx.make_data(mjx_model).replace(qpos=jnp.asarray(qpos0))
+    contact = jax.jit(mjx.forward)(mjx_model, data)._impl.contact
+    geom = np.asarray(contact.geom)
+    foot_contacts = np.stack([np.flatnonzero((geom == g).any(axis=1)) for g in foot_geoms])
+    dims = np.asarray(contact.dim)
+    if not (dims == 3).all():
+        raise ValueError("all contact pairs must use condim 3")
+    return ModelIndex(
+        joint_qpos=np.array([mj_model.jnt_qposadr[mj_model.joint(n).id] for n in names]),
+        joint_dof=np.array([mj_model.jnt_dofadr[mj_model.joint(n).id] for n in names]),
+        root_qpos=int(mj_model.jnt_qposadr[root.id]),
+        root_dof=int(mj_model.jnt_dofadr[root.id]),
+        trunk_body=mj_model.body(TRUNK_BODY).id,
+        foot_geoms=foot_geoms,
+        foot_contacts=foot_contacts,
+        trunk_contacts=np.flatnonzero((geom == trunk_geom).any(axis=1)),
+        contact_efc=np.asarray(contact.efc_address),
+        contact_rows=4,
+    )
+
+
+def contact_normal_forces(data: mjx.Data, index: ModelIndex) -> jax.Array:
+    """(ncon,) normal force of every contact slot (N): the sum of its pyramid rows."""
+    rows = index.contact_efc[:, None] + np.arange(index.contact_rows)[None, :]
+    return jnp.sum(data._impl.efc_force[rows], axis=1)  # pylint: disable=protected-access
+
+
+def foot_forces(data: mjx.Data, index: ModelIndex) -> jax.Array:
+    """(4,) total normal contact force on each foot (N)."""
+    return jnp.sum(contact_normal_forces(data, index)[index.foot_contacts], axis=1)
+
+
+def trunk_touching(data: mjx.Data, index: ModelIndex) -> jax.Array:
+    """True when any trunk contact slot is penetrating."""
+    dist = data._impl.contact.dist[index.trunk_contacts]  # pylint: disable=protected-access
+    return jnp.any(dist < 0.0)
+
+
+class CpgEnv(Env):
+    """Base environment: the CPG/IK/PD/physics loop, fall detection and proprioception.
+
+    Subclasses implement ``_build_model``, ``_task_reset``, ``_task_obs`` (size
+    ``_task_obs_size``) and ``_task_reward``, and may override ``_physics_model`` (per-env
+    terrain) and ``_ground_height``.
+    """
+
+    _task_obs_size: int = 0
+
+    def __init__(self, config: CpgEnvConfig):
+        self.config = config
+        self.robot: RobotSpec = get_robot(config.robot)
+        self.mj_model = self._build_model()
+        self.mjx_model = mjx.put_model(self.mj_model, impl=config.physics.impl)
+        self._q_standing = self.robot.tiled(self.robot.standing_joints)
+        self._qpos0 = scene.standing_qpos(self.mj_model, self.robot, self._joint_qpos_index())
+        self.index = build_index(self.mj_model, self.mjx_model, self._qpos0)
+        self._torque_limit = jnp.asarray(self.robot.tiled(self.robot.torque_limit))
+        self._mass = float(np.sum(self.mj_model.body_mass))
+
+    # ----- hooks for task envs -------------------------------------------------------------
+    def _build_model(self) -> mujoco.MjModel:
+        raise NotImplementedError
+
+    def _task_reset(self, key: jax.Array) -> dict[str, Any]:
+        """Task entries of ``State.info`` at reset (e.g. the velocity command)."""
+        return {}
+
+    def _task_obs(self, data: mjx.Data, info: dict[str, Any]) -> jax.Array:
+        return jnp.zeros((0,))
+
+    def _task_reward(self, data: mjx.Data, prev_data: mjx.Data, info: dict[str, Any], loop: dict[str, jax.Array]):
+        """Returns (reward, {name: weighted term}, extra metrics)."""
+        raise NotImplementedError
+
+    def _physics_model(self, info: dict[str, Any]) -> mjx.Model:
+        """The MJX model this env instance simulates (task envs may move terrain geoms)."""
+        return self.mjx_model
+
+    def _ground_height(self, info: dict[str, Any], xy: jax.Array) -> jax.Array:
+        """Terrain height (m) under the points xy (..., 2)."""
+        return jnp.zeros(xy.shape[:-1])
+
+    # ----- Brax Env API ----------------------------------------------------------------------
+    @property
+    def observation_size(self) -> int:
+        return PROPRIO_SIZE + self.action_size + self._task_obs_size
+
+    @property
+    def action_size(self) -> int:
+        return 12 if self.config.foot_offsets else 8
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    @property
+    def dt(self) -> float:
+        """Policy period (s)."""
+        return self.config.physics.control_dt
+
+    def reset(self, rng: jax.Array) -> State:
+        k_cpg, k_joint, k_task, k_next = jax.random.split(rng, 4)
+        qpos = jnp.asarray(self._qpos0, dtype=jnp.float32)
+        joint_noise = self.config.init_joint_noise * jax.random.uniform(k_joint, (12,), minval=-1.0, maxval=1.0)
+        qpos = qpos.at[self.index.joint_qpos].add(joint_noise)
+        info: dict[str, Any] = {
+            "rng": k_next,
+            "cpg": oscillator.initial_state(k_cpg, self.config.cpg),
+            "last_action": jnp.zeros(self.action_size),
+            "prev_dq": jnp.zeros(12),
+            **self._task_reset(k_task),
+        }
+        model = self._physics_model(info)
+        data = mjx.forward(model, mjx.make_data(model).replace(qpos=qpos))
+        obs = self._observation(data, info, k_next)
+        zero = jnp.zeros(())
+        _, terms, extras = self._task_reward(data, data, info, self._zero_loop_stats())
+        metrics = {**{k: zero for k in terms}, **{k: zero for k in extras}, **self._fall_metrics(data, info)}
+        return State(pipeline_state=data, obs=obs, reward=zero, done=zero, metrics=metrics, info=info)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        info = dict(state.info)
+        mu, omega, x_off = pattern.split_action(action, self.config.ranges)
+        model = self._physics_model(info)
+        data, cpg, loop = self._physics_loop(model, state.pipeline_state, info["cpg"], mu, omega, x_off)
+        key, k_obs = jax.random.split(info["rng"])
+        info.update(rng=key, cpg=cpg, last_action=action)
+        reward, terms, extras = self._task_reward(data, state.pipeline_state, info, loop)
+        info["prev_dq"] = data.qvel[self.index.joint_dof]
+        fall = self._fall_metrics(data, info)
+        finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
+        done = jnp.logical_or(fall["fall"] > 0, ~finite).astype(jnp.float32)
+        obs = jnp.where(finite, self._observation(data, info, k_obs), 0.0)
+        reward = jnp.where(finite, reward, 0.0)
+        metrics = {**terms, **extras, **fall}
+        metrics = {k: jnp.where(finite, v, 0.0) for k, v in metrics.items()}
+        return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)
+
+    # ----- the 1 kHz loop ----------------------------------------------------------------
+    def _physics_loop(self, model, data, cpg, mu, omega, x_off):
+        """Runs ``substeps`` of CPG -> pattern -> IK -> PD -> mjx.step.
+
+        Returns:
+          (data, cpg, loop stats): loop stats hold the substep means of mechanical power (W)
+          and the last torque (N m).
+        """
+        cfg, index = self.config, self.index
+
+        def substep(carry, _):
+            data, cpg = carry
+            cpg = oscillator.step(cpg, mu, omega, cfg.cpg)
+            feet = pattern.foot_targets(cpg.r, cpg.theta, x_off, self.robot, cfg.pattern, cfg.ranges.mu[0])
+            q_des = kinematics.leg_ik(feet, self.robot).reshape(12)
+            q, dq = data.qpos[index.joint_qpos], data.qvel[index.joint_dof]
+            tau = control.pd_torque(q_des, q, dq, cfg.pd, self._torque_limit)
+            data = mjx.step(model, data.replace(ctrl=tau))
+            power = jnp.sum(jnp.abs(tau * data.qvel[index.joint_dof]))
+            return (data, cpg), (power, tau)
+
+        (data, cpg), (power, tau) = jax.lax.scan(substep, (data, cpg), None, length=cfg.physics.substeps)
+        return data, cpg, {"power": jnp.mean(power), "tau": tau[-1]}
+
+    @staticmethod
+    def _zero_loop_stats():
+        return {"power": jnp.zeros(()), "tau": jnp.zeros(12)}
+
+    # ----- state quantities ------------------------------------------------------------------
+    def base_pose(self, data: mjx.Data):
+        """(position (3,) m, quaternion (4,) wxyz) of the base."""
+        i = self.index.root_qpos
+        return data.qpos[i:i + 3], data.qpos[i + 3:i + 7]
+
+    def base_velocity(self, data: mjx.Data):
+        """(linear velocity (3,) world m/s, angular velocity (3,) base frame rad/s)."""
+        i = self.index.root_dof
+        return data.qvel[i:i + 3], data.qvel[i + 3:i + 6]
+
+    def roll_pitch_yaw(self, data: mjx.Data) -> jax.Array:
+        """(3,) base roll, pitch, yaw (rad)."""
+        return bmath.quat_to_euler(self.base_pose(data)[1])
+
+    def foot_contact(self, data: mjx.Data) -> jax.Array:
+        """(4,) bool, foot normal force above the threshold."""
+        return foot_forces(data, self.index) > self.config.contact_force_threshold
+
+    def _observation(self, data: mjx.Data, info: dict[str, Any], key: jax.Array) -> jax.Array:
+        _, quat = self.base_pose(data)
+        lin_world, ang_base = self.base_velocity(data)
+        proprio = proprioception(
+            gravity_in_base=bmath.inv_rotate(jnp.array([0.0, 0.0, -1.0]), quat),
+            lin_vel_base=bmath.inv_rotate(lin_world, quat),
+            ang_vel_base=ang_base,
+            q_rel=data.qpos[self.index.joint_qpos] - self._q_standing,
+            dq=data.qvel[self.index.joint_dof],
+            contact=self.foot_contact(data),
+            cpg=info["cpg"],
+        )
+        obs = jnp.concatenate([proprio, info["last_action"], self._task_obs(data, info)])
+        if self.config.obs_noise > 0.0:
+            obs = add_noise(key, obs, self.config.obs_noise)
+        return obs
+
+    def _fall_metrics(self, data: mjx.Data, info: dict[str, Any]) -> dict[str, jax.Array]:
+        term = self.config.termination
+        pos, _ = self.base_pose(data)
+        rpy = self.roll_pitch_yaw(data)
+        low = pos[2] - self._ground_height(info, pos[:2]) < term.min_base_height
+        tilted = (jnp.abs(rpy[0]) > term.max_roll) | (jnp.abs(rpy[1]) > term.max_pitch)
+        trunk = trunk_touching(data, self.index) & term.trunk_contact
+        fall = low | tilted | trunk
+        return {"fall": fall.astype(jnp.float32), "fall/low_base": low.astype(jnp.float32),
+                "fall/tilt": tilted.astype(jnp.float32), "fall/trunk_contact": trunk.astype(jnp.float32)}
+
+    def _joint_qpos_index(self) -> np.ndarray:
+        return np.array([self.mj_model.jnt_qposadr[self.mj_model.joint(n).id] for n in joint_names()])

@@ -1,0 +1,111 @@
+"""Scene assembly: robot MJCF + terrain geoms + the only contact pairs that matter.
+
+Collisions are limited to explicit ``<pair>``s: each foot sphere and the trunk box against
+each terrain geom. Legs never touch each other or the trunk (no self-collision), which keeps
+MJX's contact count, and so its cost, minimal.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+
+from cpgrl_jax.robots.spec import FLOOR_GEOM, LEG_NAMES, TRUNK_COLLISION_GEOM, RobotSpec, foot_geom_name
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class PhysicsConfig:
+    """MuJoCo/MJX simulation options.
+
+    Attributes:
+      timestep: physics step (s); 1 ms is the study's rate for CPG, PD and physics.
+      substeps: physics steps per 100 Hz policy step.
+      solver: "newton" or "cg".
+      iterations: constraint-solver iterations per step.
+      ls_iterations: line-search iterations per solver iteration.
+      integrator: "euler" or "implicitfast".
+      impl: MJX implementation ("jax").
+    """
+
+    timestep: float = 0.001
+    substeps: int = 10
+    solver: str = "newton"
+    iterations: int = 1
+    ls_iterations: int = 5
+    integrator: str = "euler"
+    impl: str = "jax"
+
+    def __post_init__(self):
+        if not 0.0 < self.timestep <= 0.01:
+            raise ValueError(f"PhysicsConfig.timestep must be in (0, 0.01] s, got {self.timestep}")
+        if self.substeps < 1:
+            raise ValueError(f"PhysicsConfig.substeps must be >= 1, got {self.substeps}")
+        if self.solver not in _SOLVERS:
+            raise ValueError(f"PhysicsConfig.solver must be one of {sorted(_SOLVERS)}, got {self.solver!r}")
+        if self.integrator not in _INTEGRATORS:
+            raise ValueError(f"PhysicsConfig.integrator must be one of {sorted(_INTEGRATORS)}, got {self.integrator!r}")
+        if self.iterations < 1 or self.ls_iterations < 1:
+            raise ValueError("PhysicsConfig.iterations and ls_iterations must be >= 1")
+
+    @property
+    def control_dt(self) -> float:
+        """Policy period (s)."""
+        return self.timestep * self.substeps
+
+
+_SOLVERS = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG}
+_INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
+
+
+def robot_spec(robot: RobotSpec, physics: PhysicsConfig) -> mujoco.MjSpec:
+    """Loads the robot MJCF into an MjSpec with the physics options applied."""
+    spec = mujoco.MjSpec.from_file(str(robot.mjcf_path))
+    spec.option.timestep = physics.timestep
+    spec.option.solver = _SOLVERS[physics.solver]
+    spec.option.integrator = _INTEGRATORS[physics.integrator]
+    spec.option.iterations = physics.iterations
+    spec.option.ls_iterations = physics.ls_iterations
+    spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
+    spec.visual.global_.offwidth = 640
+    spec.visual.global_.offheight = 480
+    return spec
+
+
+def add_terrain_pairs(spec: mujoco.MjSpec, terrain_geoms: tuple[str, ...]) -> None:
+    """Adds foot-terrain and trunk-terrain contact pairs for every named terrain geom."""
+    for terrain in terrain_geoms:
+        for leg in LEG_NAMES:
+            spec.add_pair(name=f"{leg}_{terrain}", geomname1=foot_geom_name(leg), geomname2=terrain, condim=3,
+                          friction=[0.8, 0.8, 0.02, 0.01, 0.01])
+        spec.add_pair(name=f"trunk_{terrain}", geomname1=TRUNK_COLLISION_GEOM, geomname2=terrain, condim=3,
+                      friction=[0.8, 0.8, 0.02, 0.01, 0.01])
+
+
+def add_lighting(spec: mujoco.MjSpec) -> None:
+    """A skybox-free light for offscreen rendering."""
+    spec.worldbody.add_light(pos=[0, 0, 3], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+
+
+def flat_scene(robot: RobotSpec, physics: PhysicsConfig) -> mujoco.MjModel:
+    """Robot on an infinite ground plane named FLOOR_GEOM."""
+    spec = robot_spec(robot, physics)
+    spec.worldbody.add_geom(name=FLOOR_GEOM, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
+                            rgba=[0.5, 0.6, 0.7, 1.0], contype=0, conaffinity=0)
+    add_terrain_pairs(spec, (FLOOR_GEOM,))
+    add_lighting(spec)
+    return spec.compile()
+
+
+def standing_qpos(model: mujoco.MjModel, robot: RobotSpec, joint_qpos_index: np.ndarray) -> np.ndarray:
+    """Full qpos of the standing pose, base raised so the feet just touch z = 0."""
+    qpos = np.array(model.qpos0, dtype=np.float64)
+    l2, l3 = robot.thigh_length, robot.calf_length
+    _, q_hip, q_knee = robot.standing_joints
+    foot_depth = l2 * np.cos(q_hip) + l3 * np.cos(q_hip + q_knee)
+    qpos[0:3] = (0.0, 0.0, foot_depth + robot.foot_radius + 0.002)
+    qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
+    qpos[joint_qpos_index] = robot.tiled(robot.standing_joints)
+    return qpos

@@ -1,0 +1,112 @@
+"""Robot description shared by every module: leg order, link lengths, limits, gains, pose.
+
+The leg order FL, FR, HL, HR (Supplementary Eq. 19) is defined here and nowhere else.
+Per-leg arrays throughout the code have a leading axis of size 4 in this order; joint
+arrays of size 12 are leg-major: (abduction, hip, knee) for FL, then FR, HL, HR.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+
+import numpy as np
+
+LEG_NAMES: tuple[str, ...] = ("FL", "FR", "HL", "HR")
+"""Leg order everywhere: front-left, front-right, hind-left, hind-right."""
+
+LEG_SIDE: tuple[int, ...] = (1, -1, 1, -1)
+"""+1 for a left leg (+y), -1 for a right leg."""
+
+LEG_FRONT: tuple[int, ...] = (1, 1, -1, -1)
+"""+1 for a front leg (+x), -1 for a hind leg."""
+
+JOINT_KINDS: tuple[str, ...] = ("abduction", "hip", "knee")
+"""Joint order within a leg."""
+
+MJCF_DIR = pathlib.Path(__file__).resolve().parents[2] / "mjcf"
+
+
+def joint_name(leg: str, kind: str) -> str:
+    """MJCF joint name, e.g. ``joint_name("FL", "knee") == "FL_knee"``."""
+    return f"{leg}_{kind}"
+
+
+def joint_names() -> tuple[str, ...]:
+    """The 12 joint names in the leg-major order used by every (12,) array."""
+    return tuple(joint_name(leg, kind) for leg in LEG_NAMES for kind in JOINT_KINDS)
+
+
+def foot_geom_name(leg: str) -> str:
+    """MJCF name of a leg's foot sphere geom."""
+    return f"{leg}_foot"
+
+
+TRUNK_BODY = "trunk"
+TRUNK_COLLISION_GEOM = "trunk_collision"
+FLOOR_GEOM = "floor"
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class RobotSpec:
+    """Physical facts of one quadruped (values from ROBOTS.md).
+
+    Attributes:
+      name: registry name, e.g. ``"go1"``.
+      mjcf_file: robot MJCF path relative to ``mjcf/``.
+      hip_offset: (x, y) of the front-left abduction joint from the trunk origin (m);
+        other legs mirror it with LEG_FRONT / LEG_SIDE.
+      abduction_offset: lateral offset l1 from the abduction axis to the thigh (m).
+      thigh_length: l2, hip joint to knee joint (m).
+      calf_length: l3, knee joint to foot centre (m).
+      foot_radius: foot sphere radius (m).
+      joint_lower: (abduction, hip, knee) lower limits (rad).
+      joint_upper: (abduction, hip, knee) upper limits (rad).
+      torque_limit: (abduction, hip, knee) motor torque limits (N m).
+      standing_joints: (abduction, hip, knee) standing pose (rad).
+      standing_height: base height of the standing pose (m).
+      nominal_foot_height: CPG pattern-formation height h, foot centre below the hip (m).
+      total_mass: expected total mass (kg), checked against the compiled model.
+      body_length: trunk length used for "gap = x% of body length" (m).
+    """
+
+    name: str
+    mjcf_file: str
+    hip_offset: tuple[float, float]
+    abduction_offset: float
+    thigh_length: float
+    calf_length: float
+    foot_radius: float
+    joint_lower: tuple[float, float, float]
+    joint_upper: tuple[float, float, float]
+    torque_limit: tuple[float, float, float]
+    standing_joints: tuple[float, float, float] = (0.0, 0.9, -1.8)
+    standing_height: float = 0.27
+    nominal_foot_height: float = 0.30
+    total_mass: float
+    body_length: float
+
+    def __post_init__(self):
+        lengths = (self.abduction_offset, self.thigh_length, self.calf_length, self.foot_radius)
+        if min(lengths) <= 0.0:
+            raise ValueError(f"{self.name}: link lengths and foot radius must be positive, got {lengths}")
+        if any(lo >= hi for lo, hi in zip(self.joint_lower, self.joint_upper)):
+            raise ValueError(f"{self.name}: joint_lower must be below joint_upper")
+        if min(self.torque_limit) <= 0.0:
+            raise ValueError(f"{self.name}: torque limits must be positive")
+        if not 0.0 < self.nominal_foot_height < self.thigh_length + self.calf_length:
+            raise ValueError(f"{self.name}: nominal_foot_height must be within the leg's reach")
+
+    @property
+    def mjcf_path(self) -> pathlib.Path:
+        """Absolute path of the robot's MJCF file."""
+        return MJCF_DIR / self.mjcf_file
+
+    def hip_positions(self) -> np.ndarray:
+        """(4, 3) abduction-joint positions in the trunk frame (m)."""
+        x, y = self.hip_offset
+        return np.array([(f * x, s * y, 0.0) for f, s in zip(LEG_FRONT, LEG_SIDE)])
+
+    def tiled(self, per_joint: tuple[float, float, float]) -> np.ndarray:
+        """(12,) array repeating an (abduction, hip, knee) triple for the four legs."""
+        return np.tile(np.asarray(per_joint, dtype=np.float32), len(LEG_NAMES))
