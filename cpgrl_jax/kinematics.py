@@ -40,6 +40,9 @@ def leg_fk(q: jax.Array, robot: RobotSpec) -> jax.Array:
 def leg_ik(p: jax.Array, robot: RobotSpec) -> jax.Array:
     """Joint angles that place each foot at ``p``; unreachable targets give the closest pose.
 
+    Takes the branch with the foot below the thigh axis and the knee bent backwards
+    (q_knee < 0), which is unique over the locomotion workspace.
+
     Args:
       p: (4, 3) foot-centre targets in the hip frames (m).
       robot: link lengths and joint limits.

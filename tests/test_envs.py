@@ -1,0 +1,95 @@
+"""Flat env integration: shapes, finiteness over random rollouts, reward bookkeeping, falls."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from cpgrl_jax import rewards
+from cpgrl_jax.envs.flat import FlatEnvConfig
+
+pytestmark = pytest.mark.slow
+
+N = 16
+
+
+def test_reset_and_step_shapes(flat_env):
+    env, reset, step = flat_env
+    state = reset(jax.random.split(jax.random.PRNGKey(0), N))
+    assert state.obs.shape == (N, env.observation_size) == (N, 66)
+    assert env.action_size == 8
+    state = step(state, jnp.zeros((N, env.action_size)))
+    assert state.reward.shape == state.done.shape == (N,)
+    assert state.info["cpg"].r.shape == (N, 4)
+    commands = np.asarray(state.info["command"])
+    assert np.all((commands >= 0.5) & (commands <= 2.0)) and np.ptp(commands) > 0.1
+
+
+def test_no_nan_over_200_random_steps(flat_env):
+    env, reset, step = flat_env
+    state = reset(jax.random.split(jax.random.PRNGKey(1), N))
+    key = jax.random.PRNGKey(2)
+
+    @jax.jit
+    def rollout(state, key):
+        def body(s, k):
+            s = step(s, jax.random.uniform(k, (N, env.action_size), minval=-1.0, maxval=1.0))
+            return s, (s.obs, s.reward, s.done)
+        return jax.lax.scan(body, state, jax.random.split(key, 200))
+
+    state, (obs, rew, done) = rollout(state, key)
+    assert np.all(np.isfinite(np.asarray(obs))) and np.all(np.isfinite(np.asarray(rew)))
+    assert set(np.unique(np.asarray(done))) <= {0.0, 1.0}
+
+
+def test_reward_is_the_sum_of_reported_terms(flat_env):
+    env, reset, step = flat_env
+    state = step(reset(jax.random.split(jax.random.PRNGKey(3), N)), jnp.zeros((N, env.action_size)))
+    terms = sum(v for k, v in state.metrics.items() if k.startswith("reward/"))
+    np.testing.assert_allclose(state.reward, terms, rtol=1e-5, atol=1e-7)
+    w = rewards.FlatRewardWeights()
+    v = state.metrics["forward_speed"]
+    np.testing.assert_allclose(state.metrics["reward/velocity"],
+                               w.velocity * np.exp(-np.square(state.info["command"] - v) / 0.25), rtol=1e-4)
+    np.testing.assert_allclose(state.metrics["reward/power"], w.power * state.metrics["power"], rtol=1e-5)
+
+
+def test_standing_robot_has_four_feet_in_contact_and_carries_its_weight(flat_env):
+    env, reset, step = flat_env
+    state = reset(jax.random.split(jax.random.PRNGKey(4), N))
+    stand = -jnp.ones((N, env.action_size))  # mu = mu_low (zero stride), omega = 0
+    for _ in range(30):
+        state = step(state, stand)
+    data = jax.tree.map(lambda x: x[0], state.pipeline_state)
+    from cpgrl_jax.envs.base import foot_forces
+    forces = foot_forces(data, env.index)
+    assert bool(jnp.all(env.foot_contact(data)))
+    assert float(jnp.sum(forces)) == pytest.approx(env._mass * 9.81, rel=0.1)
+
+
+def test_a_tipped_over_robot_falls_and_nan_state_terminates(flat_env):
+    env, _, step = flat_env
+    state = jax.jit(env.reset)(jax.random.PRNGKey(5))
+    data = state.pipeline_state
+    i = env.index.root_qpos
+    tipped = data.replace(qpos=data.qpos.at[i + 3:i + 7].set(jnp.array([np.cos(0.6), np.sin(0.6), 0.0, 0.0])))
+    batched = jax.tree.map(lambda x: jnp.stack([x, x]), state.replace(pipeline_state=tipped))
+    out = step(batched, jnp.zeros((2, env.action_size)))
+    assert np.all(np.asarray(out.done) == 1.0) and np.all(np.asarray(out.metrics["fall/tilt"]) == 1.0)
+    broken = data.replace(qvel=data.qvel.at[0].set(jnp.nan))
+    batched = jax.tree.map(lambda x: jnp.stack([x, x]), state.replace(pipeline_state=broken))
+    out = step(batched, jnp.zeros((2, env.action_size)))
+    assert np.all(np.asarray(out.done) == 1.0)
+    assert np.all(np.isfinite(np.asarray(out.obs))) and np.all(np.isfinite(np.asarray(out.reward)))
+
+
+def test_config_validation():
+    with pytest.raises(ValueError, match="unknown robot"):
+        FlatEnvConfig(robot="anymal")
+    with pytest.raises(ValueError, match="command_range"):
+        FlatEnvConfig(command_range=(2.0, 1.0))
+    with pytest.raises(ValueError, match="cpg.dt"):
+        cfg = FlatEnvConfig()
+        dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, timestep=0.002))
