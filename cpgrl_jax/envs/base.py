@@ -236,7 +236,14 @@ class CpgEnv(Env):
         """Policy period (s)."""
         return self.config.physics.control_dt
 
-    def reset(self, rng: jax.Array) -> State:
+    def reset(self, rng: jax.Array, overrides: dict[str, jax.Array] | None = None) -> State:
+        """Starts an episode from the standing pose.
+
+        Args:
+          rng: PRNG key.
+          overrides: task entries of ``State.info`` to set instead of sampling them (e.g.
+            ``{"command": 1.0}`` to evaluate at one speed); keys must exist in the task's info.
+        """
         k_cpg, k_joint, k_task, k_next = jax.random.split(rng, 4)
         qpos = jnp.asarray(self._qpos0, dtype=jnp.float32)
         joint_noise = self.config.init_joint_noise * jax.random.uniform(k_joint, (12,), minval=-1.0, maxval=1.0)
@@ -248,6 +255,10 @@ class CpgEnv(Env):
             "prev_dq": jnp.zeros(12),
             **self._task_reset(k_task),
         }
+        for name, value in (overrides or {}).items():
+            if name not in info:
+                raise ValueError(f"unknown reset override {name!r}; this task's info has {sorted(info)}")
+            info[name] = jnp.asarray(value, dtype=jnp.asarray(info[name]).dtype).reshape(jnp.shape(info[name]))
         model = self._physics_model(info)
         data = mjx.forward(model, mjx.make_data(model).replace(qpos=qpos))
         obs = self._observation(data, info, k_next)
@@ -270,8 +281,8 @@ class CpgEnv(Env):
         done = jnp.logical_or(fall["fall"] > 0, ~finite).astype(jnp.float32)
         obs = jnp.where(finite, self._observation(data, info, k_obs), 0.0)
         reward = jnp.where(finite, reward, 0.0)
-        metrics = {**terms, **extras, **fall}
-        metrics = {k: jnp.where(finite, v, 0.0) for k, v in metrics.items()}
+        new_metrics = {k: jnp.where(finite, v, 0.0) for k, v in {**terms, **extras, **fall}.items()}
+        metrics = {**state.metrics, **new_metrics}  # keep keys that wrappers added (e.g. brax's eval "reward")
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)
 
     # ----- the 1 kHz loop ----------------------------------------------------------------

@@ -1,0 +1,1 @@
+"""Viability, energy and gait analysis of rollouts: DCM offset, cost of transport, footfall gaits."""

@@ -1,0 +1,379 @@
+"""Gait classification from per-leg footfalls.
+
+Input everywhere is ``contacts``: a (T, 4) boolean array, True while a foot touches the ground,
+legs in the order ``LEG_NAMES`` of ``cpgrl_jax.robots.spec`` (FL, FR, HL, HR), sampled every ``dt``
+seconds. All functions except :func:`transitions` are ``jax.numpy`` code with fixed shapes, so they
+work under ``jax.jit`` (``dt``, ``window_s`` and tolerances are static Python numbers) and under
+``jax.vmap`` over episodes, e.g. ``jax.vmap(classify_gait, in_axes=(0, None))(contacts_NT4, dt)``.
+Called eagerly, the feature and classification kernels run as one compiled function each (compiled
+once per input shape and static arguments), not primitive by primitive.
+
+Touchdown phases: each touchdown of a leg at sample ``t`` is placed in the FL stride that contains
+it, ``phase = (t - t_FL_prev) / (t_FL_next - t_FL_prev)`` in [0, 1) cycles, so varying stride
+frequency is handled. The per-leg phase is the circular mean over its touchdowns, and the length of
+the mean resultant (``coherence`` in [0, 1]) says how regular it is: a random footfall sequence has
+low coherence and is classified "other".
+"""
+
+from __future__ import annotations
+
+import functools
+import numbers
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from cpgrl_jax.robots.spec import LEG_NAMES
+
+GAITS: tuple[str, ...] = ("walk", "trot", "pace", "bound", "pronk", "other")
+"""Gait labels; :func:`classify_gait` returns an index into this tuple."""
+
+WALK, TROT, PACE, BOUND, PRONK, OTHER = range(len(GAITS))
+
+_FL, _FR, _HL, _HR = (LEG_NAMES.index(name) for name in ("FL", "FR", "HL", "HR"))
+
+WALK_PHASES: tuple[float, ...] = tuple(
+    {"FL": 0.0, "FR": 0.5, "HL": 0.75, "HR": 0.25}[name] for name in LEG_NAMES
+)
+"""Lateral-sequence walk touchdown phases relative to FL (FL, HR, FR, HL a quarter cycle apart)."""
+
+
+class GaitFeatures(NamedTuple):
+    """Footfall features of one contact sequence (a pytree, so it can be returned from jit/vmap).
+
+    Attributes:
+      duty_factor: (4,) fraction of samples in stance per leg.
+      stride_period: () mean interval between FL touchdowns (s); NaN with fewer than 2.
+      phase: (4,) touchdown phase relative to FL in [0, 1) cycles (FL is 0); 0 where undefined.
+      coherence: (4,) mean resultant length of each leg's touchdown phases in [0, 1]; 0 where
+        the leg has no touchdown inside a complete FL stride.
+      n_strides: () number of complete FL strides (FL touchdowns minus one, at least 0).
+    """
+
+    duty_factor: jnp.ndarray
+    stride_period: jnp.ndarray
+    phase: jnp.ndarray
+    coherence: jnp.ndarray
+    n_strides: jnp.ndarray
+
+
+def _check_contacts(contacts) -> jnp.ndarray:
+    contacts = jnp.asarray(contacts)
+    if contacts.ndim != 2 or contacts.shape[1] != len(LEG_NAMES):
+        raise ValueError(f"contacts must have shape (T, {len(LEG_NAMES)}) with legs {LEG_NAMES}, got {contacts.shape}")
+    if contacts.shape[0] < 2:
+        raise ValueError(f"contacts needs at least 2 samples, got {contacts.shape[0]}")
+    return contacts.astype(bool)
+
+
+def _check_dt(dt: float) -> None:
+    if not isinstance(dt, numbers.Real) or isinstance(dt, bool):
+        raise ValueError(f"dt must be a Python number of seconds (a static argument), got {type(dt).__name__}")
+    if not dt > 0.0:
+        raise ValueError(f"dt must be a positive number of seconds, got {dt}")
+
+
+def touchdown_mask(contacts) -> jnp.ndarray:
+    """Touchdown events: samples where a foot is in contact and was not at the previous sample.
+
+    Args:
+      contacts: (T, 4) bool stance flags.
+
+    Returns:
+      (T, 4) bool, True at touchdown samples; row 0 is always False (no previous sample).
+    """
+    contacts = _check_contacts(contacts)
+    first = jnp.zeros_like(contacts[:1])
+    return jnp.concatenate([first, contacts[1:] & ~contacts[:-1]], axis=0)
+
+
+def touchdown_times(contacts, dt: float) -> jnp.ndarray:
+    """Touchdown times per leg as a fixed-shape array.
+
+    Args:
+      contacts: (T, 4) bool stance flags.
+      dt: sample period (s).
+
+    Returns:
+      (T, 4) float: the time (s) of sample t where it is a touchdown of that leg, NaN elsewhere.
+    """
+    _check_dt(dt)
+    mask = touchdown_mask(contacts)
+    t = jnp.arange(mask.shape[0], dtype=jnp.float32)[:, None] * dt
+    return jnp.where(mask, t, jnp.nan)
+
+
+def duty_factor(contacts) -> jnp.ndarray:
+    """Fraction of samples each foot is in stance.
+
+    Args:
+      contacts: (T, 4) bool stance flags.
+
+    Returns:
+      (4,) duty factor in [0, 1].
+    """
+    return jnp.mean(_check_contacts(contacts).astype(jnp.float32), axis=0)
+
+
+def stride_period(contacts, dt: float) -> jnp.ndarray:
+    """Mean stride period from the FL touchdowns.
+
+    Args:
+      contacts: (T, 4) bool stance flags.
+      dt: sample period (s).
+
+    Returns:
+      () mean interval between consecutive FL touchdowns (s); NaN with fewer than two touchdowns.
+    """
+    _check_dt(dt)
+    fl = touchdown_mask(contacts)[:, _FL]
+    n_samples = fl.shape[0]
+    count = jnp.sum(fl)
+    first = jnp.argmax(fl)
+    last = n_samples - 1 - jnp.argmax(fl[::-1])
+    period = (last - first) * dt / jnp.maximum(count - 1, 1)
+    return jnp.where(count >= 2, period, jnp.nan)
+
+
+def _fl_stride_phase(fl_touchdown: jnp.ndarray):
+    """Phase within the enclosing FL stride of every sample; valid only inside complete strides."""
+    n_samples = fl_touchdown.shape[0]
+    idx = jnp.arange(n_samples)
+    prev = jax.lax.cummax(jnp.where(fl_touchdown, idx, -1))
+    next_incl = jax.lax.cummin(jnp.where(fl_touchdown, idx, n_samples), reverse=True)
+    nxt = jnp.concatenate([next_incl[1:], jnp.array([n_samples])])
+    valid = (prev >= 0) & (nxt < n_samples)
+    span = jnp.where(valid, nxt - prev, 1)
+    return (idx - prev) / span, valid
+
+
+def touchdown_phases(contacts):
+    """Each leg's touchdown phase relative to FL within an FL stride (circular mean).
+
+    Args:
+      contacts: (T, 4) bool stance flags.
+
+    Returns:
+      phase: (4,) in [0, 1) cycles (FL is 0); 0 for a leg without touchdowns inside a stride.
+      coherence: (4,) mean resultant length in [0, 1] (1 = the same phase every stride).
+    """
+    td = touchdown_mask(contacts)
+    stride_phase, valid = _fl_stride_phase(td[:, _FL])
+    weight = (td & valid[:, None]).astype(jnp.float32)
+    count = jnp.sum(weight, axis=0)
+    angle = 2.0 * jnp.pi * stride_phase[:, None]
+    safe = jnp.maximum(count, 1.0)
+    c = jnp.sum(weight * jnp.cos(angle), axis=0) / safe
+    s = jnp.sum(weight * jnp.sin(angle), axis=0) / safe
+    coherence = jnp.sqrt(c**2 + s**2)
+    phase = jnp.mod(jnp.arctan2(s, c) / (2.0 * jnp.pi), 1.0)
+    phase = jnp.where(phase >= 1.0, phase - 1.0, phase)
+    has = count > 0
+    return jnp.where(has, phase, 0.0), jnp.where(has, coherence, 0.0)
+
+
+def gait_features(contacts, dt: float) -> GaitFeatures:
+    """All footfall features of one sequence, see :class:`GaitFeatures`.
+
+    Args:
+      contacts: (T, 4) bool stance flags.
+      dt: sample period (s).
+
+    Returns:
+      GaitFeatures.
+    """
+    contacts = _check_contacts(contacts)
+    _check_dt(dt)
+    return _gait_features(contacts, float(dt))
+
+
+@functools.partial(jax.jit, static_argnames=("dt",))
+def _gait_features(contacts: jnp.ndarray, dt: float) -> GaitFeatures:
+    phase, coherence = touchdown_phases(contacts)
+    n_fl = jnp.sum(touchdown_mask(contacts)[:, _FL])
+    return GaitFeatures(
+        duty_factor=duty_factor(contacts),
+        stride_period=stride_period(contacts, dt),
+        phase=phase,
+        coherence=coherence,
+        n_strides=jnp.maximum(n_fl - 1, 0),
+    )
+
+
+def _phase_distance(a, b) -> jnp.ndarray:
+    """Circular distance between phases in cycles, in [0, 0.5]."""
+    d = jnp.mod(a - b, 1.0)
+    return jnp.minimum(d, 1.0 - d)
+
+
+def classify_features(
+    features: GaitFeatures,
+    phase_tol: float = 0.125,
+    min_coherence: float = 0.8,
+    walk_duty: float = 0.5,
+) -> jnp.ndarray:
+    """Gait class from footfall features.
+
+    Rules (``~`` means within ``phase_tol`` cycles, circularly), first match wins:
+      pronk: all four legs in phase.
+      trot: FL ~ HR and FR ~ HL, FL-FR half a cycle apart.
+      pace: FL ~ HL and FR ~ HR, FL-FR half a cycle apart.
+      bound: FL ~ FR and HL ~ HR, FL-HL half a cycle apart.
+      walk: mean duty factor > ``walk_duty`` and touchdowns FL, HR, FR, HL a quarter cycle apart.
+      other: anything else, or fewer than one complete FL stride, or a leg whose touchdown phase
+        coherence is below ``min_coherence`` (irregular footfalls).
+
+    Args:
+      features: from :func:`gait_features`.
+      phase_tol: phase tolerance (cycles), in (0, 0.25); from 0.125 up the walk and trot patterns
+        overlap and the rule order decides.
+      min_coherence: least mean resultant length of every leg's touchdown phases, in [0, 1].
+      walk_duty: mean duty factor a walk must exceed.
+
+    Returns:
+      () int32 index into ``GAITS``.
+    """
+    _check_rule_args(phase_tol, min_coherence)
+    return _classify_features(features, phase_tol, min_coherence, walk_duty)
+
+
+def _check_rule_args(phase_tol: float, min_coherence: float) -> None:
+    if not 0.0 < phase_tol < 0.25:
+        raise ValueError(f"phase_tol must be in (0, 0.25) cycles so 'in phase' and 'half a cycle' stay distinct, got {phase_tol}")
+    if not 0.0 <= min_coherence <= 1.0:
+        raise ValueError(f"min_coherence must be in [0, 1], got {min_coherence}")
+
+
+@functools.partial(jax.jit, static_argnames=("phase_tol", "min_coherence", "walk_duty"))
+def _classify_features(features: GaitFeatures, phase_tol: float, min_coherence: float, walk_duty: float):
+    p = features.phase
+
+    def same(i, j):
+        return _phase_distance(p[i], p[j]) <= phase_tol
+
+    def half(i, j):
+        return _phase_distance(p[i], p[j]) >= 0.5 - phase_tol
+
+    pronk = same(_FL, _FR) & same(_FL, _HL) & same(_FL, _HR) & same(_FR, _HL) & same(_FR, _HR) & same(_HL, _HR)
+    trot = same(_FL, _HR) & same(_FR, _HL) & half(_FL, _FR)
+    pace = same(_FL, _HL) & same(_FR, _HR) & half(_FL, _FR)
+    bound = same(_FL, _FR) & same(_HL, _HR) & half(_FL, _HL)
+    walk_phase = jnp.all(_phase_distance(p - p[_FL], jnp.asarray(WALK_PHASES)) <= phase_tol)
+    walk = walk_phase & (jnp.mean(features.duty_factor) > walk_duty)
+    regular = (features.n_strides >= 1) & jnp.all(features.coherence >= min_coherence)
+    label = jnp.select(
+        [~regular, pronk, trot, pace, bound, walk],
+        [OTHER, PRONK, TROT, PACE, BOUND, WALK],
+        default=OTHER,
+    )
+    return label.astype(jnp.int32)
+
+
+def classify_gait(
+    contacts,
+    dt: float,
+    phase_tol: float = 0.125,
+    min_coherence: float = 0.8,
+    walk_duty: float = 0.5,
+) -> jnp.ndarray:
+    """Gait class of a contact sequence (rules in :func:`classify_features`).
+
+    Args:
+      contacts: (T, 4) bool stance flags; should span at least two FL strides.
+      dt: sample period (s).
+      phase_tol: phase tolerance (cycles), in (0, 0.25).
+      min_coherence: least touchdown phase coherence of every leg, in [0, 1].
+      walk_duty: mean duty factor a walk must exceed.
+
+    Returns:
+      () int32 index into ``GAITS``.
+    """
+    _check_rule_args(phase_tol, min_coherence)
+    return _classify_features(gait_features(contacts, dt), phase_tol, min_coherence, walk_duty)
+
+
+def classify_windows(
+    contacts,
+    dt: float,
+    window_s: float,
+    hop_s: float | None = None,
+    phase_tol: float = 0.125,
+    min_coherence: float = 0.8,
+    walk_duty: float = 0.5,
+):
+    """Gait class over consecutive time windows.
+
+    Args:
+      contacts: (T, 4) bool stance flags.
+      dt: sample period (s).
+      window_s: window length (s); make it span two or more strides.
+      hop_s: start-to-start spacing of the windows (s); None means ``window_s`` (no overlap).
+      phase_tol, min_coherence, walk_duty: as in :func:`classify_features`.
+
+    Returns:
+      classes: (W,) int32 indices into ``GAITS``, W = 1 + (T - window) // hop samples.
+      t_center: (W,) time of each window's centre (s), sample 0 at t = 0.
+    """
+    contacts = _check_contacts(contacts)
+    _check_dt(dt)
+    hop_s = window_s if hop_s is None else hop_s
+    window, hop = int(round(window_s / dt)), int(round(hop_s / dt))
+    n_samples = contacts.shape[0]
+    if not 2 <= window <= n_samples:
+        raise ValueError(f"window_s={window_s} s is {window} samples; need 2 to {n_samples} (the sequence length)")
+    if hop < 1:
+        raise ValueError(f"hop_s={hop_s} s must be at least one sample (dt={dt} s)")
+    starts = jnp.arange(1 + (n_samples - window) // hop) * hop
+    windows = contacts[starts[:, None] + jnp.arange(window)[None, :]]
+    _check_rule_args(phase_tol, min_coherence)
+    classes = _classify_batch(windows, float(dt), phase_tol, min_coherence, walk_duty)
+    t_center = (starts + 0.5 * (window - 1)) * dt
+    return classes, t_center
+
+
+@functools.partial(jax.jit, static_argnames=("dt", "phase_tol", "min_coherence", "walk_duty"))
+def _classify_batch(windows, dt, phase_tol, min_coherence, walk_duty) -> jnp.ndarray:
+    features = jax.vmap(_gait_features, in_axes=(0, None))(windows, dt)
+    return jax.vmap(_classify_features, in_axes=(0, None, None, None))(features, phase_tol, min_coherence, walk_duty)
+
+
+def transition_mask(classes) -> jnp.ndarray:
+    """Fixed-shape (jit-friendly) marker of class changes.
+
+    Args:
+      classes: (W,) integer gait classes.
+
+    Returns:
+      (W,) bool, True at index i where ``classes[i] != classes[i - 1]`` (index 0 is False).
+    """
+    classes = jnp.asarray(classes)
+    if classes.ndim != 1:
+        raise ValueError(f"classes must be 1-D (W,), got shape {classes.shape}")
+    return jnp.concatenate([jnp.zeros((1,), bool), classes[1:] != classes[:-1]])
+
+
+def transitions(classes) -> np.ndarray:
+    """Indices where the gait class changes (NumPy: the result has a data-dependent length).
+
+    Args:
+      classes: (W,) integer gait classes, e.g. from :func:`classify_windows`.
+
+    Returns:
+      (K,) int indices i with ``classes[i] != classes[i - 1]``; ``classes[i - 1]`` is the gait
+      before and ``classes[i]`` the one after the change.
+    """
+    return np.flatnonzero(np.asarray(transition_mask(classes)))
+
+
+def all_feet_airborne_fraction(contacts) -> jnp.ndarray:
+    """Fraction of samples with all four feet in flight.
+
+    Args:
+      contacts: (T, 4) bool stance flags.
+
+    Returns:
+      () fraction in [0, 1].
+    """
+    return jnp.mean(~jnp.any(_check_contacts(contacts), axis=-1))

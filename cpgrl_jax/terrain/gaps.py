@@ -1,0 +1,303 @@
+"""Consecutive-gap course geometry as pure, vectorised JAX functions.
+
+The course is a 1-D step profile along world x and is infinite in y:
+
+    x: runup_start -- run-up -- [gap 0] -- landing -- [gap 1] ... [gap G-1] -- final -- course_end
+
+Platforms (run-up, landings, final platform) have their top surface at z = 0. Gaps are the OPEN
+intervals ``(gap_start, gap_start + gap_width)``; their bottom is at z = -gap_depth, so a point
+exactly on an edge is on the platform. Behind ``runup_start`` and beyond ``course_end`` there is no
+platform either: the ground there is also at z = -gap_depth (the same floor as the gap bottoms), so
+height queries, rays and the MJX boxes of ``mjcf_boxes`` describe one and the same world.
+
+All query functions take ONE (unbatched) ``GapLayout`` and broadcast over the leading dims of the
+query points; use ``jax.vmap`` over layouts for a batch of environments.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Optional, Sequence, Tuple
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+Range = Tuple[float, float]
+
+
+def _as_range(name: str, value: Sequence[float], *, min_low: float, strict: bool) -> Range:
+    """Validates a (low, high) pair and returns it as a tuple of floats."""
+    try:
+        low, high = (float(v) for v in value)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name} must be a (low, high) pair of numbers, got {value!r}") from err
+    too_low = low <= min_low if strict else low < min_low
+    if too_low:
+        bound = ">" if strict else ">="
+        raise ValueError(f"{name}[0] must be {bound} {min_low}, got {value!r}")
+    if high < low:
+        raise ValueError(f"{name} must satisfy low <= high, got {value!r}")
+    return (low, high)
+
+
+def _require_positive(name: str, value: float) -> None:
+    """Raises ValueError unless value is a finite number > 0."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}") from err
+    if not 0.0 < number < float("inf"):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class GapCourseConfig:
+    """Static description of the random gap courses.
+
+    Attributes:
+      num_gaps: number of consecutive gaps G per course (static array size).
+      gap_width_range: (low, high) m, gap widths are uniform in this range.
+      landing_length_range: (low, high) m, length of each landing between two consecutive gaps.
+      start_platform_length: m, flat run-up before the first gap; it begins at ``runup_start``.
+      final_platform_length: m, flat platform after the last gap; the course ends after it.
+      gap_depth: m, depth of the gap bottoms (and of the floor off the course) below the top z = 0.
+      runup_start: m, world x where the run-up begins (the robot starts at x = 0 by convention).
+    """
+
+    num_gaps: int = 8
+    gap_width_range: Range = (0.10, 0.35)
+    landing_length_range: Range = (0.15, 1.0)
+    start_platform_length: float = 1.5
+    final_platform_length: float = 3.0
+    gap_depth: float = 0.7
+    runup_start: float = -0.5
+
+    def __post_init__(self):
+        count = self.num_gaps
+        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+            raise ValueError(f"num_gaps must be an int >= 1, got {self.num_gaps!r}")
+        widths = _as_range("gap_width_range", self.gap_width_range, min_low=0.0, strict=False)
+        landings = _as_range(
+            "landing_length_range", self.landing_length_range, min_low=0.0, strict=True
+        )
+        object.__setattr__(self, "gap_width_range", widths)
+        object.__setattr__(self, "landing_length_range", landings)
+        _require_positive("start_platform_length", self.start_platform_length)
+        _require_positive("final_platform_length", self.final_platform_length)
+        _require_positive("gap_depth", self.gap_depth)
+        start = self.runup_start
+        if not isinstance(start, (int, float)) or not abs(start) < float("inf"):
+            raise ValueError(f"runup_start must be a finite number (m), got {self.runup_start!r}")
+
+    @property
+    def first_gap_x(self) -> float:
+        """World x (m) of the first gap's near edge."""
+        return self.runup_start + self.start_platform_length
+
+
+@struct.dataclass
+class GapLayout:
+    """One concrete course (a pytree; stack it with vmap for a batch of environments).
+
+    Attributes:
+      gap_start: (G,) m, world x of each gap's near edge, increasing.
+      gap_width: (G,) m, width of each gap (far edge = gap_start + gap_width).
+      gap_depth: () m, depth of the gap bottoms below the platform top z = 0.
+      runup_start: () m, world x where the run-up platform begins.
+      course_end: () m, world x where the final platform ends.
+    """
+
+    gap_start: jax.Array
+    gap_width: jax.Array
+    gap_depth: jax.Array
+    runup_start: jax.Array
+    course_end: jax.Array
+
+    @property
+    def gap_end(self) -> jax.Array:
+        """(G,) m, world x of each gap's far edge."""
+        return self.gap_start + self.gap_width
+
+    @property
+    def num_gaps(self) -> int:
+        """Static number of gaps G."""
+        return self.gap_start.shape[-1]
+
+
+def _build_layout(widths: jax.Array, landings: jax.Array, cfg: GapCourseConfig) -> GapLayout:
+    """Assembles a layout from widths (G,) and landings between consecutive gaps (G-1,)."""
+    steps = widths[:-1] + landings
+    offsets = jnp.concatenate([jnp.zeros((1,), widths.dtype), jnp.cumsum(steps)])
+    gap_start = cfg.first_gap_x + offsets
+    course_end = gap_start[-1] + widths[-1] + cfg.final_platform_length
+    return GapLayout(
+        gap_start=gap_start,
+        gap_width=widths,
+        gap_depth=jnp.asarray(cfg.gap_depth, widths.dtype),
+        runup_start=jnp.asarray(cfg.runup_start, widths.dtype),
+        course_end=course_end,
+    )
+
+
+def sample_layout(
+    key: jax.Array, cfg: GapCourseConfig, width_range: Optional[jax.Array] = None
+) -> GapLayout:
+    """Samples a random course (jittable, vmappable over keys and width_range).
+
+    Args:
+      key: PRNG key.
+      cfg: static course description.
+      width_range: optional (2,) m [low, high] overriding ``cfg.gap_width_range``; may be traced,
+        so a curriculum can widen the gaps without recompiling. Not validated (traced).
+
+    Returns:
+      A ``GapLayout`` with G = cfg.num_gaps gaps; widths ~ U(width_range), landings ~
+      U(cfg.landing_length_range), run-up and final platform from cfg.
+    """
+    if width_range is None:
+        width_range = cfg.gap_width_range
+    width_range = jnp.asarray(width_range, jnp.float32)
+    key_w, key_l = jax.random.split(key)
+    u_w = jax.random.uniform(key_w, (cfg.num_gaps,), jnp.float32)
+    widths = width_range[0] + (width_range[1] - width_range[0]) * u_w
+    low, high = cfg.landing_length_range
+    landings = jax.random.uniform(
+        key_l, (cfg.num_gaps - 1,), jnp.float32, minval=low, maxval=high
+    )
+    return _build_layout(widths, landings, cfg)
+
+
+def fixed_layout(widths, landings, cfg: GapCourseConfig) -> GapLayout:
+    """Builds a deterministic evaluation course.
+
+    Args:
+      widths: (G,) m gap widths, or a scalar repeated for cfg.num_gaps gaps. G may differ from
+        cfg.num_gaps (layouts batched together must share G).
+      landings: (G-1,) m lengths of the landings between consecutive gaps, or a scalar.
+      cfg: run-up, final platform, depth and run-up start.
+
+    Returns:
+      The ``GapLayout``.
+
+    Raises:
+      ValueError: if the shapes do not match.
+    """
+    widths = jnp.asarray(widths, jnp.float32)
+    if widths.ndim == 0:
+        widths = jnp.full((cfg.num_gaps,), widths)
+    if widths.ndim != 1 or widths.shape[0] < 1:
+        raise ValueError(f"widths must be a scalar or a (G,) array with G >= 1, got {widths.shape}")
+    num_gaps = widths.shape[0]
+    landings = jnp.asarray(landings, jnp.float32)
+    if landings.ndim == 0:
+        landings = jnp.full((num_gaps - 1,), landings)
+    if landings.shape != (num_gaps - 1,):
+        raise ValueError(
+            f"landings must be a scalar or a ({num_gaps - 1},) array (one per pair of consecutive "
+            f"gaps), got shape {landings.shape}"
+        )
+    return _build_layout(widths, landings, cfg)
+
+
+def in_gap(layout: GapLayout, x: jax.Array) -> jax.Array:
+    """Whether x lies strictly inside one of the gaps (edges belong to the platforms).
+
+    Args:
+      layout: one course.
+      x: (...) m world x.
+
+    Returns:
+      (...) bool.
+    """
+    x = jnp.asarray(x)[..., None]
+    inside = (x > layout.gap_start) & (x < layout.gap_end)
+    return jnp.any(inside, axis=-1)
+
+
+def off_course(layout: GapLayout, x: jax.Array) -> jax.Array:
+    """Whether x lies behind the run-up or beyond the final platform (no ground at z = 0).
+
+    Args:
+      layout: one course.
+      x: (...) m world x.
+
+    Returns:
+      (...) bool.
+    """
+    x = jnp.asarray(x)
+    return (x < layout.runup_start) | (x > layout.course_end)
+
+
+def on_platform(layout: GapLayout, x: jax.Array) -> jax.Array:
+    """Whether the ground at x is a platform top (z = 0), edges included.
+
+    Args:
+      layout: one course.
+      x: (...) m world x.
+
+    Returns:
+      (...) bool.
+    """
+    return ~(in_gap(layout, x) | off_course(layout, x))
+
+
+def terrain_height(layout: GapLayout, xy: jax.Array) -> jax.Array:
+    """Ground height under world points (the course is infinite in y).
+
+    Args:
+      layout: one course.
+      xy: (..., 2) m world x, y.
+
+    Returns:
+      (...) m: 0 on platforms (edges included), -gap_depth inside gaps and off the course.
+    """
+    x = jnp.asarray(xy)[..., 0]
+    return jnp.where(on_platform(layout, x), 0.0, -layout.gap_depth)
+
+
+def gaps_crossed(layout: GapLayout, x: jax.Array) -> jax.Array:
+    """Number of gaps whose far edge is at or behind x.
+
+    Args:
+      layout: one course.
+      x: (...) m world x.
+
+    Returns:
+      (...) int32 in [0, G]. It is also the index of the next gap (G when none is left).
+    """
+    x = jnp.asarray(x)[..., None]
+    return jnp.sum(layout.gap_end <= x, axis=-1).astype(jnp.int32)
+
+
+def next_gap_features(
+    layout: GapLayout, x: jax.Array, max_distance: float = 2.0
+) -> Tuple[jax.Array, jax.Array, jax.Array]:
+    """Explicit features of the next gap ahead of x.
+
+    The next gap is the first one whose far edge lies strictly ahead of x. A gap that x is
+    currently over therefore counts as the next gap: its near-edge distance is negative and is
+    clipped to 0, while the landing distance stays positive. When every gap is crossed the
+    distances read max_distance and the width 0.
+
+    Args:
+      layout: one course.
+      x: (...) m world x (e.g. base x, or the (4,) feet x).
+      max_distance: m, clip for both distances.
+
+    Returns:
+      edge_distance: (...) m, near edge - x, clipped to [0, max_distance].
+      width: (...) m, width of that gap (0 if none is left).
+      landing_distance: (...) m, far edge - x, clipped to [0, max_distance].
+    """
+    x = jnp.asarray(x, jnp.float32)
+    index = gaps_crossed(layout, x)
+    has_next = index < layout.num_gaps
+    safe = jnp.minimum(index, layout.num_gaps - 1)
+    start = layout.gap_start[safe]
+    width = layout.gap_width[safe]
+    edge_distance = jnp.where(has_next, jnp.clip(start - x, 0.0, max_distance), max_distance)
+    landing_distance = jnp.where(
+        has_next, jnp.clip(start + width - x, 0.0, max_distance), max_distance
+    )
+    return edge_distance, jnp.where(has_next, width, 0.0), landing_distance

@@ -1,0 +1,66 @@
+"""Loading a trained policy from a checkpoint, without the env or retraining."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+
+import jax
+from brax.training import types as brax_types
+from brax.training.acme import running_statistics
+from brax.training.agents.ppo import networks as ppo_networks
+
+from cpgrl_jax.training import checkpoint as ckpt
+from cpgrl_jax.training import presets
+
+InferenceFn = Callable[[jax.Array, jax.Array], jax.Array]
+"""(obs, key) -> action: obs `(..., obs_size)` (or a dict), key a PRNG key;
+action `(..., action_size)` in [-1, 1] (brax's tanh-squashed Gaussian)."""
+
+
+def make_ppo_network(metadata: ckpt.CheckpointMetadata
+                     ) -> ppo_networks.PPONetworks:
+  """Rebuilds the brax PPO networks that `metadata` describes.
+
+  Args:
+    metadata: checkpoint metadata (observation/action sizes, PPO config with
+      hidden sizes, activation and observation normalisation).
+
+  Returns:
+    brax `PPONetworks` matching the saved parameters.
+  """
+  cfg = presets.PPOConfig.from_dict(metadata.ppo_config)
+  normalize = brax_types.identity_observation_preprocessor
+  if cfg.normalize_observations:
+    normalize = running_statistics.normalize
+  return cfg.network_factory()(
+      metadata.observation_size, metadata.action_size,
+      preprocess_observations_fn=normalize)
+
+
+def load_policy(path: str | os.PathLike, deterministic: bool = True
+                ) -> tuple[InferenceFn, ckpt.CheckpointMetadata]:
+  """Loads a saved policy (`<run_dir>/policy/` or a `checkpoints/<step>/`).
+
+  Args:
+    path: checkpoint directory.
+    deterministic: True: the mode of the action distribution (key unused);
+      False: a sample drawn with the key.
+
+  Returns:
+    (jitted inference_fn(obs, key) -> action, metadata).
+
+  Raises:
+    FileNotFoundError: no checkpoint at `path`.
+    ValueError: corrupt or incomplete checkpoint.
+  """
+  params, metadata = ckpt.load_checkpoint(path)
+  network = make_ppo_network(metadata)
+  policy = ppo_networks.make_inference_fn(network)(
+      params, deterministic=deterministic)
+
+  def inference_fn(obs: jax.Array, key: jax.Array) -> jax.Array:
+    action, _ = policy(obs, key)
+    return action
+
+  return jax.jit(inference_fn), metadata

@@ -1,0 +1,1 @@
+"""Figures of rollouts and analysis results (matplotlib, written to PNG files)."""

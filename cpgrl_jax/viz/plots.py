@@ -1,0 +1,280 @@
+"""Figures of rollouts and analysis results, written as PNG files.
+
+Each function takes arrays (NumPy or JAX) and an output path, draws with matplotlib's Agg canvas
+(no pyplot, no global state, no display needed), writes the PNG, and returns the
+``matplotlib.figure.Figure`` for further inspection. Parent folders of ``path`` are created.
+Per-leg arrays are (T, 4) in the order ``LEG_NAMES`` of ``cpgrl_jax.robots.spec``.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from collections.abc import Mapping
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from cpgrl_jax.robots.spec import LEG_NAMES
+
+_DPI = 120
+
+
+def _save(fig: Figure, path) -> Figure:
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=_DPI, format="png")
+    return fig
+
+
+def _time_axis(t) -> np.ndarray:
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.size < 2:
+        raise ValueError(f"t must be a 1-D array of at least 2 times (s), got shape {t.shape}")
+    return t
+
+
+def _per_leg(name: str, x, n_samples: int, dtype=float) -> np.ndarray:
+    x = np.asarray(x, dtype=dtype)
+    if x.shape != (n_samples, len(LEG_NAMES)):
+        raise ValueError(f"{name} must have shape ({n_samples}, {len(LEG_NAMES)}) (T, legs {LEG_NAMES}), got {x.shape}")
+    return x
+
+
+def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
+    """(start, length) of each run of True samples in a 1-D bool array."""
+    edges = np.diff(np.concatenate([[0], flags.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return list(zip(starts.tolist(), (stops - starts).tolist()))
+
+
+def _shade(ax, t: np.ndarray, flags: np.ndarray, color: str = "0.6", alpha: float = 0.3) -> None:
+    """Shade the time spans where ``flags`` is True, full height of ``ax``."""
+    step = np.median(np.diff(t))
+    for start, length in _runs(flags):
+        ax.axvspan(t[start], t[start + length - 1] + step, color=color, alpha=alpha, lw=0)
+
+
+def plot_gait_diagram(contacts, dt: float, path, title: str | None = None) -> Figure:
+    """Footfall diagram: one bar per leg while its foot is in stance.
+
+    Args:
+      contacts: (T, 4) bool stance flags, legs FL, FR, HL, HR.
+      dt: sample period (s).
+      path: output PNG path.
+      title: optional figure title.
+
+    Returns:
+      The figure (already written to ``path``).
+    """
+    contacts = np.asarray(contacts, dtype=bool)
+    if contacts.ndim != 2 or contacts.shape[1] != len(LEG_NAMES):
+        raise ValueError(f"contacts must have shape (T, {len(LEG_NAMES)}), got {contacts.shape}")
+    if not dt > 0.0:
+        raise ValueError(f"dt must be positive (s), got {dt}")
+    fig = Figure(figsize=(8, 2.5), layout="constrained")
+    ax = fig.add_subplot()
+    n_legs = len(LEG_NAMES)
+    for row in range(n_legs):
+        bars = [(start * dt, length * dt) for start, length in _runs(contacts[:, row])]
+        ax.broken_barh(bars, (n_legs - 1 - row - 0.35, 0.7), color="k")
+    ax.set_yticks(range(n_legs), labels=LEG_NAMES[::-1])
+    ax.set_ylim(-0.6, n_legs - 0.4)
+    ax.set_xlim(0.0, contacts.shape[0] * dt)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("leg (stance bars)")
+    if title:
+        ax.set_title(title)
+    return _save(fig, path)
+
+
+def plot_cpg_states(t, r, theta, path, stance=None) -> Figure:
+    """CPG amplitude and phase per leg (Supplementary Fig. 5 style).
+
+    Args:
+      t: (T,) time (s).
+      r: (T, 4) oscillator amplitudes (dimensionless).
+      theta: (T, 4) oscillator phases (rad); drawn wrapped to [0, 2 pi).
+      path: output PNG path.
+      stance: optional (T, 4) bool, shaded where the leg is in stance.
+
+    Returns:
+      The figure (already written to ``path``).
+    """
+    t = _time_axis(t)
+    r = _per_leg("r", r, t.size)
+    theta = np.mod(_per_leg("theta", theta, t.size), 2.0 * np.pi)
+    stance = None if stance is None else _per_leg("stance", stance, t.size, bool)
+    fig = Figure(figsize=(10, 8), layout="constrained")
+    axes = fig.subplots(len(LEG_NAMES), 2, sharex=True, squeeze=False)
+    for leg, name in enumerate(LEG_NAMES):
+        for ax, y, label in ((axes[leg, 0], r[:, leg], "r (-)"), (axes[leg, 1], theta[:, leg], "θ (rad)")):
+            if stance is not None:
+                _shade(ax, t, stance[:, leg])
+            ax.plot(t, y, lw=1.0)
+            ax.set_ylabel(f"{name} {label}")
+    axes[0, 0].set_title("CPG amplitude")
+    axes[0, 1].set_title("CPG phase" + (" (shaded: stance)" if stance is not None else ""))
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    return _save(fig, path)
+
+
+def plot_cpg_commands(t, freq, amp, offset, path, shade=None) -> Figure:
+    """Per-leg CPG frequency, amplitude and offset commands (Supplementary Fig. 8 style).
+
+    Args:
+      t: (T,) time (s).
+      freq: (T, 4) oscillator frequency (Hz).
+      amp: (T, 4) amplitude command mu (dimensionless).
+      offset: (T, 4) foot x offset (m), or None to leave that row out.
+      path: output PNG path.
+      shade: optional (T,) or (T, 4) bool, shaded where the foot is over a gap.
+
+    Returns:
+      The figure (already written to ``path``).
+    """
+    t = _time_axis(t)
+    rows = [("frequency (Hz)", _per_leg("freq", freq, t.size)), ("amplitude μ (-)", _per_leg("amp", amp, t.size))]
+    if offset is not None:
+        rows.append(("offset x (m)", _per_leg("offset", offset, t.size)))
+    if shade is not None:
+        shade = np.asarray(shade, dtype=bool)
+        if shade.shape == (t.size,):
+            shade = np.repeat(shade[:, None], len(LEG_NAMES), axis=1)
+        shade = _per_leg("shade", shade, t.size, bool)
+    fig = Figure(figsize=(12, 2.4 * len(rows)), layout="constrained")
+    axes = fig.subplots(len(rows), len(LEG_NAMES), sharex=True, sharey="row", squeeze=False)
+    for row, (label, values) in enumerate(rows):
+        for leg, name in enumerate(LEG_NAMES):
+            ax = axes[row, leg]
+            if shade is not None:
+                _shade(ax, t, shade[:, leg])
+            ax.plot(t, values[:, leg], lw=1.0)
+            if row == 0:
+                ax.set_title(name + (" (shaded: over gap)" if shade is not None and leg == 0 else ""))
+            if leg == 0:
+                ax.set_ylabel(label)
+            if row == len(rows) - 1:
+                ax.set_xlabel("time (s)")
+    return _save(fig, path)
+
+
+def plot_orientation(t, roll, pitch, path) -> Figure:
+    """Body roll and pitch over time (Supplementary Fig. 7 style).
+
+    Args:
+      t: (T,) time (s).
+      roll: (T,) roll angle (rad); drawn in degrees.
+      pitch: (T,) pitch angle (rad); drawn in degrees.
+      path: output PNG path.
+
+    Returns:
+      The figure (already written to ``path``).
+    """
+    t = _time_axis(t)
+    roll, pitch = np.asarray(roll, dtype=float), np.asarray(pitch, dtype=float)
+    if roll.shape != t.shape or pitch.shape != t.shape:
+        raise ValueError(f"roll {roll.shape} and pitch {pitch.shape} must have the shape of t {t.shape}")
+    fig = Figure(figsize=(8, 3), layout="constrained")
+    ax = fig.add_subplot()
+    ax.plot(t, np.degrees(roll), label="roll")
+    ax.plot(t, np.degrees(pitch), label="pitch")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("angle (deg)")
+    ax.legend()
+    return _save(fig, path)
+
+
+def _speed_curves(ax, speeds: np.ndarray, by_gait: Mapping[str, object], name: str) -> None:
+    """Plot one curve per gait; a (S, K) array is drawn as mean ± std over its K trials."""
+    if not by_gait:
+        raise ValueError(f"{name} must map at least one gait name to an array")
+    for gait, values in by_gait.items():
+        values = np.asarray(values, dtype=float)
+        if values.ndim not in (1, 2) or values.shape[0] != speeds.size:
+            raise ValueError(f"{name}[{gait!r}] must have shape ({speeds.size},) or ({speeds.size}, K), got {values.shape}")
+        if values.ndim == 1:
+            ax.plot(speeds, values, "o-", label=gait)
+        else:
+            ax.errorbar(speeds, np.nanmean(values, 1), yerr=np.nanstd(values, 1), fmt="o-", capsize=3, label=gait)
+    ax.legend(title="gait")
+
+
+def _speeds(speeds) -> np.ndarray:
+    speeds = np.asarray(speeds, dtype=float)
+    if speeds.ndim != 1 or speeds.size == 0:
+        raise ValueError(f"speeds must be a non-empty 1-D array (m/s), got shape {speeds.shape}")
+    return speeds
+
+
+def plot_dcm_and_push(speeds, dcm_offset_by_gait, max_force_by_gait, path) -> Figure:
+    """Lateral DCM offset and largest survived lateral push vs speed (Supplementary Fig. 3).
+
+    The force axis is reversed, as in the study, so the two panels can be compared directly.
+
+    Args:
+      speeds: (S,) commanded speeds (m/s).
+      dcm_offset_by_gait: gait name -> (S,) or (S, K) mean lateral DCM offset (m).
+      max_force_by_gait: gait name -> (S,) or (S, K) largest survived lateral force (N).
+      path: output PNG path.
+
+    Returns:
+      The figure (already written to ``path``); axes[0] DCM offset, axes[1] force.
+    """
+    speeds = _speeds(speeds)
+    fig = Figure(figsize=(10, 4), layout="constrained")
+    ax_dcm, ax_force = fig.subplots(1, 2, sharex=True)
+    _speed_curves(ax_dcm, speeds, dcm_offset_by_gait, "dcm_offset_by_gait")
+    ax_dcm.set_ylabel("lateral DCM offset (m)")
+    _speed_curves(ax_force, speeds, max_force_by_gait, "max_force_by_gait")
+    ax_force.set_ylabel("max lateral push survived (N), reversed")
+    ax_force.invert_yaxis()
+    for ax in (ax_dcm, ax_force):
+        ax.set_xlabel("speed (m/s)")
+    return _save(fig, path)
+
+
+def plot_cot(speeds, cot_by_gait, path) -> Figure:
+    """Cost of transport vs speed per gait.
+
+    Args:
+      speeds: (S,) speeds (m/s).
+      cot_by_gait: gait name -> (S,) or (S, K) cost of transport (dimensionless).
+      path: output PNG path.
+
+    Returns:
+      The figure (already written to ``path``).
+    """
+    speeds = _speeds(speeds)
+    fig = Figure(figsize=(6, 4), layout="constrained")
+    ax = fig.add_subplot()
+    _speed_curves(ax, speeds, cot_by_gait, "cot_by_gait")
+    ax.set_xlabel("speed (m/s)")
+    ax.set_ylabel("cost of transport (-)")
+    return _save(fig, path)
+
+
+def plot_speed_tracking(commands, mean_speeds, fall_rates, path) -> Figure:
+    """Mean forward speed vs commanded speed (with the ideal line) and the fall rate.
+
+    Args:
+      commands: (S,) commanded speeds (m/s).
+      mean_speeds: (S,) measured mean forward speeds (m/s).
+      fall_rates: (S,) fraction of episodes that fell.
+      path: output PNG path.
+
+    Returns:
+      The figure (already written to ``path``).
+    """
+    commands, mean_speeds, fall_rates = (np.asarray(a, dtype=float) for a in (commands, mean_speeds, fall_rates))
+    fig = Figure(figsize=(9, 3.5), layout="constrained")
+    ax, ax_fall = fig.subplots(1, 2)
+    ax.plot(commands, commands, "k--", lw=1, label="command")
+    ax.plot(commands, mean_speeds, "o-", label="measured")
+    ax.set_xlabel("commanded speed (m/s)")
+    ax.set_ylabel("mean forward speed (m/s)")
+    ax.legend()
+    ax_fall.bar(commands, 100 * fall_rates, width=0.08)
+    ax_fall.set_xlabel("commanded speed (m/s)")
+    ax_fall.set_ylabel("falls (% of episodes)")
+    return _save(fig, path)

@@ -1,0 +1,1 @@
+"""Runnable study experiments: ``python -m experiments.<name> --help``."""

@@ -1,0 +1,71 @@
+"""Command-line pieces shared by the training and study scripts."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import logging
+import os
+import pathlib
+from typing import Any, Sequence
+
+from cpgrl_jax.training import presets
+
+
+def setup(cache_dir: str | None = None) -> None:
+    """Logging to stderr and JAX's persistent compilation cache (``$CPGRL_JAX_CACHE`` or ``~/.cache``)."""
+    import jax
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    for noisy in ("absl", "jax._src", "orbax", "etils"):
+        logging.getLogger(noisy).setLevel(logging.WARNING)
+    cache = cache_dir or os.environ.get("CPGRL_JAX_CACHE", str(pathlib.Path.home() / ".cache" / "cpgrl_jax"))
+    jax.config.update("jax_compilation_cache_dir", cache)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
+def add_training_args(parser: argparse.ArgumentParser, default_preset: str) -> None:
+    """Arguments common to train_flat and train_gap."""
+    parser.add_argument("--robot", default="go1", help="go1 or a1")
+    parser.add_argument("--preset", default=default_preset, choices=sorted(presets.PRESETS),
+                        help="PPO hyperparameters: Supplementary Table 2 (pybullet) or 3 (isaacgym)")
+    parser.add_argument("--num_envs", type=int, default=None, help="parallel environments (default: the preset's)")
+    parser.add_argument("--num_timesteps", type=float, default=None, help="training samples (default: the preset's)")
+    parser.add_argument("--num_evals", type=int, default=None, help="checkpoints/progress reports (default: preset's)")
+    parser.add_argument("--episode_length", type=int, default=1000, help="policy steps per episode (100 Hz)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default=None, help="run directory (default: runs/<task>_<robot>_...)")
+    parser.add_argument("--resume", action="store_true", help="continue from the latest checkpoint in --out")
+
+
+def ppo_config_from_args(args: argparse.Namespace) -> presets.PPOConfig:
+    """The preset with --num_envs/--num_timesteps/--num_evals/--seed applied (batches rescaled)."""
+    overrides: dict[str, Any] = {"seed": args.seed, "episode_length": args.episode_length}
+    if args.num_timesteps is not None:
+        overrides["num_timesteps"] = int(args.num_timesteps)
+    if args.num_evals is not None:
+        overrides["num_evals"] = args.num_evals
+    if args.num_envs is not None:
+        return presets.scale_to_num_envs(args.preset, args.num_envs, **overrides)
+    return presets.make_ppo_config(args.preset, **overrides)
+
+
+def write_rows(rows: Sequence[dict], out_dir: pathlib.Path, name: str, title: str) -> pathlib.Path:
+    """Writes rows as ``<name>.csv`` and a Markdown table ``<name>.md``; returns the .md path."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    keys = list(rows[0])
+    with open(out_dir / f"{name}.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(rows)
+    fmt = lambda v: f"{v:.3f}" if isinstance(v, float) else str(v)  # noqa: E731
+    lines = [f"## {title}", "", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    lines += ["| " + " | ".join(fmt(r[k]) for k in keys) + " |" for r in rows]
+    path = out_dir / f"{name}.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def write_json(obj: Any, path: pathlib.Path) -> None:
+    path.write_text(json.dumps(obj, indent=2, default=str) + "\n")

@@ -1,0 +1,94 @@
+"""Train a flat-terrain CPG-RL policy (blind, velocity command, reward r1), then evaluate it.
+
+Examples:
+  python -m experiments.train_flat --gait trot --speed 0.5 2.2 --num_envs 4096
+  python -m experiments.train_flat --gait walk --speed 0.3 1.0 --num_envs 4096
+  python -m experiments.train_flat --robot a1 --out runs/a1_trot --resume
+
+Writes into --out: checkpoints/, policy/, metrics.csv, and (unless --eval_episodes 0)
+eval.csv / eval.md (mean speed vs command, fall rate) and eval_speed.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import pathlib
+import sys
+
+from cpgrl_jax.cpg import COUPLINGS, CPGParams
+from cpgrl_jax.envs.flat import FlatEnv, FlatEnvConfig
+from experiments import common
+
+_LOG = logging.getLogger("train_flat")
+
+DEFAULT_SPEEDS = {"walk": (0.3, 1.0), "trot": (0.5, 2.2)}
+EVAL_SPEEDS = {"walk": (0.3, 0.6, 0.9), "trot": (0.5, 1.0, 1.5, 2.0)}
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    common.add_training_args(parser, default_preset="isaacgym")
+    parser.add_argument("--gait", default="trot", choices=COUPLINGS, help="CPG phase coupling")
+    parser.add_argument("--speed", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+                        help="commanded speed range, m/s (default: walk 0.3-1.0, trot and others 0.5-2.2)")
+    parser.add_argument("--eval_episodes", type=int, default=256, help="episodes per evaluation speed (0: skip)")
+    parser.add_argument("--eval_speeds", type=float, nargs="+", default=None, help="m/s")
+    parser.add_argument("--eval_seconds", type=float, default=10.0)
+    return parser.parse_args(argv)
+
+
+def env_config_from_args(args: argparse.Namespace) -> FlatEnvConfig:
+    speed = tuple(args.speed) if args.speed else DEFAULT_SPEEDS.get(args.gait, DEFAULT_SPEEDS["trot"])
+    return FlatEnvConfig(robot=args.robot, cpg=CPGParams(gait=args.gait), command_range=speed,
+                         episode_length=args.episode_length)
+
+
+def evaluate(env: FlatEnv, policy_path: pathlib.Path, speeds, episodes: int, seconds: float, out: pathlib.Path,
+             seed: int = 1) -> list[dict]:
+    """Evaluates a saved policy at fixed commanded speeds; writes eval.csv/md and a plot."""
+    import jax
+
+    from cpgrl_jax.analysis.evaluate import evaluate_speeds
+    from cpgrl_jax.training.policy import load_policy
+    from cpgrl_jax.viz import plots
+
+    policy, _ = load_policy(policy_path)
+    rows, _ = evaluate_speeds(env, lambda obs, key: (policy(obs, key), {}), tuple(speeds), episodes, seconds,
+                              jax.random.PRNGKey(seed))
+    common.write_rows(rows, out, "eval", f"{env.config.robot} {env.config.cpg.gait}: speed tracking and falls")
+    plots.plot_speed_tracking([r["command"] for r in rows], [r["mean_speed"] for r in rows],
+                              [r["fall_rate"] for r in rows], out / "eval_speed.png")
+    for r in rows:
+        _LOG.info("command %.2f m/s: mean speed %.3f m/s (%+.1f%%), falls %.1f%%", r["command"], r["mean_speed"],
+                  100 * r["speed_error"], 100 * r["fall_rate"])
+    return rows
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    common.setup()
+    try:
+        env_cfg = env_config_from_args(args)
+        ppo_cfg = common.ppo_config_from_args(args)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    out = pathlib.Path(args.out or f"runs/flat_{args.robot}_{args.gait}")
+    env = FlatEnv(env_cfg)
+    from cpgrl_jax.training.train import train
+
+    result = train(env, ppo_cfg, out, resume=args.resume, env_name="flat", env_config=dataclasses.asdict(env_cfg))
+    _LOG.info("trained %d samples in %.1f s (this call %.1f s); policy at %s", result.num_samples,
+              result.total_wall_time_s, result.wall_time_s, result.policy_path)
+    common.write_json({"num_samples": result.num_samples, "total_wall_time_s": result.total_wall_time_s,
+                       "final_metrics": dict(result.final_metrics)}, out / "train_summary.json")
+    if args.eval_episodes > 0:
+        speeds = args.eval_speeds or EVAL_SPEEDS.get(args.gait, EVAL_SPEEDS["trot"])
+        evaluate(env, result.policy_path, speeds, args.eval_episodes, args.eval_seconds, out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,175 @@
+"""Gait features and classification on synthetic footfall sequences."""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from cpgrl_jax.analysis import gait as G
+from cpgrl_jax.robots.spec import LEG_NAMES
+
+DT = 0.002  # s
+PERIOD = 250  # samples per stride (0.5 s, 2 Hz)
+
+# Touchdown phase of each leg in cycles, keyed by name so the test does not rely on the leg order.
+PATTERNS = {
+    "walk": ({"FL": 0.0, "FR": 0.5, "HL": 0.75, "HR": 0.25}, 0.75),
+    "trot": ({"FL": 0.0, "FR": 0.5, "HL": 0.5, "HR": 0.0}, 0.5),
+    "pace": ({"FL": 0.0, "FR": 0.5, "HL": 0.0, "HR": 0.5}, 0.5),
+    "bound": ({"FL": 0.0, "FR": 0.0, "HL": 0.5, "HR": 0.5}, 0.4),
+    "pronk": ({"FL": 0.0, "FR": 0.0, "HL": 0.0, "HR": 0.0}, 0.4),
+}
+
+
+def footfalls(phases, duty, n_strides=6, period=PERIOD, shift=0.12):
+    """(T, 4) contacts: leg i touches down at samples (k + phase_i + shift) * period."""
+    t = np.arange(n_strides * period)[:, None]
+    offsets = np.round((np.array([phases[n] for n in LEG_NAMES]) + shift) * period).astype(int)
+    return np.mod(t - offsets[None, :], period) < int(round(duty * period))
+
+
+def label(contacts, **kw):
+    return G.GAITS[int(G.classify_gait(jnp.asarray(contacts), DT, **kw))]
+
+
+@pytest.mark.parametrize("name", sorted(PATTERNS))
+def test_each_gait_gets_its_label(name):
+    phases, duty = PATTERNS[name]
+    assert label(footfalls(phases, duty)) == name
+
+
+@pytest.mark.parametrize("name", sorted(PATTERNS))
+def test_label_robust_to_jitter_within_tolerance(name):
+    phases, duty = PATTERNS[name]
+    rng = np.random.default_rng(sum(map(ord, name)))
+    jittered = {k: v + rng.uniform(-0.06, 0.06) for k, v in phases.items()}
+    assert label(footfalls(jittered, duty)) == name
+
+
+def test_phase_tolerance_matters():
+    phases = {"FL": 0.0, "FR": 0.5, "HL": 0.4, "HR": 0.1}  # a loose trot, 0.1 cycle off
+    assert label(footfalls(phases, 0.5)) == "trot"
+    assert label(footfalls(phases, 0.5), phase_tol=0.05) == "other"
+    with pytest.raises(ValueError, match="phase_tol"):
+        label(footfalls(phases, 0.5), phase_tol=0.3)
+
+
+def test_non_gaits_are_other():
+    walk_phases, _ = PATTERNS["walk"]
+    assert label(footfalls(walk_phases, 0.4)) == "other"  # walk sequence without a walk's duty factor
+    assert label(footfalls({"FL": 0.0, "FR": 0.3, "HL": 0.6, "HR": 0.8}, 0.5)) == "other"
+    rng = np.random.default_rng(0)
+    assert label(rng.random((1500, 4)) < 0.5) == "other"
+    blocky = np.repeat(rng.random((60, 4)) < 0.5, 25, axis=0)  # random footfalls of stride-like length
+    assert label(blocky) == "other"
+    trot_phases, _ = PATTERNS["trot"]
+    assert label(footfalls(trot_phases, 0.5, n_strides=1)) == "other"  # no complete stride
+    # FL-HR in phase and FL-FR half a cycle apart, but HL not with FR: no trot.
+    assert label(footfalls({"FL": 0.0, "FR": 0.5, "HL": 0.0, "HR": 0.0}, 0.5)) == "other"
+    assert label(footfalls({"FL": 0.0, "FR": 0.5, "HL": 0.25, "HR": 0.0}, 0.5)) == "other"
+    # Front pair in phase and FL-HL half a cycle apart, but the hind pair split: no bound.
+    assert label(footfalls({"FL": 0.0, "FR": 0.0, "HL": 0.5, "HR": 0.0}, 0.4)) == "other"
+
+
+def test_irregular_footfalls_are_other():
+    """HL alternating between two phases averages to a trot's 0.5 but is not a regular trot."""
+    def alternating(hl_a, hl_b, n_strides=6):
+        strides = [
+            footfalls({"FL": 0.0, "FR": 0.5, "HL": hl_a if k % 2 else hl_b, "HR": 0.0}, 0.25, 1, shift=0.0)
+            for k in range(n_strides)
+        ]
+        return np.concatenate(strides)
+
+    f = G.gait_features(jnp.asarray(alternating(0.3, 0.7)), DT)
+    np.testing.assert_allclose(f.phase[LEG_NAMES.index("HL")], 0.5, atol=0.01)
+    np.testing.assert_allclose(f.coherence[LEG_NAMES.index("HL")], np.cos(2 * np.pi * 0.2), atol=0.02)
+    assert label(alternating(0.3, 0.7)) == "other"
+    assert label(alternating(0.45, 0.55)) == "trot"
+    assert label(alternating(0.45, 0.55), min_coherence=0.99) == "other"
+
+
+def test_features_match_generator():
+    phases = {"FL": 0.0, "FR": 0.52, "HL": 0.76, "HR": 0.24}
+    contacts = footfalls(phases, 0.7)
+    f = G.gait_features(jnp.asarray(contacts), DT)
+    np.testing.assert_allclose(f.duty_factor, 0.7, atol=1e-6)
+    np.testing.assert_allclose(f.stride_period, PERIOD * DT, rtol=1e-6)
+    expected = np.array([phases[n] for n in LEG_NAMES])
+    np.testing.assert_allclose(f.phase, expected, atol=1.5 / PERIOD)
+    np.testing.assert_allclose(f.coherence, 1.0, atol=1e-5)
+    assert int(f.n_strides) == 5
+
+
+def test_phase_follows_changing_stride_frequency():
+    """The trot is still found when the stride period changes from 0.5 s to 0.3 s."""
+    phases, duty = PATTERNS["trot"]
+    contacts = np.concatenate([footfalls(phases, duty, 3, 250, 0.0), footfalls(phases, duty, 5, 150, 0.0)])
+    assert label(contacts) == "trot"
+    assert 150 * DT < float(G.stride_period(contacts, DT)) < 250 * DT
+
+
+def test_touchdowns_by_hand():
+    contacts = np.zeros((10, 4), bool)
+    contacts[2:5, 0] = True
+    contacts[7:, 0] = True
+    contacts[:3, 1] = True  # stance at the start is no touchdown
+    td = np.asarray(G.touchdown_mask(contacts))
+    assert td.shape == (10, 4)
+    assert np.flatnonzero(td[:, 0]).tolist() == [2, 7] and not td[:, 1:].any()
+    times = np.asarray(G.touchdown_times(contacts, 0.01))
+    np.testing.assert_allclose(times[[2, 7], 0], [0.02, 0.07], rtol=1e-6)
+    assert np.isnan(times[0, 0]) and np.isnan(times[:, 1]).all()
+    np.testing.assert_allclose(G.stride_period(contacts, 0.01), 0.05, rtol=1e-6)
+    assert np.isnan(G.stride_period(contacts[:6], 0.01))
+    np.testing.assert_allclose(G.duty_factor(contacts), [0.6, 0.3, 0.0, 0.0], rtol=1e-6)
+
+
+def test_all_feet_airborne_fraction():
+    np.testing.assert_allclose(G.all_feet_airborne_fraction(footfalls(*PATTERNS["pronk"])), 0.6, atol=1e-6)
+    np.testing.assert_allclose(G.all_feet_airborne_fraction(footfalls(*PATTERNS["trot"])), 0.0, atol=1e-6)
+    bound_phases, _ = PATTERNS["bound"]
+    # Front pair in stance for 0.4 cycle, hind pair from 0.5 to 0.9: flight 0.1 + 0.1 of a cycle.
+    np.testing.assert_allclose(G.all_feet_airborne_fraction(footfalls(bound_phases, 0.4)), 0.2, atol=1e-6)
+
+
+def test_jit_and_vmap_over_episodes():
+    names = sorted(PATTERNS)
+    batch = jnp.asarray(np.stack([footfalls(*PATTERNS[n]) for n in names]))
+    classify = jax.jit(jax.vmap(functools.partial(G.classify_gait, dt=DT)))
+    assert [G.GAITS[int(c)] for c in classify(batch)] == names
+    feats = jax.vmap(G.gait_features, in_axes=(0, None))(batch, DT)
+    assert feats.phase.shape == (len(names), 4)
+
+
+def test_windows_and_transitions_trot_to_pronk():
+    trot = footfalls(*PATTERNS["trot"], n_strides=6)  # 3 s
+    pronk = footfalls(*PATTERNS["pronk"], n_strides=6)  # 3 s
+    contacts = np.concatenate([trot, pronk])
+    classes, t_center = G.classify_windows(contacts, DT, window_s=1.5)
+    assert [G.GAITS[int(c)] for c in classes] == ["trot", "trot", "pronk", "pronk"]
+    np.testing.assert_allclose(t_center, (np.arange(4) * 750 + 374.5) * DT, rtol=1e-6)
+    idx = G.transitions(classes)
+    assert idx.tolist() == [2]
+    assert (G.GAITS[int(classes[idx[0] - 1])], G.GAITS[int(classes[idx[0]])]) == ("trot", "pronk")
+    assert np.asarray(G.transition_mask(classes)).tolist() == [False, False, True, False]
+    # Overlapping windows: the change is found inside [2.25 s, 3.75 s].
+    classes, t_center = G.classify_windows(contacts, DT, window_s=1.5, hop_s=0.25)
+    first, last = G.transitions(classes)[[0, -1]]
+    assert G.GAITS[int(classes[0])] == "trot" and G.GAITS[int(classes[-1])] == "pronk"
+    assert 2.25 <= t_center[first] and t_center[last] <= 3.75
+    assert G.transitions(np.array([1, 1, 1])).size == 0
+
+
+def test_bad_arguments_raise():
+    with pytest.raises(ValueError, match=r"\(T, 4\)"):
+        G.classify_gait(np.zeros((100, 3), bool), DT)
+    with pytest.raises(ValueError, match=r"\(T, 4\)"):
+        G.duty_factor(np.zeros(100, bool))
+    with pytest.raises(ValueError, match="dt"):
+        G.stride_period(np.zeros((100, 4), bool), 0.0)
+    with pytest.raises(ValueError, match="window_s"):
+        G.classify_windows(np.zeros((100, 4), bool), DT, window_s=1.0)
+    with pytest.raises(ValueError, match="1-D"):
+        G.transitions(np.zeros((3, 2), int))

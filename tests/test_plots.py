@@ -1,0 +1,91 @@
+"""Plots write non-empty PNG files and reject bad shapes."""
+
+import numpy as np
+import pytest
+
+from cpgrl_jax.viz import plots as P
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+T = 200
+
+
+def assert_png(path):
+    data = path.read_bytes()
+    assert data[:8] == PNG_MAGIC and len(data) > 2000
+
+
+@pytest.fixture
+def series():
+    t = np.arange(T) * 0.01
+    phase = 2 * np.pi * 2.0 * t[:, None] + np.array([0.0, np.pi, np.pi, 0.0])
+    return t, phase
+
+
+def test_gait_diagram(tmp_path, series):
+    _, phase = series
+    contacts = np.mod(phase, 2 * np.pi) < np.pi
+    fig = P.plot_gait_diagram(contacts, 0.01, tmp_path / "sub" / "gait.png", title="trot")
+    assert_png(tmp_path / "sub" / "gait.png")
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "time (s)"
+    assert [tick.get_text() for tick in ax.get_yticklabels()] == ["HR", "HL", "FR", "FL"]
+    with pytest.raises(ValueError, match="contacts"):
+        P.plot_gait_diagram(contacts[:, :3], 0.01, tmp_path / "bad.png")
+
+
+def test_cpg_states(tmp_path, series):
+    t, phase = series
+    r = 1.5 + 0.1 * np.sin(phase)
+    P.plot_cpg_states(t, r, phase, tmp_path / "states.png", stance=np.sin(phase) < 0)
+    assert_png(tmp_path / "states.png")
+    P.plot_cpg_states(t, r, phase, tmp_path / "states_plain.png")
+    assert_png(tmp_path / "states_plain.png")
+    with pytest.raises(ValueError, match="theta"):
+        P.plot_cpg_states(t, r, phase[:-1], tmp_path / "bad.png")
+
+
+def test_cpg_commands(tmp_path, series):
+    t, phase = series
+    freq, amp, off = 2 + np.cos(phase), 1.5 + 0.2 * np.sin(phase), 0.02 * np.sin(phase)
+    over_gap = (t > 0.5) & (t < 0.8)
+    fig = P.plot_cpg_commands(t, freq, amp, off, tmp_path / "cmd.png", shade=over_gap)
+    assert_png(tmp_path / "cmd.png")
+    assert len(fig.axes) == 12
+    fig = P.plot_cpg_commands(t, freq, amp, None, tmp_path / "cmd2.png", shade=np.sin(phase) > 0)
+    assert_png(tmp_path / "cmd2.png")
+    assert len(fig.axes) == 8 and fig.axes[0].get_ylabel() == "frequency (Hz)"
+    with pytest.raises(ValueError, match="shade"):
+        P.plot_cpg_commands(t, freq, amp, off, tmp_path / "bad.png", shade=over_gap[:-1])
+
+
+def test_orientation(tmp_path, series):
+    t, _ = series
+    fig = P.plot_orientation(t, 0.1 * np.sin(t), 0.05 * np.cos(t), tmp_path / "rp.png")
+    assert_png(tmp_path / "rp.png")
+    assert fig.axes[0].get_ylabel() == "angle (deg)"
+    np.testing.assert_allclose(fig.axes[0].lines[0].get_ydata(), np.degrees(0.1 * np.sin(t)))
+    with pytest.raises(ValueError, match="roll"):
+        P.plot_orientation(t, np.zeros(3), np.zeros(T), tmp_path / "bad.png")
+
+
+def test_dcm_and_push(tmp_path):
+    speeds = np.linspace(0.2, 1.6, 8)
+    dcm = {"walk": 0.02 + 0.01 * speeds, "trot": np.random.default_rng(0).random((8, 5)) * 0.02}
+    force = {"walk": 80 - 20 * speeds, "trot": 90 - 10 * speeds}
+    fig = P.plot_dcm_and_push(speeds, dcm, force, tmp_path / "push.png")
+    assert_png(tmp_path / "push.png")
+    ax_dcm, ax_force = fig.axes[:2]
+    assert ax_force.yaxis_inverted() and not ax_dcm.yaxis_inverted()
+    assert "(m)" in ax_dcm.get_ylabel() and "(N)" in ax_force.get_ylabel()
+    assert ax_dcm.get_xlabel() == "speed (m/s)"
+    with pytest.raises(ValueError, match="max_force_by_gait"):
+        P.plot_dcm_and_push(speeds, dcm, {"walk": np.zeros(3)}, tmp_path / "bad.png")
+
+
+def test_cot(tmp_path):
+    speeds = np.linspace(0.2, 1.6, 8)
+    fig = P.plot_cot(speeds, {"walk": 1.0 / speeds, "trot": 0.8 / speeds}, tmp_path / "cot.png")
+    assert_png(tmp_path / "cot.png")
+    assert fig.axes[0].get_ylabel() == "cost of transport (-)"
+    with pytest.raises(ValueError, match="cot_by_gait"):
+        P.plot_cot(speeds, {}, tmp_path / "bad.png")
