@@ -5,6 +5,7 @@ turns on the JAX persistent compilation cache, which makes reruns faster.
 """
 
 import csv
+import dataclasses
 import math
 import os
 import pathlib
@@ -29,51 +30,51 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 
 
 class PointMass(Env):
-  """1-D point mass that must reach a target drawn anew every episode.
+    """1-D point mass that must reach a target drawn anew every episode.
 
-  obs (4,): [x (m), v (m/s), target (m), target - x (m)]; action (2,) in
-  [-1, 1]: [force (m/s^2 / 2), damping]; falls (done) beyond |x| > 2.5 m.
-  """
+    obs (4,): [x (m), v (m/s), target (m), target - x (m)]; action (2,) in
+    [-1, 1]: [force (m/s^2 / 2), damping]; falls (done) beyond |x| > 2.5 m.
+    """
 
-  dt = 0.05  # s per step
+    dt = 0.05  # s per step
 
-  def reset(self, rng: jax.Array) -> State:
-    k_target, k_x = jax.random.split(rng)
-    target = jax.random.uniform(k_target, (), minval=-1.0, maxval=1.0)
-    x = jax.random.uniform(k_x, (), minval=-0.1, maxval=0.1)
-    v = jnp.zeros(())
-    zero = jnp.zeros(())
-    return State(pipeline_state=None, obs=self._obs(x, v, target),
-                 reward=zero, done=zero,
-                 metrics={'distance': jnp.abs(target - x)},
-                 info={'target': target, 'x': x, 'v': v})
+    def reset(self, rng: jax.Array) -> State:
+        k_target, k_x = jax.random.split(rng)
+        target = jax.random.uniform(k_target, (), minval=-1.0, maxval=1.0)
+        x = jax.random.uniform(k_x, (), minval=-0.1, maxval=0.1)
+        v = jnp.zeros(())
+        zero = jnp.zeros(())
+        return State(pipeline_state=None, obs=self._obs(x, v, target),
+                     reward=zero, done=zero,
+                     metrics={"distance": jnp.abs(target - x)},
+                     info={"target": target, "x": x, "v": v})
 
-  def step(self, state: State, action: jax.Array) -> State:
-    info = state.info
-    v = info['v'] + self.dt * (2.0 * action[0] - (1.0 + action[1]) * info['v'])
-    x = info['x'] + self.dt * v
-    distance = jnp.abs(info['target'] - x)
-    done = (jnp.abs(x) > 2.5).astype(jnp.float32)
-    return state.replace(
-        obs=self._obs(x, v, info['target']), reward=-distance, done=done,
-        metrics={**state.metrics, 'distance': distance},
-        info={**info, 'x': x, 'v': v})
+    def step(self, state: State, action: jax.Array) -> State:
+        info = state.info
+        v = info["v"] + self.dt * (2.0 * action[0] - (1.0 + action[1]) * info["v"])
+        x = info["x"] + self.dt * v
+        distance = jnp.abs(info["target"] - x)
+        done = (jnp.abs(x) > 2.5).astype(jnp.float32)
+        return state.replace(
+            obs=self._obs(x, v, info["target"]), reward=-distance, done=done,
+            metrics={**state.metrics, "distance": distance},
+            info={**info, "x": x, "v": v})
 
-  @staticmethod
-  def _obs(x, v, target):
-    return jnp.stack([x, v, target, target - x])
+    @staticmethod
+    def _obs(x, v, target):
+        return jnp.stack([x, v, target, target - x])
 
-  @property
-  def observation_size(self) -> int:
-    return 4
+    @property
+    def observation_size(self) -> int:
+        return 4
 
-  @property
-  def action_size(self) -> int:
-    return 2
+    @property
+    def action_size(self) -> int:
+        return 2
 
-  @property
-  def backend(self) -> str:
-    return 'jax'
+    @property
+    def backend(self) -> str:
+        return "jax"
 
 
 TINY = presets.PPOConfig(
@@ -81,266 +82,276 @@ TINY = presets.PPOConfig(
     batch_size=8, num_minibatches=2, num_updates_per_batch=2,
     learning_rate=3e-3, entropy_cost=1e-3, max_grad_norm=1.0,
     policy_hidden_layer_sizes=(16, 16), value_hidden_layer_sizes=(16, 16),
-    activation='tanh', num_evals=3, num_eval_envs=8, seed=1)
+    activation="tanh", num_evals=3, num_eval_envs=8, seed=1)
 """80 samples per update, 2 intervals of 4 updates (320 samples)."""
 
 
 def _rows(path):
-  with open(path, newline='') as f:
-    return list(csv.DictReader(f))
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
 
 
-@pytest.fixture(scope='module')
+@pytest.fixture(scope="module")
 def trained(tmp_path_factory):
-  run_dir = tmp_path_factory.mktemp('run')
-  result = train(PointMass(), TINY, run_dir, env_name='point_mass',
-                 env_config={'dt': PointMass.dt, 'bounds': (-2.5, 2.5)},
-                 progress=True, keep_checkpoints=5)
-  return result
+    run_dir = tmp_path_factory.mktemp("run")
+    result = train(PointMass(), TINY, run_dir, env_name="point_mass",
+                   env_config={"dt": PointMass.dt, "bounds": (-2.5, 2.5)},
+                   progress=True, keep_checkpoints=5)
+    return result
 
 
 # ---------------------------------------------------------------- presets
 
 
 def test_pybullet_preset_matches_table_2():
-  cfg = presets.make_ppo_config('pybullet')
-  assert cfg.samples_per_update == 4096 and cfg.minibatch_samples == 128
-  assert (cfg.num_updates_per_batch, cfg.learning_rate) == (10, 1e-4)
-  assert cfg.learning_rate_schedule is None
-  assert (cfg.clipping_epsilon, cfg.entropy_cost) == (0.2, 0.01)
-  assert (cfg.discounting, cfg.gae_lambda) == (0.99, 0.95)
-  assert cfg.policy_hidden_layer_sizes == (256, 256)
-  assert cfg.activation == 'tanh' and cfg.num_timesteps == 35_000_000
+    cfg = presets.make_ppo_config("pybullet")
+    assert cfg.samples_per_update == 4096 and cfg.minibatch_samples == 128
+    assert (cfg.num_updates_per_batch, cfg.learning_rate) == (10, 1e-4)
+    assert cfg.learning_rate_schedule is None
+    assert (cfg.clipping_epsilon, cfg.entropy_cost) == (0.2, 0.01)
+    assert (cfg.discounting, cfg.gae_lambda) == (0.99, 0.95)
+    assert cfg.policy_hidden_layer_sizes == (256, 256)
+    assert cfg.activation == "tanh" and cfg.num_timesteps == 35_000_000
 
 
 def test_isaacgym_preset_matches_table_3():
-  cfg = presets.make_ppo_config('isaacgym')
-  assert cfg.num_envs * cfg.unroll_length == cfg.samples_per_update == 98304
-  assert cfg.num_minibatches == 4 and cfg.minibatch_samples == 24576
-  assert cfg.num_updates_per_batch == 5
-  assert (cfg.learning_rate_schedule, cfg.desired_kl) == ('ADAPTIVE_KL', 0.01)
-  assert cfg.policy_hidden_layer_sizes == (512, 256, 128)
-  assert cfg.value_hidden_layer_sizes == (512, 256, 128)
-  assert cfg.activation == 'elu' and cfg.num_timesteps == 364_000_000
+    cfg = presets.make_ppo_config("isaacgym")
+    assert cfg.num_envs * cfg.unroll_length == cfg.samples_per_update == 98304
+    assert cfg.num_minibatches == 4 and cfg.minibatch_samples == 24576
+    assert cfg.num_updates_per_batch == 5
+    assert (cfg.learning_rate_schedule, cfg.desired_kl) == ("ADAPTIVE_KL", 0.01)
+    assert cfg.policy_hidden_layer_sizes == (512, 256, 128)
+    assert cfg.value_hidden_layer_sizes == (512, 256, 128)
+    assert cfg.activation == "elu" and cfg.num_timesteps == 364_000_000
 
 
 def test_to_brax_kwargs_are_ppo_train_arguments():
-  import inspect  # pylint: disable=import-outside-toplevel
-  from brax.training.agents.ppo import train as ppo_train  # pylint: disable=import-outside-toplevel
-  kwargs = presets.make_ppo_config('isaacgym').to_brax_kwargs()
-  assert set(kwargs) <= set(inspect.signature(ppo_train.train).parameters)
-  network = kwargs['network_factory'](7, 3)
-  params = network.policy_network.init(jax.random.PRNGKey(0))
-  widths = [p['kernel'].shape[1] for p in params['params'].values()
-            if 'kernel' in p]
-  assert widths == [512, 256, 128, 2 * 3]
+    import inspect  # pylint: disable=import-outside-toplevel
+    from brax.training.agents.ppo import train as ppo_train  # pylint: disable=import-outside-toplevel
+    kwargs = presets.make_ppo_config("isaacgym").to_brax_kwargs()
+    assert set(kwargs) <= set(inspect.signature(ppo_train.train).parameters)
+    network = kwargs["network_factory"](7, 3)
+    params = network.policy_network.init(jax.random.PRNGKey(0))
+    widths = [p["kernel"].shape[1] for p in params["params"].values()
+              if "kernel" in p]
+    assert widths == [512, 256, 128, 2 * 3]
 
 
 def test_bad_preset_and_fields_raise():
-  with pytest.raises(ValueError, match='isaacgym.*pybullet'):
-    presets.make_ppo_config('mujoco')
-  with pytest.raises(ValueError, match='unknown PPOConfig field'):
-    presets.make_ppo_config('pybullet', num_env=4)
-  with pytest.raises(ValueError, match='activation'):
-    presets.make_ppo_config('pybullet', activation='gelu')
-  with pytest.raises(ValueError, match='learning_rate_schedule'):
-    presets.make_ppo_config('pybullet', learning_rate_schedule='cosine')
+    with pytest.raises(ValueError, match="isaacgym.*pybullet"):
+        presets.make_ppo_config("mujoco")
+    with pytest.raises(ValueError, match="unknown PPOConfig field"):
+        presets.make_ppo_config("pybullet", num_env=4)
+    with pytest.raises(ValueError, match="activation"):
+        presets.make_ppo_config("pybullet", activation="gelu")
+    with pytest.raises(ValueError, match="learning_rate_schedule"):
+        presets.make_ppo_config("pybullet", learning_rate_schedule="cosine")
 
 
 def test_num_envs_scaling_keeps_divisibility():
-  cfg = presets.make_ppo_config('isaacgym', num_envs=2048)
-  assert cfg.samples_per_update == 98304
-  with pytest.raises(ValueError, match=r'multiple of 2048 \(e.g. batch_size=2048'):
-    presets.make_ppo_config('isaacgym', num_envs=8192)
-  cfg = presets.make_ppo_config('isaacgym', num_envs=8192, batch_size=2048)
-  assert cfg.samples_per_update == 2 * 98304
+    cfg = presets.make_ppo_config("isaacgym", num_envs=2048)
+    assert cfg.samples_per_update == 98304
+    with pytest.raises(ValueError, match=r"multiple of 2048 \(e.g. batch_size=2048"):
+        presets.make_ppo_config("isaacgym", num_envs=8192)
+    cfg = presets.make_ppo_config("isaacgym", num_envs=8192, batch_size=2048)
+    assert cfg.samples_per_update == 2 * 98304
+
+
+def test_scale_to_num_envs_keeps_one_unroll_per_env():
+    cfg = presets.scale_to_num_envs("isaacgym", 8192)
+    assert (cfg.batch_size, cfg.num_minibatches) == (2048, 4)
+    assert cfg.samples_per_update == 8192 * 24
+    assert presets.scale_to_num_envs("isaacgym", 4096) == presets.PRESETS["isaacgym"]
+    assert presets.scale_to_num_envs("pybullet", 128) == presets.PRESETS["pybullet"]
+    with pytest.raises(ValueError, match="multiple of num_minibatches"):
+        presets.scale_to_num_envs("isaacgym", 4098)
 
 
 # ---------------------------------------------------------------- wrapper
 
 
 def test_wrapper_redraws_episode_randomisation():
-  num_envs, length = 16, 5
-  env = wrap_for_training(PointMass(), episode_length=length, action_repeat=1)
-  reset, step = jax.jit(env.reset), jax.jit(env.step)
-  state = reset(jax.random.split(jax.random.PRNGKey(0), num_envs))
-  assert state.info[RESET_RNG_KEY].shape == (num_envs, 2)
-  zeros = jnp.zeros((num_envs, 2))
-  targets = [state.info['target']]
-  for _ in range(2):
-    for _ in range(length):
-      state = step(state, zeros)
-    np.testing.assert_array_equal(state.done, 1.0)
-    np.testing.assert_array_equal(state.info['truncation'], 1.0)
-    np.testing.assert_array_equal(state.info['episode_metrics']['length'],
-                                  length)
-    np.testing.assert_array_equal(state.obs[:, 2], state.info['target'])
-    assert np.all(np.abs(state.info['x']) <= 0.1)  # a fresh reset state
-    targets.append(state.info['target'])
-  assert np.all(targets[0] != targets[1]) and np.all(targets[1] != targets[2])
-  state = step(state, zeros)  # first step of the new episode
-  np.testing.assert_array_equal(state.done, 0.0)
-  np.testing.assert_array_equal(state.info['steps'], 1)
-  np.testing.assert_allclose(state.info['episode_metrics']['sum_reward'],
-                             state.reward)
+    num_envs, length = 16, 5
+    env = wrap_for_training(PointMass(), episode_length=length, action_repeat=1)
+    reset, step = jax.jit(env.reset), jax.jit(env.step)
+    state = reset(jax.random.split(jax.random.PRNGKey(0), num_envs))
+    assert state.info[RESET_RNG_KEY].shape == (num_envs, 2)
+    zeros = jnp.zeros((num_envs, 2))
+    targets = [state.info["target"]]
+    for _ in range(2):
+        for _ in range(length):
+            state = step(state, zeros)
+        np.testing.assert_array_equal(state.done, 1.0)
+        np.testing.assert_array_equal(state.info["truncation"], 1.0)
+        np.testing.assert_array_equal(state.info["episode_metrics"]["length"],
+                                      length)
+        np.testing.assert_array_equal(state.obs[:, 2], state.info["target"])
+        assert np.all(np.abs(state.info["x"]) <= 0.1)  # a fresh reset state
+        targets.append(state.info["target"])
+    assert np.all(targets[0] != targets[1]) and np.all(targets[1] != targets[2])
+    state = step(state, zeros)  # first step of the new episode
+    np.testing.assert_array_equal(state.done, 0.0)
+    np.testing.assert_array_equal(state.info["steps"], 1)
+    np.testing.assert_allclose(state.info["episode_metrics"]["sum_reward"],
+                               state.reward)
 
-  brax_env = brax_envs.training.wrap(PointMass(), episode_length=length)
-  brax_state = jax.jit(brax_env.reset)(
-      jax.random.split(jax.random.PRNGKey(0), num_envs))
-  for _ in range(length):
-    brax_state = jax.jit(brax_env.step)(brax_state, zeros)
-  np.testing.assert_array_equal(brax_state.obs[:, 2], targets[0])  # never redrawn
+    brax_env = brax_envs.training.wrap(PointMass(), episode_length=length)
+    brax_state = jax.jit(brax_env.reset)(
+        jax.random.split(jax.random.PRNGKey(0), num_envs))
+    for _ in range(length):
+        brax_state = jax.jit(brax_env.step)(brax_state, zeros)
+    np.testing.assert_array_equal(brax_state.obs[:, 2], targets[0])  # never redrawn
 
 
 def test_wrapper_resets_only_done_envs():
-  env = wrap_for_training(PointMass(), episode_length=100)
-  state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(1), 4))
-  push = jnp.array([[1.0, -1.0], [0.0, 0.0], [1.0, -1.0], [0.0, 0.0]])
-  step = jax.jit(env.step)
-  target0 = state.info['target']
-  for _ in range(60):  # envs 0 and 2 run off the track and fall
-    state = step(state, push)
-    if state.done[0]:
-      break
-  np.testing.assert_array_equal(state.done, [1.0, 0.0, 1.0, 0.0])
-  changed = np.asarray(state.info['target'] != target0)
-  np.testing.assert_array_equal(changed, [True, False, True, False])
-  assert np.all(np.asarray(state.info['episode_metrics']['length'])[[0, 2]] < 100)
+    env = wrap_for_training(PointMass(), episode_length=100)
+    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(1), 4))
+    push = jnp.array([[1.0, -1.0], [0.0, 0.0], [1.0, -1.0], [0.0, 0.0]])
+    step = jax.jit(env.step)
+    target0 = state.info["target"]
+    for _ in range(60):  # envs 0 and 2 run off the track and fall
+        state = step(state, push)
+        if state.done[0]:
+            break
+    np.testing.assert_array_equal(state.done, [1.0, 0.0, 1.0, 0.0])
+    changed = np.asarray(state.info["target"] != target0)
+    np.testing.assert_array_equal(changed, [True, False, True, False])
+    assert np.all(np.asarray(state.info["episode_metrics"]["length"])[[0, 2]] < 100)
 
 
 # ---------------------------------------------------------------- compat
 
 
-@pytest.mark.parametrize('num_devices', [1, 2])
+@pytest.mark.parametrize("num_devices", [1, 2])
 def test_compat_device_put_replicated(num_devices):
-  script = textwrap.dedent("""
-      import jax, jax.numpy as jnp
-      from cpgrl_jax.training import compat
-      assert compat.install()
-      compat.check_brax_pmap()
-      devices = jax.local_devices()
-      compiles = []
-      jax.monitoring.register_event_duration_secs_listener(
-          lambda name, *a, **k: compiles.append(name)
-          if name == '/jax/core/compile/backend_compile_duration' else None)
-      f = jax.pmap(lambda s: jax.tree.map(lambda v: v + 1, s), axis_name='i',
-                   donate_argnums=(0,))
-      x = jax.device_put_replicated({'w': jnp.ones((4, 3)), 's': 2.0}, devices)
-      assert x['w'].shape == (len(devices), 4, 3)
-      assert [s.device for s in x['w'].addressable_shards] == devices
-      y = f(x)
-      assert y['w'].sharding == x['w'].sharding, (y['w'].sharding, x['w'].sharding)
-      n = len(compiles)
-      z = f(y)
-      assert len(compiles) == n, 'pmapped step compiled twice'
-      assert float(z['s'][-1]) == 4.0
-      if len(devices) > 1:  # brax PPO itself, pmapped over the devices
-        import sys, tempfile
-        sys.path.insert(0, 'tests')
-        from test_training import PointMass, TINY
-        from cpgrl_jax.training import train
-        with tempfile.TemporaryDirectory() as run_dir:
-          result = train(PointMass(), TINY, run_dir, progress=False)
-        assert result.num_samples == TINY.num_timesteps
-      print('devices', len(devices))
-      """)
-  env = dict(os.environ,
-             XLA_FLAGS=f'--xla_force_host_platform_device_count={num_devices}',
-             JAX_PLATFORMS='cpu',
-             PYTHONPATH=os.pathsep.join(
-                 [str(REPO)] + os.environ.get('PYTHONPATH', '').split(os.pathsep)))
-  out = subprocess.run([sys.executable, '-c', script], env=env, cwd=REPO,
-                       capture_output=True, text=True, timeout=120, check=False)
-  assert out.returncode == 0, out.stderr[-3000:]
-  assert f'devices {num_devices}' in out.stdout
+    script = textwrap.dedent("""
+        import jax, jax.numpy as jnp
+        from cpgrl_jax.training import compat
+        assert compat.install()
+        compat.check_brax_pmap()
+        devices = jax.local_devices()
+        compiles = []
+        jax.monitoring.register_event_duration_secs_listener(
+            lambda name, *a, **k: compiles.append(name)
+            if name == '/jax/core/compile/backend_compile_duration' else None)
+        f = jax.pmap(lambda s: jax.tree.map(lambda v: v + 1, s), axis_name='i',
+                     donate_argnums=(0,))
+        x = jax.device_put_replicated({'w': jnp.ones((4, 3)), 's': 2.0}, devices)
+        assert x['w'].shape == (len(devices), 4, 3)
+        assert [s.device for s in x['w'].addressable_shards] == devices
+        y = f(x)
+        assert y['w'].sharding == x['w'].sharding, (y['w'].sharding, x['w'].sharding)
+        n = len(compiles)
+        z = f(y)
+        assert len(compiles) == n, 'pmapped step compiled twice'
+        assert float(z['s'][-1]) == 4.0
+        if len(devices) > 1:  # brax PPO itself, pmapped over the devices
+            import sys, tempfile
+            sys.path.insert(0, 'tests')
+            from test_training import PointMass, TINY
+            from cpgrl_jax.training import train
+            with tempfile.TemporaryDirectory() as run_dir:
+                result = train(PointMass(), TINY, run_dir, progress=False)
+            assert result.num_samples == TINY.num_timesteps
+        print('devices', len(devices))
+        """)
+    env = dict(os.environ,
+               XLA_FLAGS=f"--xla_force_host_platform_device_count={num_devices}",
+               JAX_PLATFORMS="cpu",
+               PYTHONPATH=os.pathsep.join(
+                   [str(REPO)] + os.environ.get("PYTHONPATH", "").split(os.pathsep)))
+    out = subprocess.run([sys.executable, "-c", script], env=env, cwd=REPO,
+                         capture_output=True, text=True, timeout=120, check=False)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert f"devices {num_devices}" in out.stdout
 
 
 # ---------------------------------------------------------------- training
 
 
 def test_training_gives_finite_metrics_and_csv(trained):
-  assert trained.num_samples == 640 and trained.start_step == 0
-  reward = trained.final_metrics['eval/episode_reward']
-  assert math.isfinite(reward)
-  assert math.isfinite(trained.final_metrics['eval/episode_distance'])
-  assert math.isfinite(trained.final_metrics['training/total_loss'])
-  rows = _rows(trained.metrics_path)
-  assert [int(r['step']) for r in rows] == [0, 320, 640]
-  assert float(rows[-1]['steps_per_s']) > 0 and rows[0]['steps_per_s'] == 'nan'
-  assert 'training/sps' not in rows[-1]
-  assert [p.name for p in trained.checkpoint_paths] == ['320', '640']
+    assert trained.num_samples == 640 and trained.start_step == 0
+    reward = trained.final_metrics["eval/episode_reward"]
+    assert math.isfinite(reward)
+    assert math.isfinite(trained.final_metrics["eval/episode_distance"])
+    assert math.isfinite(trained.final_metrics["training/total_loss"])
+    rows = _rows(trained.metrics_path)
+    assert [int(r["step"]) for r in rows] == [0, 320, 640]
+    assert float(rows[-1]["steps_per_s"]) > 0 and rows[0]["steps_per_s"] == "nan"
+    assert "training/sps" not in rows[-1]
+    assert [p.name for p in trained.checkpoint_paths] == ["320", "640"]
 
 
 def test_checkpoint_reloads_same_policy(trained):
-  obs = jax.random.normal(jax.random.PRNGKey(3), (5, 4))
-  key = jax.random.PRNGKey(4)
-  for deterministic in (True, False):
-    expected, _ = trained.make_policy(trained.params, deterministic)(obs, key)
-    for path in (trained.policy_path, trained.checkpoint_paths[-1]):
-      inference_fn, meta = load_policy(path, deterministic=deterministic)
-      np.testing.assert_allclose(inference_fn(obs, key), expected, atol=1e-6)
-  assert meta.step == 640 and meta.env_name == 'point_mass'
-  assert meta.observation_size == (4,) and meta.action_size == 2
-  assert meta.env_config == {'dt': PointMass.dt, 'bounds': [-2.5, 2.5]}
-  assert presets.PPOConfig.from_dict(meta.ppo_config) == TINY
+    obs = jax.random.normal(jax.random.PRNGKey(3), (5, 4))
+    key = jax.random.PRNGKey(4)
+    for deterministic in (True, False):
+        expected, _ = trained.make_policy(trained.params, deterministic)(obs, key)
+        for path in (trained.policy_path, trained.checkpoint_paths[-1]):
+            inference_fn, meta = load_policy(path, deterministic=deterministic)
+            np.testing.assert_allclose(inference_fn(obs, key), expected, atol=1e-6)
+    assert meta.step == 640 and meta.env_name == "point_mass"
+    assert meta.observation_size == (4,) and meta.action_size == 2
+    assert meta.env_config == {"dt": PointMass.dt, "bounds": [-2.5, 2.5]}
+    assert presets.PPOConfig.from_dict(meta.ppo_config) == TINY
 
 
 def test_killed_run_resumes_from_last_checkpoint(trained, tmp_path):
-  run_dir = tmp_path / 'run'
-  shutil.copytree(trained.run_dir, run_dir)
-  # Simulate a kill after the first interval: its later outputs never existed.
-  shutil.rmtree(run_dir / 'checkpoints' / '640')
-  shutil.rmtree(run_dir / 'policy')
-  assert ckpt.latest_checkpoint(run_dir).name == '320'
-  cfg = presets.PPOConfig(**{**TINY.to_dict(), 'num_timesteps': 1280})
-  result = train(PointMass(), cfg, run_dir, resume=True, progress=False,
-                 env_name='point_mass')
-  assert result.resumed_from.name == '320' and result.start_step == 320
-  assert result.num_samples == 1280
-  steps = [int(r['step']) for r in _rows(result.metrics_path)]
-  assert steps == [0, 320, 800, 1280]  # 960 left: 2 intervals of 480
-  assert [p.name for p in result.checkpoint_paths] == ['320', '800', '1280']
-  assert ckpt.load_checkpoint(result.policy_path)[1].step == 1280
-  again = train(PointMass(), cfg, run_dir, resume=True, progress=False)
-  assert again.num_samples == 1280 and again.start_step == 1280  # done: no-op
+    run_dir = tmp_path / "run"
+    shutil.copytree(trained.run_dir, run_dir)
+    # Simulate a kill after the first interval: its later outputs never existed.
+    shutil.rmtree(run_dir / "checkpoints" / "640")
+    shutil.rmtree(run_dir / "policy")
+    assert ckpt.latest_checkpoint(run_dir).name == "320"
+    cfg = presets.PPOConfig(**{**TINY.to_dict(), "num_timesteps": 1280})
+    result = train(PointMass(), cfg, run_dir, resume=True, progress=False,
+                   env_name="point_mass")
+    assert result.resumed_from.name == "320" and result.start_step == 320
+    assert result.num_samples == 1280
+    steps = [int(r["step"]) for r in _rows(result.metrics_path)]
+    assert steps == [0, 320, 800, 1280]  # 960 left: 2 intervals of 480
+    assert [p.name for p in result.checkpoint_paths] == ["320", "800", "1280"]
+    assert ckpt.load_checkpoint(result.policy_path)[1].step == 1280
+    again = train(PointMass(), cfg, run_dir, resume=True, progress=False)
+    assert again.num_samples == 1280 and again.start_step == 1280  # done: no-op
 
 
 def test_fresh_run_refuses_used_run_dir(trained):
-  with pytest.raises(ValueError, match='resume=True'):
-    train(PointMass(), TINY, trained.run_dir, progress=False)
+    with pytest.raises(ValueError, match="resume=True"):
+        train(PointMass(), TINY, trained.run_dir, progress=False)
 
 
 # ---------------------------------------------------------------- checkpoints
 
 
 def test_save_step_keeps_last_k(trained, tmp_path):
-  _, meta = ckpt.load_checkpoint(trained.policy_path)
-  for step in (10, 20, 30, 40):
-    ckpt.save_step(tmp_path, trained.params,
-                   ckpt.CheckpointMetadata(**{**meta.__dict__, 'step': step}),
-                   keep=2)
-  assert [p.name for p in ckpt.list_checkpoints(tmp_path)] == ['30', '40']
-  assert ckpt.latest_checkpoint(tmp_path).name == '40'
-  assert sorted(p.name for p in (tmp_path / 'checkpoints').iterdir()) == [
-      '30', '40']  # no staging leftovers
+    _, meta = ckpt.load_checkpoint(trained.policy_path)
+    for step in (10, 20, 30, 40):
+        ckpt.save_step(tmp_path, trained.params,
+                       dataclasses.replace(meta, step=step),
+                       keep=2)
+    assert [p.name for p in ckpt.list_checkpoints(tmp_path)] == ["30", "40"]
+    assert ckpt.latest_checkpoint(tmp_path).name == "40"
+    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == [
+        "30", "40"]  # no staging leftovers
 
 
 def test_missing_checkpoint_raises(tmp_path):
-  with pytest.raises(FileNotFoundError, match=str(tmp_path / 'nope')):
-    ckpt.load_checkpoint(tmp_path / 'nope')
-  assert ckpt.latest_checkpoint(tmp_path) is None
+    with pytest.raises(FileNotFoundError, match=str(tmp_path / "nope")):
+        ckpt.load_checkpoint(tmp_path / "nope")
+    assert ckpt.latest_checkpoint(tmp_path) is None
 
 
 def test_corrupt_checkpoint_raises(trained, tmp_path):
-  bad_meta = tmp_path / 'bad_meta'
-  shutil.copytree(trained.policy_path, bad_meta)
-  (bad_meta / ckpt.METADATA_FILE).write_text('{"step": 3')
-  with pytest.raises(ValueError, match='bad_meta'):
-    ckpt.load_checkpoint(bad_meta)
-  bad_params = tmp_path / 'bad_params'
-  shutil.copytree(trained.policy_path, bad_params)
-  for path in bad_params.iterdir():
-    if path.name not in (ckpt.METADATA_FILE, ckpt.NETWORK_CONFIG_FILE):
-      shutil.rmtree(path) if path.is_dir() else path.unlink()
-  with pytest.raises(ValueError, match='bad_params.*could not be restored'):
-    load_policy(bad_params)
+    bad_meta = tmp_path / "bad_meta"
+    shutil.copytree(trained.policy_path, bad_meta)
+    (bad_meta / ckpt.METADATA_FILE).write_text('{"step": 3')
+    with pytest.raises(ValueError, match="bad_meta"):
+        ckpt.load_checkpoint(bad_meta)
+    bad_params = tmp_path / "bad_params"
+    shutil.copytree(trained.policy_path, bad_params)
+    for path in bad_params.iterdir():
+        if path.name not in (ckpt.METADATA_FILE, ckpt.NETWORK_CONFIG_FILE):
+            shutil.rmtree(path) if path.is_dir() else path.unlink()
+    with pytest.raises(ValueError, match="bad_params.*could not be restored"):
+        load_policy(bad_params)

@@ -16,7 +16,7 @@ from cpgrl_jax.training.presets import PRESETS, PPOConfig, make_ppo_config
 from cpgrl_jax.training.train import (TrainResult, train, wrap_for_training)
 
 __all__ = [
-    'CheckpointMetadata', 'PPOConfig', 'PRESETS', 'TrainResult',
-    'latest_checkpoint', 'list_checkpoints', 'load_checkpoint', 'load_policy',
-    'make_ppo_config', 'train', 'wrap_for_training',
+    "CheckpointMetadata", "PPOConfig", "PRESETS", "TrainResult",
+    "latest_checkpoint", "list_checkpoints", "load_checkpoint", "load_policy",
+    "make_ppo_config", "train", "wrap_for_training",
 ]

@@ -33,10 +33,10 @@ from brax.training import checkpoint as brax_checkpoint
 
 from cpgrl_jax.training import presets
 
-METADATA_FILE = 'metadata.json'
-NETWORK_CONFIG_FILE = 'ppo_network_config.json'
-CHECKPOINTS_DIR = 'checkpoints'
-_STAGING_PREFIX = '.staging-'
+METADATA_FILE = "metadata.json"
+NETWORK_CONFIG_FILE = "ppo_network_config.json"
+CHECKPOINTS_DIR = "checkpoints"
+_STAGING_PREFIX = ".staging-"
 FORMAT_VERSION = 1
 
 _LOG = logging.getLogger(__name__)
@@ -47,205 +47,205 @@ Params = tuple[Any, Any, Any]
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class CheckpointMetadata:
-  """What a checkpoint needs besides its parameters.
+    """What a checkpoint needs besides its parameters.
 
-  Attributes:
-    step: training samples (environment steps over all envs) so far.
-    wall_time_s: training wall time accumulated up to `step`, s (over resumed
-      segments; time after a segment's last checkpoint is not counted).
-    observation_size: observation shape brax built the networks for: `(n,)`,
-      or a dict name -> shape for dict observations.
-    action_size: action dimension.
-    ppo_config: `PPOConfig.to_dict()` of the run.
-    env_name: registry name of the training environment ('' if unknown).
-    env_config: environment config as a JSON-ready dict.
-    format_version: layout version of this checkpoint format.
-  """
+    Attributes:
+      step: training samples (environment steps over all envs) so far.
+      wall_time_s: training wall time accumulated up to `step`, s (over resumed
+        segments; time after a segment's last checkpoint is not counted).
+      observation_size: observation shape brax built the networks for: `(n,)`,
+        or a dict name -> shape for dict observations.
+      action_size: action dimension.
+      ppo_config: `PPOConfig.to_dict()` of the run.
+      env_name: registry name of the training environment ('' if unknown).
+      env_config: environment config as a JSON-ready dict.
+      format_version: layout version of this checkpoint format.
+    """
 
-  step: int
-  wall_time_s: float
-  observation_size: Any
-  action_size: int
-  ppo_config: Mapping[str, Any]
-  env_name: str = ''
-  env_config: Mapping[str, Any] = dataclasses.field(default_factory=dict)
-  format_version: int = FORMAT_VERSION
+    step: int
+    wall_time_s: float
+    observation_size: Any
+    action_size: int
+    ppo_config: Mapping[str, Any]
+    env_name: str = ""
+    env_config: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    format_version: int = FORMAT_VERSION
 
-  def to_json(self) -> str:
-    """JSON text of the metadata; raises ValueError for non-JSON values."""
-    return json.dumps(to_jsonable(dataclasses.asdict(self)), indent=2,
-                      sort_keys=True)
+    def to_json(self) -> str:
+        """JSON text of the metadata; raises ValueError for non-JSON values."""
+        return json.dumps(to_jsonable(dataclasses.asdict(self)), indent=2,
+                          sort_keys=True)
 
-  @classmethod
-  def from_json(cls, text: str) -> CheckpointMetadata:
-    """Inverse of `to_json` (shapes come back as tuples)."""
-    data = json.loads(text)
-    data['observation_size'] = _shape_from_json(data['observation_size'])
-    return cls(**data)
+    @classmethod
+    def from_json(cls, text: str) -> CheckpointMetadata:
+        """Inverse of `to_json` (shapes come back as tuples)."""
+        data = json.loads(text)
+        data["observation_size"] = _shape_from_json(data["observation_size"])
+        return cls(**data)
 
 
-def to_jsonable(value: Any, where: str = 'value') -> Any:
-  """Converts dataclasses, tuples, numpy/jax scalars and arrays to JSON types.
+def to_jsonable(value: Any, where: str = "value") -> Any:
+    """Converts dataclasses, tuples, numpy/jax scalars and arrays to JSON types.
 
-  Args:
-    value: a nest of dataclasses, mappings, sequences and scalars.
-    where: name used in error messages.
+    Args:
+      value: a nest of dataclasses, mappings, sequences and scalars.
+      where: name used in error messages.
 
-  Returns:
-    The same nest made of dict, list, str, int, float, bool and None.
+    Returns:
+      The same nest made of dict, list, str, int, float, bool and None.
 
-  Raises:
-    ValueError: for a value with no JSON form (naming where it sits).
-  """
-  if dataclasses.is_dataclass(value) and not isinstance(value, type):
-    value = dataclasses.asdict(value)
-  if isinstance(value, Mapping):
-    return {str(k): to_jsonable(v, f'{where}.{k}') for k, v in value.items()}
-  if isinstance(value, (list, tuple)):
-    return [to_jsonable(v, f'{where}[{i}]') for i, v in enumerate(value)]
-  if isinstance(value, enum.Enum):
-    return to_jsonable(value.value, where)
-  if isinstance(value, (str, bool, int, float)) or value is None:
-    return value
-  if isinstance(value, pathlib.PurePath):
-    return str(value)
-  if hasattr(value, 'shape') and hasattr(value, 'dtype'):
-    return np.asarray(value).tolist()
-  raise ValueError(f'{where} = {value!r} ({type(value).__name__}) cannot be '
-                   'stored as JSON metadata; use numbers, strings, sequences, '
-                   'dicts or dataclasses of those.')
+    Raises:
+      ValueError: for a value with no JSON form (naming where it sits).
+    """
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        value = dataclasses.asdict(value)
+    if isinstance(value, Mapping):
+        return {str(k): to_jsonable(v, f"{where}.{k}") for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_jsonable(v, f"{where}[{i}]") for i, v in enumerate(value)]
+    if isinstance(value, enum.Enum):
+        return to_jsonable(value.value, where)
+    if isinstance(value, (str, bool, int, float)) or value is None:
+        return value
+    if isinstance(value, pathlib.PurePath):
+        return str(value)
+    if hasattr(value, "shape") and hasattr(value, "dtype"):
+        return np.asarray(value).tolist()
+    raise ValueError(f"{where} = {value!r} ({type(value).__name__}) cannot be "
+                     "stored as JSON metadata; use numbers, strings, sequences, "
+                     "dicts or dataclasses of those.")
 
 
 def _shape_from_json(size: Any) -> Any:
-  if isinstance(size, Mapping):
-    return {k: _shape_from_json(v) for k, v in size.items()}
-  if isinstance(size, list):
-    return tuple(size)
-  return size
+    if isinstance(size, Mapping):
+        return {k: _shape_from_json(v) for k, v in size.items()}
+    if isinstance(size, list):
+        return tuple(size)
+    return size
 
 
 def brax_network_config(metadata: CheckpointMetadata) -> Any:
-  """brax's network config (ConfigDict) of the networks `metadata` describes."""
-  cfg = presets.PPOConfig.from_dict(metadata.ppo_config)
-  return brax_checkpoint.network_config(
-      observation_size=metadata.observation_size,
-      action_size=metadata.action_size,
-      normalize_observations=cfg.normalize_observations,
-      network_factory=cfg.network_factory())
+    """brax's network config (ConfigDict) of the networks `metadata` describes."""
+    cfg = presets.PPOConfig.from_dict(metadata.ppo_config)
+    return brax_checkpoint.network_config(
+        observation_size=metadata.observation_size,
+        action_size=metadata.action_size,
+        normalize_observations=cfg.normalize_observations,
+        network_factory=cfg.network_factory())
 
 
 def save_checkpoint(path: str | os.PathLike, params: Params,
                     metadata: CheckpointMetadata) -> pathlib.Path:
-  """Writes one checkpoint directory at `path` (replacing one already there).
+    """Writes one checkpoint directory at `path` (replacing one already there).
 
-  Args:
-    path: the checkpoint directory to create.
-    params: (normalizer_params, policy_params, value_params).
-    metadata: the run metadata.
+    Args:
+      path: the checkpoint directory to create.
+      params: (normalizer_params, policy_params, value_params).
+      metadata: the run metadata.
 
-  Returns:
-    `path` as a Path.
-  """
-  path = pathlib.Path(path)
-  text = metadata.to_json()
-  network_config = brax_network_config(metadata)
-  staging = path.parent / f'{_STAGING_PREFIX}{path.name}-{os.getpid()}'
-  shutil.rmtree(staging, ignore_errors=True)
-  brax_checkpoint.save(staging, metadata.step, params, network_config,
-                       NETWORK_CONFIG_FILE)
-  written = staging / f'{metadata.step:012d}'
-  (written / METADATA_FILE).write_text(text)
-  old = path.parent / f'{_STAGING_PREFIX}{path.name}-old-{os.getpid()}'
-  if path.exists():
-    path.rename(old)
-  written.rename(path)
-  shutil.rmtree(old, ignore_errors=True)
-  shutil.rmtree(staging, ignore_errors=True)
-  return path
+    Returns:
+      `path` as a Path.
+    """
+    path = pathlib.Path(path)
+    text = metadata.to_json()
+    network_config = brax_network_config(metadata)
+    staging = path.parent / f"{_STAGING_PREFIX}{path.name}-{os.getpid()}"
+    shutil.rmtree(staging, ignore_errors=True)
+    brax_checkpoint.save(staging, metadata.step, params, network_config,
+                         NETWORK_CONFIG_FILE)
+    written = staging / f"{metadata.step:012d}"
+    (written / METADATA_FILE).write_text(text)
+    old = path.parent / f"{_STAGING_PREFIX}{path.name}-old-{os.getpid()}"
+    if path.exists():
+        path.rename(old)
+    written.rename(path)
+    shutil.rmtree(old, ignore_errors=True)
+    shutil.rmtree(staging, ignore_errors=True)
+    return path
 
 
 def save_step(run_dir: str | os.PathLike, params: Params,
               metadata: CheckpointMetadata, keep: int = 3) -> pathlib.Path:
-  """Saves `<run_dir>/checkpoints/<metadata.step>/` and keeps the last `keep`.
+    """Saves `<run_dir>/checkpoints/<metadata.step>/` and keeps the last `keep`.
 
-  Args:
-    run_dir: the run directory.
-    params: (normalizer_params, policy_params, value_params).
-    metadata: the run metadata (its `step` names the directory).
-    keep: number of most recent checkpoints to keep (>= 1).
+    Args:
+      run_dir: the run directory.
+      params: (normalizer_params, policy_params, value_params).
+      metadata: the run metadata (its `step` names the directory).
+      keep: number of most recent checkpoints to keep (>= 1).
 
-  Returns:
-    The new checkpoint directory.
-  """
-  if keep < 1:
-    raise ValueError(f'keep must be >= 1 checkpoint, got {keep}')
-  root = pathlib.Path(run_dir) / CHECKPOINTS_DIR
-  root.mkdir(parents=True, exist_ok=True)
-  for stale in root.glob(f'{_STAGING_PREFIX}*'):
-    shutil.rmtree(stale, ignore_errors=True)
-  path = save_checkpoint(root / str(metadata.step), params, metadata)
-  for old in list_checkpoints(run_dir)[:-keep]:
-    shutil.rmtree(old, ignore_errors=True)
-  _LOG.info('saved checkpoint %s', path)
-  return path
+    Returns:
+      The new checkpoint directory.
+    """
+    if keep < 1:
+        raise ValueError(f"keep must be >= 1 checkpoint, got {keep}")
+    root = pathlib.Path(run_dir) / CHECKPOINTS_DIR
+    root.mkdir(parents=True, exist_ok=True)
+    for stale in root.glob(f"{_STAGING_PREFIX}*"):
+        shutil.rmtree(stale, ignore_errors=True)
+    path = save_checkpoint(root / str(metadata.step), params, metadata)
+    for old in list_checkpoints(run_dir)[:-keep]:
+        shutil.rmtree(old, ignore_errors=True)
+    _LOG.info("saved checkpoint %s", path)
+    return path
 
 
 def list_checkpoints(run_dir: str | os.PathLike) -> tuple[pathlib.Path, ...]:
-  """Complete checkpoints of a run, oldest (smallest step) first."""
-  root = pathlib.Path(run_dir) / CHECKPOINTS_DIR
-  if not root.is_dir():
-    return ()
-  found = [p for p in root.iterdir()
-           if p.name.isdigit() and (p / METADATA_FILE).is_file()]
-  return tuple(sorted(found, key=lambda p: int(p.name)))
+    """Complete checkpoints of a run, oldest (smallest step) first."""
+    root = pathlib.Path(run_dir) / CHECKPOINTS_DIR
+    if not root.is_dir():
+        return ()
+    found = [p for p in root.iterdir()
+             if p.name.isdigit() and (p / METADATA_FILE).is_file()]
+    return tuple(sorted(found, key=lambda p: int(p.name)))
 
 
 def latest_checkpoint(run_dir: str | os.PathLike) -> pathlib.Path | None:
-  """The checkpoint with the largest step in `run_dir`, or None if none."""
-  found = list_checkpoints(run_dir)
-  return found[-1] if found else None
+    """The checkpoint with the largest step in `run_dir`, or None if none."""
+    found = list_checkpoints(run_dir)
+    return found[-1] if found else None
 
 
 def load_metadata(path: str | os.PathLike) -> CheckpointMetadata:
-  """Reads `metadata.json` of the checkpoint at `path`.
+    """Reads `metadata.json` of the checkpoint at `path`.
 
-  Raises:
-    FileNotFoundError: no checkpoint directory at `path`.
-    ValueError: the metadata is missing or unreadable.
-  """
-  path = pathlib.Path(path)
-  if not path.is_dir():
-    raise FileNotFoundError(f'no checkpoint directory at {path}')
-  try:
-    return CheckpointMetadata.from_json((path / METADATA_FILE).read_text())
-  except (OSError, ValueError, TypeError, KeyError) as err:
-    raise ValueError(f'checkpoint {path} has no valid {METADATA_FILE} (corrupt '
-                     f'or not a cpgrl checkpoint): {err!r}') from err
+    Raises:
+      FileNotFoundError: no checkpoint directory at `path`.
+      ValueError: the metadata is missing or unreadable.
+    """
+    path = pathlib.Path(path)
+    if not path.is_dir():
+        raise FileNotFoundError(f"no checkpoint directory at {path}")
+    try:
+        return CheckpointMetadata.from_json((path / METADATA_FILE).read_text())
+    except (OSError, ValueError, TypeError, KeyError) as err:
+        raise ValueError(f"checkpoint {path} has no valid {METADATA_FILE} (corrupt "
+                         f"or not a cpgrl checkpoint): {err!r}") from err
 
 
 def load_checkpoint(path: str | os.PathLike
                     ) -> tuple[Params, CheckpointMetadata]:
-  """Loads parameters and metadata of the checkpoint at `path`.
+    """Loads parameters and metadata of the checkpoint at `path`.
 
-  Args:
-    path: a `checkpoints/<step>/` or `policy/` directory.
+    Args:
+      path: a `checkpoints/<step>/` or `policy/` directory.
 
-  Returns:
-    ((normalizer_params, policy_params, value_params), metadata), arrays as
-    numpy, ready for brax's `restore_params` or the inference function.
+    Returns:
+      ((normalizer_params, policy_params, value_params), metadata), arrays as
+      numpy, ready for brax's `restore_params` or the inference function.
 
-  Raises:
-    FileNotFoundError: no checkpoint directory at `path`.
-    ValueError: the checkpoint is incomplete or corrupt.
-  """
-  path = pathlib.Path(path)
-  metadata = load_metadata(path)
-  try:
-    params = brax_checkpoint.load(path)
-  except Exception as err:  # orbax raises many types for damaged files.
-    raise ValueError(f'checkpoint {path} could not be restored (corrupt or '
-                     f'incomplete): {type(err).__name__}: {err}') from err
-  if len(params) != 3:
-    raise ValueError(f'checkpoint {path} holds {len(params)} parameter sets; '
-                     'expected (normalizer, policy, value)')
-  return tuple(params), metadata
+    Raises:
+      FileNotFoundError: no checkpoint directory at `path`.
+      ValueError: the checkpoint is incomplete or corrupt.
+    """
+    path = pathlib.Path(path)
+    metadata = load_metadata(path)
+    try:
+        params = brax_checkpoint.load(path)
+    except Exception as err:  # orbax raises many types for damaged files.
+        raise ValueError(f"checkpoint {path} could not be restored (corrupt or "
+                         f"incomplete): {type(err).__name__}: {err}") from err
+    if len(params) != 3:
+        raise ValueError(f"checkpoint {path} holds {len(params)} parameter sets; "
+                         "expected (normalizer, policy, value)")
+    return tuple(params), metadata

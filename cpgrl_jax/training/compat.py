@@ -34,106 +34,106 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-PMAP_AXIS_NAME = 'i'
+PMAP_AXIS_NAME = "i"
 """Axis name that brax uses for `jax.pmap` (`_PMAP_AXIS_NAME` in ppo/train.py)."""
 
 
 def replicated_sharding(devices: Sequence[jax.Device]) -> NamedSharding:
-  """Returns the sharding `jax.pmap` gives outputs mapped over `devices`.
+    """Returns the sharding `jax.pmap` gives outputs mapped over `devices`.
 
-  Args:
-    devices: the devices of the leading (mapped) axis, in order.
+    Args:
+      devices: the devices of the leading (mapped) axis, in order.
 
-  Returns:
-    `NamedSharding` of a 1-D mesh over `devices` (axis 'i'), split on axis 0.
-  """
-  mesh = Mesh(np.asarray(devices, dtype=object), (PMAP_AXIS_NAME,))
-  return NamedSharding(mesh, PartitionSpec(PMAP_AXIS_NAME))
+    Returns:
+      `NamedSharding` of a 1-D mesh over `devices` (axis 'i'), split on axis 0.
+    """
+    mesh = Mesh(np.asarray(devices, dtype=object), (PMAP_AXIS_NAME,))
+    return NamedSharding(mesh, PartitionSpec(PMAP_AXIS_NAME))
 
 
 @functools.lru_cache(maxsize=None)
 def _replicator(devices: tuple[jax.Device, ...]) -> Any:
-  """A jitted pytree -> stacked-copies function for `devices` (cached)."""
-  n = len(devices)
+    """A jitted pytree -> stacked-copies function for `devices` (cached)."""
+    n = len(devices)
 
-  def copies(leaf):
-    leaf = jnp.asarray(leaf)
-    leaf = leaf.astype(leaf.dtype)  # strong type, as brax's _strip_weak_type
-    return jnp.broadcast_to(leaf[None], (n,) + leaf.shape)
+    def copies(leaf):
+        leaf = jnp.asarray(leaf)
+        leaf = leaf.astype(leaf.dtype)  # strong type, as brax's _strip_weak_type
+        return jnp.broadcast_to(leaf[None], (n,) + leaf.shape)
 
-  def stack(tree):
-    return jax.tree_util.tree_map(copies, tree)
+    def stack(tree):
+        return jax.tree_util.tree_map(copies, tree)
 
-  return jax.jit(stack, out_shardings=replicated_sharding(devices))
+    return jax.jit(stack, out_shardings=replicated_sharding(devices))
 
 
 def device_put_replicated(x: Any, devices: Sequence[jax.Device]) -> Any:
-  """Stacks one copy of every leaf of `x` per device along a new axis 0.
+    """Stacks one copy of every leaf of `x` per device along a new axis 0.
 
-  Drop-in for the removed `jax.device_put_replicated`. The copies are made by a
-  jitted broadcast whose output sharding is the pmap one, and weak types are
-  stripped, so the arrays and their per-device shards (which brax's `_unpmap`
-  hands to the evaluator) are typed exactly like `jax.pmap` outputs: the
-  pmapped training epoch compiles once, and the evaluator sees the same
-  parameter types at every call. (brax's evaluator still compiles a second time
-  on one device under jax >= 0.10: its first donated env state comes from an
-  unsharded reset, later ones from its mesh-typed output; nothing here can
-  change that.)
+    Drop-in for the removed `jax.device_put_replicated`. The copies are made by a
+    jitted broadcast whose output sharding is the pmap one, and weak types are
+    stripped, so the arrays and their per-device shards (which brax's `_unpmap`
+    hands to the evaluator) are typed exactly like `jax.pmap` outputs: the
+    pmapped training epoch compiles once, and the evaluator sees the same
+    parameter types at every call. (brax's evaluator still compiles a second time
+    on one device under jax >= 0.10: its first donated env state comes from an
+    unsharded reset, later ones from its mesh-typed output; nothing here can
+    change that.)
 
-  Args:
-    x: a pytree of arrays or scalars, each of shape `s`.
-    devices: a non-empty sequence of local devices, length `n`.
+    Args:
+      x: a pytree of arrays or scalars, each of shape `s`.
+      devices: a non-empty sequence of local devices, length `n`.
 
-  Returns:
-    The same pytree with leaves of shape `(n, *s)`, copy `k` on `devices[k]`,
-    sharded like `jax.pmap` outputs (see `replicated_sharding`).
+    Returns:
+      The same pytree with leaves of shape `(n, *s)`, copy `k` on `devices[k]`,
+      sharded like `jax.pmap` outputs (see `replicated_sharding`).
 
-  Raises:
-    ValueError: if `devices` is empty.
-  """
-  devices = tuple(devices)
-  if not devices:
-    raise ValueError('device_put_replicated needs at least one device; got an '
-                     'empty device list.')
-  return _replicator(devices)(x)
+    Raises:
+      ValueError: if `devices` is empty.
+    """
+    devices = tuple(devices)
+    if not devices:
+        raise ValueError("device_put_replicated needs at least one device; got an "
+                         "empty device list.")
+    return _replicator(devices)(x)
 
 
 def install() -> bool:
-  """Provides `jax.device_put_replicated` when this jax lacks it.
+    """Provides `jax.device_put_replicated` when this jax lacks it.
 
-  Idempotent; does nothing on a jax that still has the function.
+    Idempotent; does nothing on a jax that still has the function.
 
-  Returns:
-    True if the replacement was installed by this call or an earlier one.
-  """
-  if getattr(jax, 'device_put_replicated', None) is None:
-    jax.device_put_replicated = device_put_replicated
-  return jax.device_put_replicated is device_put_replicated
+    Returns:
+      True if the replacement was installed by this call or an earlier one.
+    """
+    if getattr(jax, "device_put_replicated", None) is None:
+        jax.device_put_replicated = device_put_replicated
+    return jax.device_put_replicated is device_put_replicated
 
 
 def check_brax_pmap(local_devices_to_use: int | None = None) -> None:
-  """Runs every helper of `brax.training.pmap` once (after `install()`).
+    """Runs every helper of `brax.training.pmap` once (after `install()`).
 
-  Args:
-    local_devices_to_use: devices to broadcast over; all local ones if None.
+    Args:
+      local_devices_to_use: devices to broadcast over; all local ones if None.
 
-  Raises:
-    RuntimeError: if a helper fails or returns a wrongly placed value.
-  """
-  from brax.training import pmap  # pylint: disable=import-outside-toplevel
+    Raises:
+      RuntimeError: if a helper fails or returns a wrongly placed value.
+    """
+    from brax.training import pmap  # pylint: disable=import-outside-toplevel
 
-  install()
-  n = local_devices_to_use or jax.local_device_count()
-  value = {'a': jnp.arange(3.0), 'b': jnp.float32(2.0)}
-  try:
-    out = pmap.bcast_local_devices(value, n)
-    pmap.assert_is_replicated(out)
-    pmap.synchronize_hosts()
-  except (AttributeError, AssertionError, TypeError) as err:
-    raise RuntimeError(f'brax.training.pmap does not work with jax '
-                       f'{jax.__version__}: {err!r}') from err
-  if out['a'].shape != (n, 3) or out['a'].sharding != replicated_sharding(
-      jax.local_devices()[:n]):
-    raise RuntimeError(
-        f'bcast_local_devices placed {out["a"].shape} with {out["a"].sharding}'
-        f'; expected ({n}, 3) with the pmap output sharding.')
+    install()
+    n = local_devices_to_use or jax.local_device_count()
+    value = {"a": jnp.arange(3.0), "b": jnp.float32(2.0)}
+    try:
+        out = pmap.bcast_local_devices(value, n)
+        pmap.assert_is_replicated(out)
+        pmap.synchronize_hosts()
+    except (AttributeError, AssertionError, TypeError) as err:
+        raise RuntimeError(f"brax.training.pmap does not work with jax "
+                           f"{jax.__version__}: {err!r}") from err
+    if out["a"].shape != (n, 3) or out["a"].sharding != replicated_sharding(
+        jax.local_devices()[:n]):
+        raise RuntimeError(
+            f'bcast_local_devices placed {out["a"].shape} with {out["a"].sharding}'
+            f"; expected ({n}, 3) with the pmap output sharding.")

@@ -20,47 +20,47 @@ action `(..., action_size)` in [-1, 1] (brax's tanh-squashed Gaussian)."""
 
 def make_ppo_network(metadata: ckpt.CheckpointMetadata
                      ) -> ppo_networks.PPONetworks:
-  """Rebuilds the brax PPO networks that `metadata` describes.
+    """Rebuilds the brax PPO networks that `metadata` describes.
 
-  Args:
-    metadata: checkpoint metadata (observation/action sizes, PPO config with
-      hidden sizes, activation and observation normalisation).
+    Args:
+      metadata: checkpoint metadata (observation/action sizes, PPO config with
+        hidden sizes, activation and observation normalisation).
 
-  Returns:
-    brax `PPONetworks` matching the saved parameters.
-  """
-  cfg = presets.PPOConfig.from_dict(metadata.ppo_config)
-  normalize = brax_types.identity_observation_preprocessor
-  if cfg.normalize_observations:
-    normalize = running_statistics.normalize
-  return cfg.network_factory()(
-      metadata.observation_size, metadata.action_size,
-      preprocess_observations_fn=normalize)
+    Returns:
+      brax `PPONetworks` matching the saved parameters.
+    """
+    cfg = presets.PPOConfig.from_dict(metadata.ppo_config)
+    normalize = brax_types.identity_observation_preprocessor
+    if cfg.normalize_observations:
+        normalize = running_statistics.normalize
+    return cfg.network_factory()(
+        metadata.observation_size, metadata.action_size,
+        preprocess_observations_fn=normalize)
 
 
 def load_policy(path: str | os.PathLike, deterministic: bool = True
                 ) -> tuple[InferenceFn, ckpt.CheckpointMetadata]:
-  """Loads a saved policy (`<run_dir>/policy/` or a `checkpoints/<step>/`).
+    """Loads a saved policy (`<run_dir>/policy/` or a `checkpoints/<step>/`).
 
-  Args:
-    path: checkpoint directory.
-    deterministic: True: the mode of the action distribution (key unused);
-      False: a sample drawn with the key.
+    Args:
+      path: checkpoint directory.
+      deterministic: True: the mode of the action distribution (key unused);
+        False: a sample drawn with the key.
 
-  Returns:
-    (jitted inference_fn(obs, key) -> action, metadata).
+    Returns:
+      (jitted inference_fn(obs, key) -> action, metadata).
 
-  Raises:
-    FileNotFoundError: no checkpoint at `path`.
-    ValueError: corrupt or incomplete checkpoint.
-  """
-  params, metadata = ckpt.load_checkpoint(path)
-  network = make_ppo_network(metadata)
-  policy = ppo_networks.make_inference_fn(network)(
-      params, deterministic=deterministic)
+    Raises:
+      FileNotFoundError: no checkpoint at `path`.
+      ValueError: corrupt or incomplete checkpoint.
+    """
+    params, metadata = ckpt.load_checkpoint(path)
+    network = make_ppo_network(metadata)
+    policy = ppo_networks.make_inference_fn(network)(
+        params, deterministic=deterministic)
 
-  def inference_fn(obs: jax.Array, key: jax.Array) -> jax.Array:
-    action, _ = policy(obs, key)
-    return action
+    def inference_fn(obs: jax.Array, key: jax.Array) -> jax.Array:
+        action, _ = policy(obs, key)
+        return action
 
-  return jax.jit(inference_fn), metadata
+    return jax.jit(inference_fn), metadata

@@ -95,199 +95,199 @@ from typing import Any
 from brax.training import networks as brax_networks
 from brax.training.agents.ppo import networks as ppo_networks
 
-LR_SCHEDULES = (None, 'ADAPTIVE_KL')
-ACTIVATIONS = ('tanh', 'elu', 'relu', 'swish')
+LR_SCHEDULES = (None, "ADAPTIVE_KL")
+ACTIVATIONS = ("tanh", "elu", "relu", "swish")
 
 _LOG = logging.getLogger(__name__)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class PPOConfig:
-  """Brax PPO hyperparameters, validated on construction.
+    """Brax PPO hyperparameters, validated on construction.
 
-  A "step" or "sample" is one policy step of one environment (10 ms at the
-  study's 100 Hz policy rate).
+    A "step" or "sample" is one policy step of one environment (10 ms at the
+    study's 100 Hz policy rate).
 
-  Attributes:
-    num_timesteps: total training samples (environment steps summed over envs).
-    num_envs: parallel training environments; multiple of the device count.
-    episode_length: policy steps per episode before truncation (1000 = 10 s).
-    unroll_length: steps per trajectory segment; also the GAE horizon.
-    batch_size: trajectories (of `unroll_length` steps) per minibatch.
-    num_minibatches: minibatches per epoch; `batch_size * num_minibatches`
-      must be a multiple of `num_envs`.
-    num_updates_per_batch: epochs (passes over one update's data).
-    learning_rate: Adam step size (initial value if the schedule is adaptive).
-    learning_rate_schedule: None (fixed) or 'ADAPTIVE_KL'.
-    desired_kl: target KL divergence per minibatch of the adaptive schedule.
-    entropy_cost: entropy bonus coefficient.
-    discounting: discount factor gamma per policy step, in (0, 1].
-    gae_lambda: GAE lambda, in [0, 1].
-    clipping_epsilon: PPO ratio clip range.
-    max_grad_norm: global gradient-norm clip, or None for no clipping.
-    reward_scaling: factor applied to rewards inside the loss.
-    normalize_observations: running mean/std normalisation of observations.
-    policy_hidden_layer_sizes: hidden widths of the policy MLP.
-    value_hidden_layer_sizes: hidden widths of the value MLP.
-    activation: 'tanh', 'elu', 'relu' or 'swish'.
-    policy_obs_key: observation entry the policy reads if obs is a dict.
-    value_obs_key: observation entry the critic reads if obs is a dict (e.g.
-      'privileged_state').
-    num_evals: progress reports including the one at step 0 (brax semantics);
-      there is a checkpoint and a metrics row after each of the
-      `max(num_evals - 1, 1)` equal training intervals.
-    num_eval_envs: environments of each evaluation (one episode each).
-    seed: PRNG seed of networks, environments and evaluation.
-  """
-
-  num_timesteps: int = 35_000_000
-  num_envs: int = 128
-  episode_length: int = 1000
-  unroll_length: int = 32
-  batch_size: int = 4
-  num_minibatches: int = 32
-  num_updates_per_batch: int = 10
-  learning_rate: float = 1e-4
-  learning_rate_schedule: str | None = None
-  desired_kl: float = 0.01
-  entropy_cost: float = 0.01
-  discounting: float = 0.99
-  gae_lambda: float = 0.95
-  clipping_epsilon: float = 0.2
-  max_grad_norm: float | None = 0.5
-  reward_scaling: float = 1.0
-  normalize_observations: bool = True
-  policy_hidden_layer_sizes: tuple[int, ...] = (256, 256)
-  value_hidden_layer_sizes: tuple[int, ...] = (256, 256)
-  activation: str = 'tanh'
-  policy_obs_key: str = 'state'
-  value_obs_key: str = 'state'
-  num_evals: int = 21
-  num_eval_envs: int = 128
-  seed: int = 0
-
-  def __post_init__(self):
-    for name in ('policy_hidden_layer_sizes', 'value_hidden_layer_sizes'):
-      object.__setattr__(self, name, _layer_sizes(name, getattr(self, name)))
-    _validate(self)
-
-  @property
-  def samples_per_update(self) -> int:
-    """Samples collected per brax training step (one PPO update)."""
-    return self.batch_size * self.num_minibatches * self.unroll_length
-
-  @property
-  def minibatch_samples(self) -> int:
-    """Samples per SGD minibatch."""
-    return self.batch_size * self.unroll_length
-
-  def network_factory(self) -> functools.partial:
-    """Returns brax's `make_ppo_networks` bound to our sizes and activation."""
-    return functools.partial(
-        ppo_networks.make_ppo_networks,
-        policy_hidden_layer_sizes=self.policy_hidden_layer_sizes,
-        value_hidden_layer_sizes=self.value_hidden_layer_sizes,
-        activation=brax_networks.ACTIVATION[self.activation],
-        policy_obs_key=self.policy_obs_key,
-        value_obs_key=self.value_obs_key,
-    )
-
-  def to_brax_kwargs(self) -> dict[str, Any]:
-    """Keyword arguments of `brax.training.agents.ppo.train.train`.
-
-    Returns:
-      Everything but the environment, the callbacks, `wrap_env_fn`,
-      `eval_env` and the restore arguments, which `training.train` adds.
+    Attributes:
+      num_timesteps: total training samples (environment steps summed over envs).
+      num_envs: parallel training environments; multiple of the device count.
+      episode_length: policy steps per episode before truncation (1000 = 10 s).
+      unroll_length: steps per trajectory segment; also the GAE horizon.
+      batch_size: trajectories (of `unroll_length` steps) per minibatch.
+      num_minibatches: minibatches per epoch; `batch_size * num_minibatches`
+        must be a multiple of `num_envs`.
+      num_updates_per_batch: epochs (passes over one update's data).
+      learning_rate: Adam step size (initial value if the schedule is adaptive).
+      learning_rate_schedule: None (fixed) or 'ADAPTIVE_KL'.
+      desired_kl: target KL divergence per minibatch of the adaptive schedule.
+      entropy_cost: entropy bonus coefficient.
+      discounting: discount factor gamma per policy step, in (0, 1].
+      gae_lambda: GAE lambda, in [0, 1].
+      clipping_epsilon: PPO ratio clip range.
+      max_grad_norm: global gradient-norm clip, or None for no clipping.
+      reward_scaling: factor applied to rewards inside the loss.
+      normalize_observations: running mean/std normalisation of observations.
+      policy_hidden_layer_sizes: hidden widths of the policy MLP.
+      value_hidden_layer_sizes: hidden widths of the value MLP.
+      activation: 'tanh', 'elu', 'relu' or 'swish'.
+      policy_obs_key: observation entry the policy reads if obs is a dict.
+      value_obs_key: observation entry the critic reads if obs is a dict (e.g.
+        'privileged_state').
+      num_evals: progress reports including the one at step 0 (brax semantics);
+        there is a checkpoint and a metrics row after each of the
+        `max(num_evals - 1, 1)` equal training intervals.
+      num_eval_envs: environments of each evaluation (one episode each).
+      seed: PRNG seed of networks, environments and evaluation.
     """
-    names = ('num_timesteps', 'num_envs', 'episode_length', 'unroll_length',
-             'batch_size', 'num_minibatches', 'num_updates_per_batch',
-             'learning_rate', 'learning_rate_schedule', 'desired_kl',
-             'entropy_cost', 'discounting', 'gae_lambda', 'clipping_epsilon',
-             'max_grad_norm', 'reward_scaling', 'normalize_observations',
-             'num_evals', 'num_eval_envs', 'seed')
-    kwargs = {name: getattr(self, name) for name in names}
-    kwargs['network_factory'] = self.network_factory()
-    return kwargs
 
-  def to_dict(self) -> dict[str, Any]:
-    """Plain-dict form (JSON-ready) of the config."""
-    return dataclasses.asdict(self)
+    num_timesteps: int = 35_000_000
+    num_envs: int = 128
+    episode_length: int = 1000
+    unroll_length: int = 32
+    batch_size: int = 4
+    num_minibatches: int = 32
+    num_updates_per_batch: int = 10
+    learning_rate: float = 1e-4
+    learning_rate_schedule: str | None = None
+    desired_kl: float = 0.01
+    entropy_cost: float = 0.01
+    discounting: float = 0.99
+    gae_lambda: float = 0.95
+    clipping_epsilon: float = 0.2
+    max_grad_norm: float | None = 0.5
+    reward_scaling: float = 1.0
+    normalize_observations: bool = True
+    policy_hidden_layer_sizes: tuple[int, ...] = (256, 256)
+    value_hidden_layer_sizes: tuple[int, ...] = (256, 256)
+    activation: str = "tanh"
+    policy_obs_key: str = "state"
+    value_obs_key: str = "state"
+    num_evals: int = 21
+    num_eval_envs: int = 128
+    seed: int = 0
 
-  @classmethod
-  def from_dict(cls, data: Mapping[str, Any]) -> PPOConfig:
-    """Inverse of `to_dict`; ignores (and logs) unknown keys."""
-    known = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - known)
-    if unknown:
-      _LOG.warning('PPOConfig.from_dict ignores unknown keys %s', unknown)
-    return cls(**{k: v for k, v in data.items() if k in known})
+    def __post_init__(self):
+        for name in ("policy_hidden_layer_sizes", "value_hidden_layer_sizes"):
+            object.__setattr__(self, name, _layer_sizes(name, getattr(self, name)))
+        _validate(self)
+
+    @property
+    def samples_per_update(self) -> int:
+        """Samples collected per brax training step (one PPO update)."""
+        return self.batch_size * self.num_minibatches * self.unroll_length
+
+    @property
+    def minibatch_samples(self) -> int:
+        """Samples per SGD minibatch."""
+        return self.batch_size * self.unroll_length
+
+    def network_factory(self) -> functools.partial:
+        """Returns brax's `make_ppo_networks` bound to our sizes and activation."""
+        return functools.partial(
+            ppo_networks.make_ppo_networks,
+            policy_hidden_layer_sizes=self.policy_hidden_layer_sizes,
+            value_hidden_layer_sizes=self.value_hidden_layer_sizes,
+            activation=brax_networks.ACTIVATION[self.activation],
+            policy_obs_key=self.policy_obs_key,
+            value_obs_key=self.value_obs_key,
+        )
+
+    def to_brax_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of `brax.training.agents.ppo.train.train`.
+
+        Returns:
+          Everything but the environment, the callbacks, `wrap_env_fn`,
+          `eval_env` and the restore arguments, which `training.train` adds.
+        """
+        names = ("num_timesteps", "num_envs", "episode_length", "unroll_length",
+                 "batch_size", "num_minibatches", "num_updates_per_batch",
+                 "learning_rate", "learning_rate_schedule", "desired_kl",
+                 "entropy_cost", "discounting", "gae_lambda", "clipping_epsilon",
+                 "max_grad_norm", "reward_scaling", "normalize_observations",
+                 "num_evals", "num_eval_envs", "seed")
+        kwargs = {name: getattr(self, name) for name in names}
+        kwargs["network_factory"] = self.network_factory()
+        return kwargs
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-dict form (JSON-ready) of the config."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> PPOConfig:
+        """Inverse of `to_dict`; ignores (and logs) unknown keys."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            _LOG.warning("PPOConfig.from_dict ignores unknown keys %s", unknown)
+        return cls(**{k: v for k, v in data.items() if k in known})
 
 
 def _layer_sizes(name: str, sizes: Any) -> tuple[int, ...]:
-  try:
-    sizes = tuple(int(s) for s in sizes)
-  except (TypeError, ValueError) as err:
-    raise ValueError(f'{name} must be a sequence of ints, got {sizes!r}') from err
-  if not sizes or min(sizes) < 1:
-    raise ValueError(f'{name} must be non-empty positive widths, got {sizes}')
-  return sizes
+    try:
+        sizes = tuple(int(s) for s in sizes)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name} must be a sequence of ints, got {sizes!r}") from err
+    if not sizes or min(sizes) < 1:
+        raise ValueError(f"{name} must be non-empty positive widths, got {sizes}")
+    return sizes
 
 
 def _check(ok: bool, message: str) -> None:
-  if not ok:
-    raise ValueError(message)
+    if not ok:
+        raise ValueError(message)
 
 
 def _validate(cfg: PPOConfig) -> None:
-  """Raises ValueError naming the first invalid field of `cfg`."""
-  for name in ('num_timesteps', 'num_envs', 'episode_length', 'unroll_length',
-               'batch_size', 'num_minibatches', 'num_updates_per_batch',
-               'num_evals', 'num_eval_envs'):
-    value = getattr(cfg, name)
-    _check(isinstance(value, numbers.Integral) and not isinstance(value, bool)
-           and value > 0,
-           f'{name} must be a positive int, got {value!r}')
-  _check(cfg.learning_rate > 0, f'learning_rate must be > 0, got '
-         f'{cfg.learning_rate}')
-  _check(cfg.learning_rate_schedule in LR_SCHEDULES,
-         f'learning_rate_schedule must be one of {LR_SCHEDULES}, got '
-         f'{cfg.learning_rate_schedule!r}')
-  _check(cfg.desired_kl > 0, f'desired_kl must be > 0, got {cfg.desired_kl}')
-  _check(cfg.entropy_cost >= 0, f'entropy_cost must be >= 0, got '
-         f'{cfg.entropy_cost}')
-  _check(0 < cfg.discounting <= 1, f'discounting must be in (0, 1], got '
-         f'{cfg.discounting}')
-  _check(0 <= cfg.gae_lambda <= 1, f'gae_lambda must be in [0, 1], got '
-         f'{cfg.gae_lambda}')
-  _check(cfg.clipping_epsilon > 0, f'clipping_epsilon must be > 0, got '
-         f'{cfg.clipping_epsilon}')
-  _check(cfg.max_grad_norm is None or cfg.max_grad_norm > 0,
-         f'max_grad_norm must be None or > 0, got {cfg.max_grad_norm}')
-  _check(cfg.reward_scaling > 0, f'reward_scaling must be > 0, got '
-         f'{cfg.reward_scaling}')
-  _check(cfg.activation in ACTIVATIONS, f'activation must be one of '
-         f'{ACTIVATIONS}, got {cfg.activation!r}')
-  _check_divisibility(cfg)
+    """Raises ValueError naming the first invalid field of `cfg`."""
+    for name in ("num_timesteps", "num_envs", "episode_length", "unroll_length",
+                 "batch_size", "num_minibatches", "num_updates_per_batch",
+                 "num_evals", "num_eval_envs"):
+        value = getattr(cfg, name)
+        _check(isinstance(value, numbers.Integral) and not isinstance(value, bool)
+               and value > 0,
+               f"{name} must be a positive int, got {value!r}")
+    _check(cfg.learning_rate > 0, f"learning_rate must be > 0, got "
+           f"{cfg.learning_rate}")
+    _check(cfg.learning_rate_schedule in LR_SCHEDULES,
+           f"learning_rate_schedule must be one of {LR_SCHEDULES}, got "
+           f"{cfg.learning_rate_schedule!r}")
+    _check(cfg.desired_kl > 0, f"desired_kl must be > 0, got {cfg.desired_kl}")
+    _check(cfg.entropy_cost >= 0, f"entropy_cost must be >= 0, got "
+           f"{cfg.entropy_cost}")
+    _check(0 < cfg.discounting <= 1, f"discounting must be in (0, 1], got "
+           f"{cfg.discounting}")
+    _check(0 <= cfg.gae_lambda <= 1, f"gae_lambda must be in [0, 1], got "
+           f"{cfg.gae_lambda}")
+    _check(cfg.clipping_epsilon > 0, f"clipping_epsilon must be > 0, got "
+           f"{cfg.clipping_epsilon}")
+    _check(cfg.max_grad_norm is None or cfg.max_grad_norm > 0,
+           f"max_grad_norm must be None or > 0, got {cfg.max_grad_norm}")
+    _check(cfg.reward_scaling > 0, f"reward_scaling must be > 0, got "
+           f"{cfg.reward_scaling}")
+    _check(cfg.activation in ACTIVATIONS, f"activation must be one of "
+           f"{ACTIVATIONS}, got {cfg.activation!r}")
+    _check_divisibility(cfg)
 
 
 def _check_divisibility(cfg: PPOConfig) -> None:
-  """brax: data of `num_envs` envs must fill whole minibatch sets."""
-  trajectories = cfg.batch_size * cfg.num_minibatches
-  if trajectories % cfg.num_envs == 0:
-    return
-  step = cfg.num_envs // math.gcd(cfg.num_envs, cfg.num_minibatches)
-  suggestion = max(step, round(cfg.batch_size / step) * step)
-  raise ValueError(
-      f'brax PPO needs batch_size * num_minibatches ({cfg.batch_size} * '
-      f'{cfg.num_minibatches} = {trajectories}) to be a multiple of num_envs '
-      f'({cfg.num_envs}). Change batch_size to a multiple of {step} (e.g. '
-      f'batch_size={suggestion}, giving {suggestion * cfg.unroll_length} '
-      f'samples per minibatch), or num_minibatches, or pick num_envs dividing '
-      f'{trajectories}.')
+    """brax: data of `num_envs` envs must fill whole minibatch sets."""
+    trajectories = cfg.batch_size * cfg.num_minibatches
+    if trajectories % cfg.num_envs == 0:
+        return
+    step = cfg.num_envs // math.gcd(cfg.num_envs, cfg.num_minibatches)
+    suggestion = max(step, round(cfg.batch_size / step) * step)
+    raise ValueError(
+        f"brax PPO needs batch_size * num_minibatches ({cfg.batch_size} * "
+        f"{cfg.num_minibatches} = {trajectories}) to be a multiple of num_envs "
+        f"({cfg.num_envs}). Change batch_size to a multiple of {step} (e.g. "
+        f"batch_size={suggestion}, giving {suggestion * cfg.unroll_length} "
+        f"samples per minibatch), or num_minibatches, or pick num_envs dividing "
+        f"{trajectories}.")
 
 
 PRESETS: dict[str, PPOConfig] = {
-    'pybullet': PPOConfig(
+    "pybullet": PPOConfig(
         num_timesteps=35_000_000, num_envs=128, episode_length=1000,
         unroll_length=32, batch_size=4, num_minibatches=32,
         num_updates_per_batch=10, learning_rate=1e-4,
@@ -295,69 +295,69 @@ PRESETS: dict[str, PPOConfig] = {
         discounting=0.99, gae_lambda=0.95, clipping_epsilon=0.2,
         max_grad_norm=0.5, reward_scaling=1.0, normalize_observations=True,
         policy_hidden_layer_sizes=(256, 256),
-        value_hidden_layer_sizes=(256, 256), activation='tanh', num_evals=21,
+        value_hidden_layer_sizes=(256, 256), activation="tanh", num_evals=21,
         num_eval_envs=128, seed=0),
-    'isaacgym': PPOConfig(
+    "isaacgym": PPOConfig(
         num_timesteps=364_000_000, num_envs=4096, episode_length=1000,
         unroll_length=24, batch_size=1024, num_minibatches=4,
         num_updates_per_batch=5, learning_rate=1e-3,
-        learning_rate_schedule='ADAPTIVE_KL', desired_kl=0.01,
+        learning_rate_schedule="ADAPTIVE_KL", desired_kl=0.01,
         entropy_cost=0.01, discounting=0.99, gae_lambda=0.95,
         clipping_epsilon=0.2, max_grad_norm=1.0, reward_scaling=1.0,
         normalize_observations=True,
         policy_hidden_layer_sizes=(512, 256, 128),
-        value_hidden_layer_sizes=(512, 256, 128), activation='elu',
+        value_hidden_layer_sizes=(512, 256, 128), activation="elu",
         num_evals=41, num_eval_envs=128, seed=0),
 }
 """The two presets of Supplementary Tables 2 and 3 (see module docstring)."""
 
 
 def make_ppo_config(preset: str, **overrides: Any) -> PPOConfig:
-  """Returns a preset with fields replaced by `overrides`.
+    """Returns a preset with fields replaced by `overrides`.
 
-  Args:
-    preset: 'pybullet' (Suppl. Table 2) or 'isaacgym' (Suppl. Table 3).
-    **overrides: PPOConfig fields to replace, e.g. `num_envs=8192,
-      batch_size=2048` (brax divisibility is re-checked).
+    Args:
+      preset: 'pybullet' (Suppl. Table 2) or 'isaacgym' (Suppl. Table 3).
+      **overrides: PPOConfig fields to replace, e.g. `num_envs=8192,
+        batch_size=2048` (brax divisibility is re-checked).
 
-  Returns:
-    The validated config.
+    Returns:
+      The validated config.
 
-  Raises:
-    ValueError: unknown preset or field name, or an invalid combination.
-  """
-  if preset not in PRESETS:
-    raise ValueError(f'unknown PPO preset {preset!r}; valid presets: '
-                     f'{sorted(PRESETS)}')
-  known = {f.name for f in dataclasses.fields(PPOConfig)}
-  unknown = sorted(set(overrides) - known)
-  if unknown:
-    raise ValueError(f'unknown PPOConfig field(s) {unknown}; valid fields: '
-                     f'{sorted(known)}')
-  return dataclasses.replace(PRESETS[preset], **overrides)
+    Raises:
+      ValueError: unknown preset or field name, or an invalid combination.
+    """
+    if preset not in PRESETS:
+        raise ValueError(f"unknown PPO preset {preset!r}; valid presets: "
+                         f"{sorted(PRESETS)}")
+    known = {f.name for f in dataclasses.fields(PPOConfig)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise ValueError(f"unknown PPOConfig field(s) {unknown}; valid fields: "
+                         f"{sorted(known)}")
+    return dataclasses.replace(PRESETS[preset], **overrides)
 
 
 def scale_to_num_envs(preset: str, num_envs: int, **overrides: Any) -> PPOConfig:
-  """A preset run with `num_envs` environments, keeping each env's share of an update.
+    """A preset run with `num_envs` environments, keeping each env's share of an update.
 
-  Every environment still contributes `unroll_length` steps per update and an
-  update is still cut into the preset's `num_minibatches`, so
-  `batch_size = num_envs / num_minibatches` (Table 3 at 4096 envs is exactly
-  the `isaacgym` preset; the `pybullet` preset's 4096-sample updates grow to
-  `num_envs * 32` samples).
+    Every environment still contributes `unroll_length` steps per update and an
+    update is still cut into the preset's `num_minibatches`, so
+    `batch_size = num_envs / num_minibatches` (Table 3 at 4096 envs is exactly
+    the `isaacgym` preset; the `pybullet` preset's 4096-sample updates grow to
+    `num_envs * 32` samples).
 
-  Raises:
-    ValueError: `num_envs` is not a positive multiple of the preset's
-      `num_minibatches`.
-  """
-  if preset not in PRESETS:
-    raise ValueError(f'unknown PPO preset {preset!r}; valid presets: '
-                     f'{sorted(PRESETS)}')
-  minibatches = overrides.get('num_minibatches',
-                              PRESETS[preset].num_minibatches)
-  if num_envs < 1 or num_envs % minibatches:
-    raise ValueError(f'num_envs ({num_envs}) must be a positive multiple of '
-                     f'num_minibatches ({minibatches}) for preset {preset!r}')
-  overrides.setdefault('batch_size', num_envs // minibatches)
-  overrides.setdefault('num_eval_envs', min(num_envs, PRESETS[preset].num_eval_envs))
-  return make_ppo_config(preset, num_envs=num_envs, **overrides)
+    Raises:
+      ValueError: `num_envs` is not a positive multiple of the preset's
+        `num_minibatches`.
+    """
+    if preset not in PRESETS:
+        raise ValueError(f"unknown PPO preset {preset!r}; valid presets: "
+                         f"{sorted(PRESETS)}")
+    minibatches = overrides.get("num_minibatches",
+                                PRESETS[preset].num_minibatches)
+    if num_envs < 1 or num_envs % minibatches:
+        raise ValueError(f"num_envs ({num_envs}) must be a positive multiple of "
+                         f"num_minibatches ({minibatches}) for preset {preset!r}")
+    overrides.setdefault("batch_size", num_envs // minibatches)
+    overrides.setdefault("num_eval_envs", min(num_envs, PRESETS[preset].num_eval_envs))
+    return make_ppo_config(preset, num_envs=num_envs, **overrides)

@@ -39,21 +39,21 @@ from cpgrl_jax.training import compat
 from cpgrl_jax.training import policy as policy_lib
 from cpgrl_jax.training.presets import PPOConfig
 
-RESET_RNG_KEY = 'autoreset_rng'
+RESET_RNG_KEY = "autoreset_rng"
 """`state.info` key (added by `wrap_for_training`) with one PRNG key per env,
 shape (num_envs, 2); hidden from the env's own reset/step."""
 
-TRANSITION_INFO_KEYS = ('steps', 'truncation', 'episode_done',
-                        'episode_metrics', 'time_out')
+TRANSITION_INFO_KEYS = ("steps", "truncation", "episode_done",
+                        "episode_metrics", "time_out")
 """`state.info` keys that describe the step just taken and therefore keep the
 stepped value when an env is reset (brax's bookkeeping and 'time_out'). Every
 other info key is per-episode state, replaced by the fresh reset's value."""
 
-METRICS_FILE = 'metrics.csv'
-POLICY_DIR = 'policy'
-_REWARD_KEY = 'eval/episode_reward'
-_DROPPED_METRICS = ('training/sps',)  # brax's value is off by num_resets_per_eval.
-_FIRST_COLUMNS = ('step', 'wall_time_s', 'steps_per_s')
+METRICS_FILE = "metrics.csv"
+POLICY_DIR = "policy"
+_REWARD_KEY = "eval/episode_reward"
+_DROPPED_METRICS = ("training/sps",)  # brax's value is off by num_resets_per_eval.
+_FIRST_COLUMNS = ("step", "wall_time_s", "steps_per_s")
 _RNG_SALT = 0x5EED
 
 _LOG = logging.getLogger(__name__)
@@ -65,96 +65,96 @@ _LOG = logging.getLogger(__name__)
 
 
 def _where_done(done: jax.Array, fresh: Any, stepped: Any, name: str) -> Any:
-  """Per env: `fresh` where `done` (shape (n,)), else `stepped`, leaf-wise."""
-  def pick(new, old):
-    if old.ndim == 0 or old.shape[0] != done.shape[0]:
-      return old
-    mask = jnp.reshape(done, done.shape + (1,) * (old.ndim - 1))
-    return jnp.where(mask, new, old).astype(old.dtype)
+    """Per env: `fresh` where `done` (shape (n,)), else `stepped`, leaf-wise."""
+    def pick(new, old):
+        if old.ndim == 0 or old.shape[0] != done.shape[0]:
+            return old
+        mask = jnp.reshape(done, done.shape + (1,) * (old.ndim - 1))
+        return jnp.where(mask, new, old).astype(old.dtype)
 
-  try:
-    return jax.tree.map(pick, fresh, stepped)
-  except ValueError as err:
-    raise ValueError(f'env.reset and env.step return different structures for '
-                     f'{name}; they must match to auto-reset: {err}') from err
+    try:
+        return jax.tree.map(pick, fresh, stepped)
+    except ValueError as err:
+        raise ValueError(f"env.reset and env.step return different structures for "
+                         f"{name}; they must match to auto-reset: {err}") from err
 
 
 def _merge_reset(done: jax.Array, fresh: State, stepped: State) -> State:
-  """`stepped` with obs, pipeline_state and per-episode info of `fresh`."""
-  info = dict(stepped.info)
-  for key in stepped.info:
-    if key in fresh.info and key not in TRANSITION_INFO_KEYS:
-      info[key] = _where_done(done, fresh.info[key], stepped.info[key],
-                              f'info[{key!r}]')
-  return stepped.replace(
-      obs=_where_done(done, fresh.obs, stepped.obs, 'obs'),
-      pipeline_state=_where_done(done, fresh.pipeline_state,
-                                 stepped.pipeline_state, 'pipeline_state'),
-      info=info)
+    """`stepped` with obs, pipeline_state and per-episode info of `fresh`."""
+    info = dict(stepped.info)
+    for key in stepped.info:
+        if key in fresh.info and key not in TRANSITION_INFO_KEYS:
+            info[key] = _where_done(done, fresh.info[key], stepped.info[key],
+                                    f"info[{key!r}]")
+    return stepped.replace(
+        obs=_where_done(done, fresh.obs, stepped.obs, "obs"),
+        pipeline_state=_where_done(done, fresh.pipeline_state,
+                                   stepped.pipeline_state, "pipeline_state"),
+        info=info)
 
 
 class RedrawAutoResetWrapper(Wrapper):
-  """Resets done envs by calling `env.reset` with a fresh key per episode.
+    """Resets done envs by calling `env.reset` with a fresh key per episode.
 
-  brax's `AutoResetWrapper` copies the state of the first reset back in, so an
-  env's per-episode draws are never redrawn. Here a done env gets the obs,
-  pipeline_state and per-episode info of a new `reset(key)`, while reward,
-  done, metrics and the `TRANSITION_INFO_KEYS` stay those of the terminal step,
-  exactly as brax's wrapper leaves them (so brax's episode metrics, truncation
-  and evaluator work unchanged). The reset is skipped (`lax.cond`) when no env
-  is done.
+    brax's `AutoResetWrapper` copies the state of the first reset back in, so an
+    env's per-episode draws are never redrawn. Here a done env gets the obs,
+    pipeline_state and per-episode info of a new `reset(key)`, while reward,
+    done, metrics and the `TRANSITION_INFO_KEYS` stay those of the terminal step,
+    exactly as brax's wrapper leaves them (so brax's episode metrics, truncation
+    and evaluator work unchanged). The reset is skipped (`lax.cond`) when no env
+    is done.
 
-  Wraps a batched env (brax's Vmap + Episode wrappers); `reset` takes keys of
-  shape (num_envs, 2).
-  """
+    Wraps a batched env (brax's Vmap + Episode wrappers); `reset` takes keys of
+    shape (num_envs, 2).
+    """
 
-  def reset(self, rng: jax.Array) -> State:
-    state = self.env.reset(rng)
-    salt = jax.vmap(jax.random.fold_in, in_axes=(0, None))(rng, _RNG_SALT)
-    return state.replace(info={**state.info, RESET_RNG_KEY: salt})
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        salt = jax.vmap(jax.random.fold_in, in_axes=(0, None))(rng, _RNG_SALT)
+        return state.replace(info={**state.info, RESET_RNG_KEY: salt})
 
-  def step(self, state: State, action: jax.Array) -> State:
-    info = dict(state.info)
-    rng = info.pop(RESET_RNG_KEY)
-    if 'steps' in info:
-      info['steps'] = jnp.where(state.done, jnp.zeros_like(info['steps']),
-                                info['steps'])
-    state = state.replace(done=jnp.zeros_like(state.done), info=info)
-    stepped = self.env.step(state, action)
-    keys = jax.vmap(jax.random.split)(rng)
-    done = stepped.done.astype(bool)
-    out = jax.lax.cond(
-        jnp.any(done),
-        lambda: _merge_reset(done, self.env.reset(keys[:, 1]), stepped),
-        lambda: stepped)
-    return out.replace(info={**out.info, RESET_RNG_KEY: keys[:, 0]})
+    def step(self, state: State, action: jax.Array) -> State:
+        info = dict(state.info)
+        rng = info.pop(RESET_RNG_KEY)
+        if "steps" in info:
+            info["steps"] = jnp.where(state.done, jnp.zeros_like(info["steps"]),
+                                      info["steps"])
+        state = state.replace(done=jnp.zeros_like(state.done), info=info)
+        stepped = self.env.step(state, action)
+        keys = jax.vmap(jax.random.split)(rng)
+        done = stepped.done.astype(bool)
+        out = jax.lax.cond(
+            jnp.any(done),
+            lambda: _merge_reset(done, self.env.reset(keys[:, 1]), stepped),
+            lambda: stepped)
+        return out.replace(info={**out.info, RESET_RNG_KEY: keys[:, 0]})
 
 
 def wrap_for_training(env: Env, episode_length: int = 1000,
                       action_repeat: int = 1,
                       randomization_fn: Callable[..., Any] | None = None
                       ) -> Wrapper:
-  """brax's `envs.training.wrap` with `RedrawAutoResetWrapper` outermost.
+    """brax's `envs.training.wrap` with `RedrawAutoResetWrapper` outermost.
 
-  Pass as `wrap_env_fn` to brax's `ppo.train` (which `train` does).
+    Pass as `wrap_env_fn` to brax's `ppo.train` (which `train` does).
 
-  Args:
-    env: unbatched brax env.
-    episode_length: policy steps before truncation.
-    action_repeat: env steps per action.
-    randomization_fn: brax domain-randomisation function (already vmapped by
-      brax over the envs), or None.
+    Args:
+      env: unbatched brax env.
+      episode_length: policy steps before truncation.
+      action_repeat: env steps per action.
+      randomization_fn: brax domain-randomisation function (already vmapped by
+        brax over the envs), or None.
 
-  Returns:
-    The batched, episodic, auto-resetting env.
-  """
-  wrapped = brax_envs.training.wrap(
-      env, episode_length=episode_length, action_repeat=action_repeat,
-      randomization_fn=randomization_fn)
-  if not isinstance(wrapped, brax_envs.training.AutoResetWrapper):
-    raise TypeError(f'brax.envs.training.wrap returned {type(wrapped)}; '
-                    'expected an AutoResetWrapper outermost')
-  return RedrawAutoResetWrapper(wrapped.env)
+    Returns:
+      The batched, episodic, auto-resetting env.
+    """
+    wrapped = brax_envs.training.wrap(
+        env, episode_length=episode_length, action_repeat=action_repeat,
+        randomization_fn=randomization_fn)
+    if not isinstance(wrapped, brax_envs.training.AutoResetWrapper):
+        raise TypeError(f"brax.envs.training.wrap returned {type(wrapped)}; "
+                        "expected an AutoResetWrapper outermost")
+    return RedrawAutoResetWrapper(wrapped.env)
 
 
 # --------------------------------------------------------------------------
@@ -163,67 +163,67 @@ def wrap_for_training(env: Env, episode_length: int = 1000,
 
 
 class _MetricsCsv:
-  """`metrics.csv`, rewritten atomically after every row."""
+    """`metrics.csv`, rewritten atomically after every row."""
 
-  def __init__(self, path: pathlib.Path, keep_before_step: float):
-    self.path = path
-    self.rows: list[dict[str, Any]] = []
-    if keep_before_step > 0 and path.is_file():
-      with path.open(newline='') as f:
-        self.rows = [r for r in csv.DictReader(f)
-                     if float(r['step']) < keep_before_step]
+    def __init__(self, path: pathlib.Path, keep_before_step: float):
+        self.path = path
+        self.rows: list[dict[str, Any]] = []
+        if keep_before_step > 0 and path.is_file():
+            with path.open(newline="") as f:
+                self.rows = [r for r in csv.DictReader(f)
+                             if float(r["step"]) < keep_before_step]
 
-  def append(self, row: Mapping[str, Any]) -> None:
-    self.rows.append(dict(row))
-    names = {k for r in self.rows for k in r} - set(_FIRST_COLUMNS)
-    columns = list(_FIRST_COLUMNS) + sorted(names)
-    tmp = self.path.with_name(self.path.name + '.tmp')
-    with tmp.open('w', newline='') as f:
-      writer = csv.DictWriter(f, columns, restval='')
-      writer.writeheader()
-      writer.writerows(self.rows)
-    os.replace(tmp, self.path)
+    def append(self, row: Mapping[str, Any]) -> None:
+        self.rows.append(dict(row))
+        names = {k for r in self.rows for k in r} - set(_FIRST_COLUMNS)
+        columns = list(_FIRST_COLUMNS) + sorted(names)
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        with tmp.open("w", newline="") as f:
+            writer = csv.DictWriter(f, columns, restval="")
+            writer.writeheader()
+            writer.writerows(self.rows)
+        os.replace(tmp, self.path)
 
 
 class _Progress:
-  """Progress line (tqdm when available and enabled) plus an INFO log line."""
+    """Progress line (tqdm when available and enabled) plus an INFO log line."""
 
-  def __init__(self, enabled: bool, total: int, initial: int):
-    self._total = total
-    self._bar = None
-    if enabled:
-      try:
-        import tqdm  # pylint: disable=import-outside-toplevel
-      except ImportError:
-        _LOG.warning('tqdm is not installed; progress goes to the log only')
-      else:
-        self._bar = tqdm.tqdm(
-            total=total, initial=initial, unit='step', unit_scale=True,
-            dynamic_ncols=True,
-            bar_format='{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]')
+    def __init__(self, enabled: bool, total: int, initial: int):
+        self._total = total
+        self._bar = None
+        if enabled:
+            try:
+                import tqdm  # pylint: disable=import-outside-toplevel
+            except ImportError:
+                _LOG.warning("tqdm is not installed; progress goes to the log only")
+            else:
+                self._bar = tqdm.tqdm(
+                    total=total, initial=initial, unit="step", unit_scale=True,
+                    dynamic_ncols=True,
+                    bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]")
 
-  def update(self, step: int, steps_per_s: float, reward: float) -> None:
-    eta = math.nan
-    if steps_per_s > 0:
-      eta = max(self._total - step, 0) / steps_per_s
-    eta_text = '?' if math.isnan(eta) else _format_seconds(eta)
-    text = (f'{steps_per_s:,.0f} steps/s, reward {reward:.4g}, '
-            f'ETA {eta_text}')
-    _LOG.info('step %d/%d: %s', step, self._total, text)
-    if self._bar is not None:
-      self._bar.n = min(step, self._total)
-      self._bar.set_postfix_str(text, refresh=False)
-      self._bar.refresh()
+    def update(self, step: int, steps_per_s: float, reward: float) -> None:
+        eta = math.nan
+        if steps_per_s > 0:
+            eta = max(self._total - step, 0) / steps_per_s
+        eta_text = "?" if math.isnan(eta) else _format_seconds(eta)
+        text = (f"{steps_per_s:,.0f} steps/s, reward {reward:.4g}, "
+                f"ETA {eta_text}")
+        _LOG.info("step %d/%d: %s", step, self._total, text)
+        if self._bar is not None:
+            self._bar.n = min(step, self._total)
+            self._bar.set_postfix_str(text, refresh=False)
+            self._bar.refresh()
 
-  def close(self) -> None:
-    if self._bar is not None:
-      self._bar.close()
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
 
 
 def _format_seconds(seconds: float) -> str:
-  minutes, secs = divmod(int(seconds), 60)
-  hours, minutes = divmod(minutes, 60)
-  return f'{hours:d}:{minutes:02d}:{secs:02d}'
+    minutes, secs = divmod(int(seconds), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours:d}:{minutes:02d}:{secs:02d}"
 
 
 # --------------------------------------------------------------------------
@@ -233,251 +233,251 @@ def _format_seconds(seconds: float) -> str:
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class TrainResult:
-  """What `train` produced.
+    """What `train` produced.
 
-  Attributes:
-    run_dir: the run directory.
-    policy_path: `<run_dir>/policy/`, the final policy (`load_policy` reads it).
-    checkpoint_paths: the kept `<run_dir>/checkpoints/<step>/`, oldest first.
-    metrics_path: `<run_dir>/metrics.csv`.
-    final_metrics: the last metrics row (step, wall_time_s, steps_per_s,
-      'eval/...' and 'training/...' values).
-    num_samples: samples trained in total, resumed segments included.
-    start_step: samples already trained when this call started (0 if fresh).
-    wall_time_s: wall time of this call, s.
-    total_wall_time_s: training wall time over all segments, s.
-    resumed_from: checkpoint this call resumed from, or None.
-    make_policy: brax's `make_policy(params, deterministic)`.
-    params: final (normalizer_params, policy_params, value_params).
-  """
+    Attributes:
+      run_dir: the run directory.
+      policy_path: `<run_dir>/policy/`, the final policy (`load_policy` reads it).
+      checkpoint_paths: the kept `<run_dir>/checkpoints/<step>/`, oldest first.
+      metrics_path: `<run_dir>/metrics.csv`.
+      final_metrics: the last metrics row (step, wall_time_s, steps_per_s,
+        'eval/...' and 'training/...' values).
+      num_samples: samples trained in total, resumed segments included.
+      start_step: samples already trained when this call started (0 if fresh).
+      wall_time_s: wall time of this call, s.
+      total_wall_time_s: training wall time over all segments, s.
+      resumed_from: checkpoint this call resumed from, or None.
+      make_policy: brax's `make_policy(params, deterministic)`.
+      params: final (normalizer_params, policy_params, value_params).
+    """
 
-  run_dir: pathlib.Path
-  policy_path: pathlib.Path
-  checkpoint_paths: tuple[pathlib.Path, ...]
-  metrics_path: pathlib.Path
-  final_metrics: Mapping[str, float]
-  num_samples: int
-  start_step: int
-  wall_time_s: float
-  total_wall_time_s: float
-  resumed_from: pathlib.Path | None
-  make_policy: Callable[..., Any] = dataclasses.field(repr=False,
-                                                      compare=False)
-  params: ckpt.Params = dataclasses.field(repr=False, compare=False)
+    run_dir: pathlib.Path
+    policy_path: pathlib.Path
+    checkpoint_paths: tuple[pathlib.Path, ...]
+    metrics_path: pathlib.Path
+    final_metrics: Mapping[str, float]
+    num_samples: int
+    start_step: int
+    wall_time_s: float
+    total_wall_time_s: float
+    resumed_from: pathlib.Path | None
+    make_policy: Callable[..., Any] = dataclasses.field(repr=False,
+                                                        compare=False)
+    params: ckpt.Params = dataclasses.field(repr=False, compare=False)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class _Start:
-  """Where a call starts: from scratch or from a checkpoint."""
+    """Where a call starts: from scratch or from a checkpoint."""
 
-  step: int = 0
-  wall_time_s: float = 0.0
-  params: ckpt.Params | None = None
-  path: pathlib.Path | None = None
+    step: int = 0
+    wall_time_s: float = 0.0
+    params: ckpt.Params | None = None
+    path: pathlib.Path | None = None
 
 
 class _Session:
-  """State shared by brax's callbacks during one `train` call."""
+    """State shared by brax's callbacks during one `train` call."""
 
-  def __init__(self, *, run_dir, cfg, start, env_name, env_config,
-               action_size, progress, keep, keep_rows_before):
-    self.run_dir, self.cfg, self.start = run_dir, cfg, start
-    self.env_name, self.env_config = env_name, env_config
-    self.action_size, self.keep = action_size, keep
-    self.t0 = time.monotonic()
-    self.last_step = start.step
-    self.last_report: tuple[int, float] | None = None
-    self.csv = _MetricsCsv(run_dir / METRICS_FILE, keep_rows_before)
-    self.progress = _Progress(progress, cfg.num_timesteps, start.step)
+    def __init__(self, *, run_dir, cfg, start, env_name, env_config,
+                 action_size, progress, keep, keep_rows_before):
+        self.run_dir, self.cfg, self.start = run_dir, cfg, start
+        self.env_name, self.env_config = env_name, env_config
+        self.action_size, self.keep = action_size, keep
+        self.t0 = time.monotonic()
+        self.last_step = start.step
+        self.last_report: tuple[int, float] | None = None
+        self.csv = _MetricsCsv(run_dir / METRICS_FILE, keep_rows_before)
+        self.progress = _Progress(progress, cfg.num_timesteps, start.step)
 
-  def wall_time(self) -> float:
-    return self.start.wall_time_s + time.monotonic() - self.t0
+    def wall_time(self) -> float:
+        return self.start.wall_time_s + time.monotonic() - self.t0
 
-  def metadata(self, step: int, params: ckpt.Params) -> ckpt.CheckpointMetadata:
-    obs_size = jax.tree.map(lambda x: tuple(x.shape), params[0].mean)
-    return ckpt.CheckpointMetadata(
-        step=step, wall_time_s=self.wall_time(), observation_size=obs_size,
-        action_size=self.action_size, ppo_config=self.cfg.to_dict(),
-        env_name=self.env_name, env_config=self.env_config)
+    def metadata(self, step: int, params: ckpt.Params) -> ckpt.CheckpointMetadata:
+        obs_size = jax.tree.map(lambda x: tuple(x.shape), params[0].mean)
+        return ckpt.CheckpointMetadata(
+            step=step, wall_time_s=self.wall_time(), observation_size=obs_size,
+            action_size=self.action_size, ppo_config=self.cfg.to_dict(),
+            env_name=self.env_name, env_config=self.env_config)
 
-  def on_params(self, step: int, make_policy: Any, params: ckpt.Params) -> None:
-    """brax `policy_params_fn`: checkpoint after every training interval."""
-    del make_policy
-    if step == 0:  # before training: nothing new to save.
-      return
-    self.last_step = self.start.step + int(step)
-    ckpt.save_step(self.run_dir, params, self.metadata(self.last_step, params),
-                   keep=self.keep)
+    def on_params(self, step: int, make_policy: Any, params: ckpt.Params) -> None:
+        """brax `policy_params_fn`: checkpoint after every training interval."""
+        del make_policy
+        if step == 0:  # before training: nothing new to save.
+            return
+        self.last_step = self.start.step + int(step)
+        ckpt.save_step(self.run_dir, params, self.metadata(self.last_step, params),
+                       keep=self.keep)
 
-  def on_progress(self, step: int, metrics: Mapping[str, Any]) -> None:
-    """brax `progress_fn`: one metrics row and a progress update."""
-    step = self.start.step + int(step)
-    wall = self.wall_time()
-    rate = math.nan
-    if self.last_report is not None and wall > self.last_report[1]:
-      rate = (step - self.last_report[0]) / (wall - self.last_report[1])
-    self.last_report = (step, wall)
-    row = {'step': step, 'wall_time_s': wall, 'steps_per_s': rate}
-    row.update({k: float(v) for k, v in metrics.items()
-                if k not in _DROPPED_METRICS})
-    self.csv.append(row)
-    self.progress.update(step, rate, row.get(_REWARD_KEY, math.nan))
+    def on_progress(self, step: int, metrics: Mapping[str, Any]) -> None:
+        """brax `progress_fn`: one metrics row and a progress update."""
+        step = self.start.step + int(step)
+        wall = self.wall_time()
+        rate = math.nan
+        if self.last_report is not None and wall > self.last_report[1]:
+            rate = (step - self.last_report[0]) / (wall - self.last_report[1])
+        self.last_report = (step, wall)
+        row = {"step": step, "wall_time_s": wall, "steps_per_s": rate}
+        row.update({k: float(v) for k, v in metrics.items()
+                    if k not in _DROPPED_METRICS})
+        self.csv.append(row)
+        self.progress.update(step, rate, row.get(_REWARD_KEY, math.nan))
 
 
 def _check_devices(cfg: PPOConfig) -> None:
-  devices = jax.local_device_count() * jax.process_count()
-  if cfg.num_envs % devices:
-    raise ValueError(f'num_envs ({cfg.num_envs}) must be a multiple of the '
-                     f'number of devices ({devices}); brax gives each device '
-                     'num_envs / devices environments.')
+    devices = jax.local_device_count() * jax.process_count()
+    if cfg.num_envs % devices:
+        raise ValueError(f"num_envs ({cfg.num_envs}) must be a multiple of the "
+                         f"number of devices ({devices}); brax gives each device "
+                         "num_envs / devices environments.")
 
 
 def _check_compatible(meta: ckpt.CheckpointMetadata, cfg: PPOConfig,
                       env_name: str, action_size: int, path) -> None:
-  """Raises ValueError if the checkpoint's networks/env differ from the run's."""
-  saved = PPOConfig.from_dict(meta.ppo_config)
-  fields = ('policy_hidden_layer_sizes', 'value_hidden_layer_sizes',
-            'activation', 'normalize_observations', 'policy_obs_key',
-            'value_obs_key')
-  diffs = [f'{f}: checkpoint {getattr(saved, f)!r} vs run {getattr(cfg, f)!r}'
-           for f in fields if getattr(saved, f) != getattr(cfg, f)]
-  if meta.action_size != action_size:
-    diffs.append(f'action_size: checkpoint {meta.action_size} vs env '
-                 f'{action_size}')
-  if env_name and meta.env_name and env_name != meta.env_name:
-    diffs.append(f'env_name: checkpoint {meta.env_name!r} vs run {env_name!r}')
-  if diffs:
-    raise ValueError(f'cannot resume from {path}: ' + '; '.join(diffs))
+    """Raises ValueError if the checkpoint's networks/env differ from the run's."""
+    saved = PPOConfig.from_dict(meta.ppo_config)
+    fields = ("policy_hidden_layer_sizes", "value_hidden_layer_sizes",
+              "activation", "normalize_observations", "policy_obs_key",
+              "value_obs_key")
+    diffs = [f"{f}: checkpoint {getattr(saved, f)!r} vs run {getattr(cfg, f)!r}"
+             for f in fields if getattr(saved, f) != getattr(cfg, f)]
+    if meta.action_size != action_size:
+        diffs.append(f"action_size: checkpoint {meta.action_size} vs env "
+                     f"{action_size}")
+    if env_name and meta.env_name and env_name != meta.env_name:
+        diffs.append(f"env_name: checkpoint {meta.env_name!r} vs run {env_name!r}")
+    if diffs:
+        raise ValueError(f"cannot resume from {path}: " + "; ".join(diffs))
 
 
 def _resume_point(run_dir: pathlib.Path, cfg: PPOConfig, resume: bool,
                   env_name: str, action_size: int) -> _Start:
-  path = ckpt.latest_checkpoint(run_dir)
-  if not resume:
-    if path is not None:
-      raise ValueError(f'{run_dir} already holds checkpoints (latest {path}); '
-                       'pass resume=True to continue that run, or use a new '
-                       'run_dir.')
-    return _Start()
-  if path is None:
-    _LOG.warning('resume=True but %s has no checkpoint; starting from scratch',
-                 run_dir)
-    return _Start()
-  params, meta = ckpt.load_checkpoint(path)
-  _check_compatible(meta, cfg, env_name, action_size, path)
-  _LOG.info('resuming from %s (step %d)', path, meta.step)
-  return _Start(step=meta.step, wall_time_s=meta.wall_time_s, params=params,
-                path=path)
+    path = ckpt.latest_checkpoint(run_dir)
+    if not resume:
+        if path is not None:
+            raise ValueError(f"{run_dir} already holds checkpoints (latest {path}); "
+                             "pass resume=True to continue that run, or use a new "
+                             "run_dir.")
+        return _Start()
+    if path is None:
+        _LOG.warning("resume=True but %s has no checkpoint; starting from scratch",
+                     run_dir)
+        return _Start()
+    params, meta = ckpt.load_checkpoint(path)
+    _check_compatible(meta, cfg, env_name, action_size, path)
+    _LOG.info("resuming from %s (step %d)", path, meta.step)
+    return _Start(step=meta.step, wall_time_s=meta.wall_time_s, params=params,
+                  path=path)
 
 
 def _plan(cfg: PPOConfig, start_step: int) -> tuple[int, int] | None:
-  """brax (num_timesteps, num_evals) that finish the run from `start_step`.
+    """brax (num_timesteps, num_evals) that finish the run from `start_step`.
 
-  Keeps the checkpoint interval of a fresh run (brax's epoch of
-  ceil(T / (intervals * S)) updates of S samples) and shortens the epochs so
-  the run ends at the first multiple of S at or after `cfg.num_timesteps`.
-  Returns None when nothing is left to train.
-  """
-  per_update = cfg.samples_per_update
-  intervals = max(cfg.num_evals - 1, 1)
-  interval = math.ceil(cfg.num_timesteps / (intervals * per_update)) * per_update
-  remaining = cfg.num_timesteps - start_step
-  if remaining <= 0:
-    return None
-  epochs = math.ceil(remaining / interval)
-  updates_per_epoch = math.ceil(remaining / (epochs * per_update))
-  return epochs * updates_per_epoch * per_update, epochs + 1
+    Keeps the checkpoint interval of a fresh run (brax's epoch of
+    ceil(T / (intervals * S)) updates of S samples) and shortens the epochs so
+    the run ends at the first multiple of S at or after `cfg.num_timesteps`.
+    Returns None when nothing is left to train.
+    """
+    per_update = cfg.samples_per_update
+    intervals = max(cfg.num_evals - 1, 1)
+    interval = math.ceil(cfg.num_timesteps / (intervals * per_update)) * per_update
+    remaining = cfg.num_timesteps - start_step
+    if remaining <= 0:
+        return None
+    epochs = math.ceil(remaining / interval)
+    updates_per_epoch = math.ceil(remaining / (epochs * per_update))
+    return epochs * updates_per_epoch * per_update, epochs + 1
 
 
 def _result(session: _Session, make_policy, params, t_call: float
             ) -> TrainResult:
-  """Saves the final policy and assembles the result."""
-  run_dir = session.run_dir
-  policy_path = run_dir / POLICY_DIR
-  if jax.process_index() == 0:
-    ckpt.save_checkpoint(policy_path,
-                         params, session.metadata(session.last_step, params))
-  rows = session.csv.rows
-  final = {k: float(v) for k, v in rows[-1].items() if v != ''} if rows else {}
-  return TrainResult(
-      run_dir=run_dir, policy_path=policy_path,
-      checkpoint_paths=ckpt.list_checkpoints(run_dir),
-      metrics_path=session.csv.path, final_metrics=final,
-      num_samples=session.last_step, start_step=session.start.step,
-      wall_time_s=time.monotonic() - t_call,
-      total_wall_time_s=session.wall_time(), resumed_from=session.start.path,
-      make_policy=make_policy, params=params)
+    """Saves the final policy and assembles the result."""
+    run_dir = session.run_dir
+    policy_path = run_dir / POLICY_DIR
+    if jax.process_index() == 0:
+        ckpt.save_checkpoint(policy_path,
+                             params, session.metadata(session.last_step, params))
+    rows = session.csv.rows
+    final = {k: float(v) for k, v in rows[-1].items() if v != ""} if rows else {}
+    return TrainResult(
+        run_dir=run_dir, policy_path=policy_path,
+        checkpoint_paths=ckpt.list_checkpoints(run_dir),
+        metrics_path=session.csv.path, final_metrics=final,
+        num_samples=session.last_step, start_step=session.start.step,
+        wall_time_s=time.monotonic() - t_call,
+        total_wall_time_s=session.wall_time(), resumed_from=session.start.path,
+        make_policy=make_policy, params=params)
 
 
 def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
           eval_env: Env | None = None, resume: bool = False,
-          env_name: str = '', env_config: Any = None, progress: bool = True,
+          env_name: str = "", env_config: Any = None, progress: bool = True,
           keep_checkpoints: int = 3,
           randomization_fn: Callable[..., Any] | None = None) -> TrainResult:
-  """Trains a PPO policy on `env` with brax, checkpointing into `run_dir`.
+    """Trains a PPO policy on `env` with brax, checkpointing into `run_dir`.
 
-  Resuming (`resume=True`) restores the normaliser, policy and value params of
-  the latest checkpoint through brax's `restore_params` and trains the
-  remaining `ppo_cfg.num_timesteps - step` samples (same checkpoint interval).
-  brax does not restore the optimizer state: Adam's moment estimates restart
-  from zero (the first updates after a resume are sign-like steps of size ~lr)
-  and the 'ADAPTIVE_KL' learning rate restarts from `ppo_cfg.learning_rate`
-  instead of its adapted value; the environments also start fresh episodes and
-  the PRNG stream is reseeded from (seed, step). A resumed run is therefore
-  close to, not bit-identical with, an uninterrupted one. With no checkpoint
-  in `run_dir`, `resume=True` starts from scratch, so the same command can be
-  repeated until the run is done.
+    Resuming (`resume=True`) restores the normaliser, policy and value params of
+    the latest checkpoint through brax's `restore_params` and trains the
+    remaining `ppo_cfg.num_timesteps - step` samples (same checkpoint interval).
+    brax does not restore the optimizer state: Adam's moment estimates restart
+    from zero (the first updates after a resume are sign-like steps of size ~lr)
+    and the 'ADAPTIVE_KL' learning rate restarts from `ppo_cfg.learning_rate`
+    instead of its adapted value; the environments also start fresh episodes and
+    the PRNG stream is reseeded from (seed, step). A resumed run is therefore
+    close to, not bit-identical with, an uninterrupted one. With no checkpoint
+    in `run_dir`, `resume=True` starts from scratch, so the same command can be
+    repeated until the run is done.
 
-  Args:
-    env: unbatched brax env (reset(rng) -> State, step(state, action)).
-    ppo_cfg: hyperparameters (see `presets`).
-    run_dir: directory for checkpoints/, policy/ and metrics.csv.
-    eval_env: env for brax's evaluations; `env` if None.
-    resume: continue from the latest checkpoint in `run_dir`.
-    env_name: registry name stored in the checkpoint metadata.
-    env_config: env config (dataclass or mapping) stored in the metadata.
-    progress: show a progress line (tqdm) besides the INFO log lines.
-    keep_checkpoints: number of most recent checkpoints kept.
-    randomization_fn: brax domain-randomisation function, or None.
+    Args:
+      env: unbatched brax env (reset(rng) -> State, step(state, action)).
+      ppo_cfg: hyperparameters (see `presets`).
+      run_dir: directory for checkpoints/, policy/ and metrics.csv.
+      eval_env: env for brax's evaluations; `env` if None.
+      resume: continue from the latest checkpoint in `run_dir`.
+      env_name: registry name stored in the checkpoint metadata.
+      env_config: env config (dataclass or mapping) stored in the metadata.
+      progress: show a progress line (tqdm) besides the INFO log lines.
+      keep_checkpoints: number of most recent checkpoints kept.
+      randomization_fn: brax domain-randomisation function, or None.
 
-  Returns:
-    TrainResult with paths, final metrics, sample count and wall times.
+    Returns:
+      TrainResult with paths, final metrics, sample count and wall times.
 
-  Raises:
-    ValueError: bad device count, incompatible checkpoint, or an env_config
-      that cannot be stored as JSON.
-  """
-  t_call = time.monotonic()
-  compat.install()
-  _check_devices(ppo_cfg)
-  run_dir = pathlib.Path(run_dir)
-  run_dir.mkdir(parents=True, exist_ok=True)
-  env_config = ckpt.to_jsonable(env_config or {}, 'env_config')
-  action_size = int(env.action_size)
-  start = _resume_point(run_dir, ppo_cfg, resume, env_name, action_size)
-  plan = _plan(ppo_cfg, start.step)
-  session = _Session(run_dir=run_dir, cfg=ppo_cfg, start=start,
-                     env_name=env_name, env_config=env_config,
-                     action_size=action_size, progress=progress and bool(plan),
-                     keep=keep_checkpoints,
-                     keep_rows_before=start.step if plan else math.inf)
-  if plan is None:
-    _LOG.info('%s already holds %d >= %d samples; nothing to train', run_dir,
-              start.step, ppo_cfg.num_timesteps)
-    session.progress.close()
-    network = policy_lib.make_ppo_network(ckpt.load_metadata(start.path))
-    return _result(session, ppo_networks.make_inference_fn(network),
-                   start.params, t_call)
-  kwargs = ppo_cfg.to_brax_kwargs()
-  kwargs.update(
-      num_timesteps=plan[0], num_evals=plan[1],
-      seed=hash((ppo_cfg.seed, start.step)) % (2**31 - 1) if start.step
-      else ppo_cfg.seed,
-      wrap_env_fn=wrap_for_training, randomization_fn=randomization_fn,
-      eval_env=eval_env, restore_params=start.params,
-      progress_fn=session.on_progress, policy_params_fn=session.on_params)
-  try:
-    make_policy, params, _ = ppo_train.train(environment=env, **kwargs)
-  finally:
-    session.progress.close()
-  return _result(session, make_policy, params, t_call)
+    Raises:
+      ValueError: bad device count, incompatible checkpoint, or an env_config
+        that cannot be stored as JSON.
+    """
+    t_call = time.monotonic()
+    compat.install()
+    _check_devices(ppo_cfg)
+    run_dir = pathlib.Path(run_dir).resolve()  # orbax needs absolute paths
+    run_dir.mkdir(parents=True, exist_ok=True)
+    env_config = ckpt.to_jsonable(env_config or {}, "env_config")
+    action_size = int(env.action_size)
+    start = _resume_point(run_dir, ppo_cfg, resume, env_name, action_size)
+    plan = _plan(ppo_cfg, start.step)
+    session = _Session(run_dir=run_dir, cfg=ppo_cfg, start=start,
+                       env_name=env_name, env_config=env_config,
+                       action_size=action_size, progress=progress and bool(plan),
+                       keep=keep_checkpoints,
+                       keep_rows_before=start.step if plan else math.inf)
+    if plan is None:
+        _LOG.info("%s already holds %d >= %d samples; nothing to train", run_dir,
+                  start.step, ppo_cfg.num_timesteps)
+        session.progress.close()
+        network = policy_lib.make_ppo_network(ckpt.load_metadata(start.path))
+        return _result(session, ppo_networks.make_inference_fn(network),
+                       start.params, t_call)
+    kwargs = ppo_cfg.to_brax_kwargs()
+    kwargs.update(
+        num_timesteps=plan[0], num_evals=plan[1],
+        seed=hash((ppo_cfg.seed, start.step)) % (2**31 - 1) if start.step
+        else ppo_cfg.seed,
+        wrap_env_fn=wrap_for_training, randomization_fn=randomization_fn,
+        eval_env=eval_env, restore_params=start.params,
+        progress_fn=session.on_progress, policy_params_fn=session.on_params)
+    try:
+        make_policy, params, _ = ppo_train.train(environment=env, **kwargs)
+    finally:
+        session.progress.close()
+    return _result(session, make_policy, params, t_call)
