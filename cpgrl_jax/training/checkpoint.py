@@ -144,9 +144,9 @@ def save_checkpoint(path: str | os.PathLike, params: Params,
       metadata: the run metadata.
 
     Returns:
-      `path` as a Path.
+      `path` as an absolute Path.
     """
-    path = pathlib.Path(path)
+    path = pathlib.Path(path).resolve()  # orbax needs absolute paths
     text = metadata.to_json()
     network_config = brax_network_config(metadata)
     staging = path.parent / f"{_STAGING_PREFIX}{path.name}-{os.getpid()}"
@@ -238,7 +238,7 @@ def load_checkpoint(path: str | os.PathLike
       FileNotFoundError: no checkpoint directory at `path`.
       ValueError: the checkpoint is incomplete or corrupt.
     """
-    path = pathlib.Path(path)
+    path = pathlib.Path(path).resolve()  # orbax needs absolute paths
     metadata = load_metadata(path)
     try:
         params = brax_checkpoint.load(path)
