@@ -1,0 +1,81 @@
+"""The whole pipeline at laptop-CPU size: train a Go1 trot policy briefly, evaluate it, plot, report.
+
+    python -m experiments.quickstart            # ~3-5 minutes on a 2-core CPU
+    python -m experiments.quickstart --num_timesteps 2e6 --out runs/quickstart_long
+
+Writes into --out (default runs/quickstart): the run (checkpoints/, policy/, metrics.csv),
+eval.csv/.md, speed_tracking.png, gait_diagram.png, cpg_states.png and report.md. The
+policy is far from converged at this size: the point is that every stage runs. Full-size
+training is ``python -m experiments.train_flat --num_envs 4096`` on a GPU.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+
+from experiments import common
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--robot", default="go1")
+    parser.add_argument("--gait", default="trot")
+    parser.add_argument("--num_envs", type=int, default=32)
+    parser.add_argument("--num_timesteps", type=float, default=6e4)
+    parser.add_argument("--out", default="runs/quickstart")
+    parser.add_argument("--seed", type=int, default=0)
+    return parser.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    common.setup()
+    import jax
+    import numpy as np
+
+    from cpgrl_jax.analysis.evaluate import evaluate_speeds
+    from cpgrl_jax.cpg import CPGParams
+    from cpgrl_jax.envs.flat import FlatEnv, FlatEnvConfig
+    from cpgrl_jax.training import presets
+    from cpgrl_jax.training.policy import load_policy
+    from cpgrl_jax.training.train import train
+    from cpgrl_jax.viz import plots
+
+    out = pathlib.Path(args.out)
+    env_cfg = FlatEnvConfig(robot=args.robot, cpg=CPGParams(gait=args.gait), command_range=(0.5, 1.5),
+                            episode_length=400)
+    ppo_cfg = presets.scale_to_num_envs("isaacgym", args.num_envs, num_timesteps=int(args.num_timesteps),
+                                        num_evals=3, num_eval_envs=args.num_envs, episode_length=400,
+                                        seed=args.seed, policy_hidden_layer_sizes=(128, 128),
+                                        value_hidden_layer_sizes=(128, 128))
+    env = FlatEnv(env_cfg)
+    result = train(env, ppo_cfg, out, resume=True, env_name="flat", env_config=env_cfg)
+
+    policy, _ = load_policy(result.policy_path)
+    rows, traj = evaluate_speeds(env, lambda o, k: (policy(o, k), {}), (0.5, 1.0), episodes_per_speed=8,
+                                 seconds=5.0, key=jax.random.PRNGKey(args.seed + 1))
+    table = common.write_rows(rows, out, "eval", "speed tracking")
+    plots.plot_speed_tracking([r["command"] for r in rows], [r["mean_speed"] for r in rows],
+                              [r["fall_rate"] for r in rows], out / "speed_tracking.png")
+    contacts = np.asarray(traj.contact[:, -1])
+    t = np.arange(contacts.shape[0]) * traj.dt
+    plots.plot_gait_diagram(contacts, traj.dt, out / "gait_diagram.png", title=f"{args.gait} policy, 1.0 m/s")
+    plots.plot_cpg_states(t, np.asarray(traj.cpg_r[:, -1]), np.asarray(traj.cpg_theta[:, -1]),
+                          out / "cpg_states.png", stance=contacts)
+    report = [
+        "# cpgrl-jax quickstart report", "",
+        f"Robot {args.robot}, {args.gait} coupling, {result.num_samples} training samples in "
+        f"{result.total_wall_time_s:.0f} s ({args.num_envs} envs, device {jax.devices()[0].platform}).", "",
+        table.read_text(), "",
+        "![speed tracking](speed_tracking.png)", "", "![gait diagram](gait_diagram.png)", "",
+        "![CPG states](cpg_states.png)", "",
+    ]
+    (out / "report.md").write_text("\n".join(report))
+    print(f"report written to {out / 'report.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
