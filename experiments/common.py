@@ -37,6 +37,27 @@ def add_training_args(parser: argparse.ArgumentParser, default_preset: str) -> N
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help="run directory (default: runs/<task>_<robot>_...)")
     parser.add_argument("--resume", action="store_true", help="continue from the latest checkpoint in --out")
+    parser.add_argument("--coordinator", default=None, help="ADDR:PORT of process 0 for multi-host training")
+    parser.add_argument("--num_processes", type=int, default=None, help="processes (hosts) in a multi-host run")
+    parser.add_argument("--process_id", type=int, default=None, help="this process's rank in a multi-host run")
+
+
+def init_distributed(args: argparse.Namespace) -> None:
+    """Calls ``jax.distributed.initialize`` when --coordinator (or JAX's own env variables) asks for it.
+
+    Must run before any other JAX call. Brax PPO then spreads ``num_envs`` over every device of
+    every process; only process 0 writes logs and checkpoints.
+    """
+    import jax
+
+    if args.coordinator is None and args.num_processes is None:
+        return
+    if args.coordinator is None or args.num_processes is None or args.process_id is None:
+        raise ValueError("multi-host training needs all of --coordinator, --num_processes and --process_id")
+    if not 0 <= args.process_id < args.num_processes:
+        raise ValueError(f"--process_id must be in [0, {args.num_processes}), got {args.process_id}")
+    jax.distributed.initialize(coordinator_address=args.coordinator, num_processes=args.num_processes,
+                               process_id=args.process_id)
 
 
 def ppo_config_from_args(args: argparse.Namespace) -> presets.PPOConfig:

@@ -68,8 +68,9 @@ def evaluate(env: FlatEnv, policy_path: pathlib.Path, speeds, episodes: int, sec
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    common.setup()
     try:
+        common.init_distributed(args)
+        common.setup()
         env_cfg = env_config_from_args(args)
         ppo_cfg = common.ppo_config_from_args(args)
     except ValueError as err:
