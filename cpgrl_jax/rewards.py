@@ -79,3 +79,105 @@ class FlatRewardWeights:
             raise ValueError(f"power_mode must be one of {POWER_MODES}, got {self.power_mode!r}")
         if self.progress_overshoot < 0.0:
             raise ValueError("progress_overshoot must be >= 0")
+
+
+# ----- r2: gap crossing -------------------------------------------------------------------
+
+WEIGHT_LEVELS = ("zero", "low", "medium", "high")
+"""Names of the weight levels of Supplementary Table 4 (low ~10 %, medium ~50 % of high)."""
+
+GAP_LEVEL_WEIGHTS: dict[str, dict[str, float]] = {
+    "viability": {"zero": 0.0, "low": 0.8, "medium": 4.0, "high": 8.0},
+    "force": {"zero": 0.0, "low": -0.001, "medium": -0.005, "high": -0.01},
+    "power": {"zero": 0.0, "low": -0.0001, "medium": -0.0005, "high": -0.001},
+}
+"""alpha_1 (viability = forward progress, per m), alpha_2 (peak contact force, per N) and alpha_3
+(power, per W) of r2 at each level, as printed in Supplementary Table 4."""
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class GapRewardWeights:
+    """Weights of r2 (Supplementary Method 2 and Table 4, gap crossing), per 100 Hz step.
+
+    The defaults are ``gap_reward_weights(viability="high", force="low", power="low")``: full
+    progress reward with mild force and power regularisation (our choice; the study sweeps them).
+
+    Attributes:
+      progress: alpha_1 on min(f_x, d_max) (per m); d_max = v_max * control_dt.
+      force: alpha_2 on sum_i max(0, F_i - force_threshold) (per N), F_i the foot normal forces.
+      power: alpha_3 on the power term (per W, see POWER_MODES).
+      orientation: alpha_4 on the base orientation deviation (per rad).
+      force_threshold: F_c,max (N); 180 N in the study (flat trot at 1.2 m/s).
+      progress_overshoot: extra penalty per m beyond d_max (0 = as printed; the authors' code uses one).
+      power_mode: one of POWER_MODES ("mechanical" by default).
+      penalize_yaw: include yaw in the orientation deviation (the authors' gap code does).
+    """
+
+    progress: float = 8.0
+    force: float = -0.001
+    power: float = -0.0001
+    orientation: float = -0.25
+    force_threshold: float = 180.0
+    progress_overshoot: float = 0.0
+    power_mode: str = "mechanical"
+    penalize_yaw: bool = True
+
+    def __post_init__(self):
+        if self.power_mode not in POWER_MODES:
+            raise ValueError(f"power_mode must be one of {POWER_MODES}, got {self.power_mode!r}")
+        if self.progress_overshoot < 0.0:
+            raise ValueError("progress_overshoot must be >= 0")
+        if self.force_threshold < 0.0:
+            raise ValueError(f"force_threshold must be >= 0 N, got {self.force_threshold}")
+        for name in ("force", "power", "orientation"):
+            if getattr(self, name) > 0.0:
+                raise ValueError(f"{name} is a penalty weight and must be <= 0, got {getattr(self, name)}")
+
+
+def gap_reward_weights(viability: str = "high", force: str = "low", power: str = "low",
+                       **overrides) -> GapRewardWeights:
+    """r2 weights at the levels of Supplementary Table 4.
+
+    Args:
+      viability: level of alpha_1 (forward progress), one of WEIGHT_LEVELS.
+      force: level of alpha_2 (peak contact force).
+      power: level of alpha_3 (power).
+      **overrides: other GapRewardWeights fields (e.g. ``power_mode="printed"``).
+
+    Returns:
+      The weights; alpha_4 (orientation) is always -0.25.
+
+    Raises:
+      ValueError: for an unknown level name.
+    """
+    levels = {"viability": viability, "force": force, "power": power}
+    for term, level in levels.items():
+        if level not in WEIGHT_LEVELS:
+            raise ValueError(f"{term} must be one of {WEIGHT_LEVELS}, got {level!r}")
+    return GapRewardWeights(progress=GAP_LEVEL_WEIGHTS["viability"][viability],
+                            force=GAP_LEVEL_WEIGHTS["force"][force],
+                            power=GAP_LEVEL_WEIGHTS["power"][power], **overrides)
+
+
+def gap_reward_terms(weights: GapRewardWeights, dx: jax.Array, d_max: jax.Array, foot_forces: jax.Array,
+                     power: jax.Array, rpy: jax.Array) -> dict[str, jax.Array]:
+    """The four weighted terms of r2, one metric each (``reward/<name>``); r2 is their sum.
+
+    Args:
+      weights: r2 weights.
+      dx: forward (world x) progress over the last policy step (m).
+      d_max: progress cap v_max * control_dt (m).
+      foot_forces: (4,) peak foot normal forces over the step (N).
+      power: the power term already chosen by ``weights.power_mode`` (W).
+      rpy: (3,) base roll, pitch, yaw (rad).
+
+    Returns:
+      {"reward/progress", "reward/force", "reward/power", "reward/orientation"} -> () weighted terms.
+    """
+    yaw = rpy[2] if weights.penalize_yaw else None
+    return {
+        "reward/progress": weights.progress * forward_progress(dx, d_max, weights.progress_overshoot),
+        "reward/force": weights.force * contact_force_excess(foot_forces, weights.force_threshold),
+        "reward/power": weights.power * power,
+        "reward/orientation": weights.orientation * orientation_deviation(rpy[0], rpy[1], yaw),
+    }

@@ -1,4 +1,4 @@
-"""Shared test setup: JAX persistent compilation cache and one compiled flat env per session."""
+"""Shared test setup: JAX persistent compilation cache and one compiled flat and gap env per session."""
 
 import os
 import pathlib
@@ -18,4 +18,42 @@ def flat_env():
     from cpgrl_jax.envs.flat import FlatEnv, FlatEnvConfig
 
     env = FlatEnv(FlatEnvConfig())
+    return env, jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.step))
+
+
+@pytest.fixture(scope="session")
+def tiny_policy_path(tmp_path_factory):
+    """An untrained flat-env PPO policy (32x32 MLPs) saved as a checkpoint that ``load_policy`` reads.
+
+    Made by initialising brax's PPO networks and saving them (no training, no env compile), so
+    study scripts can be smoke-tested with ``--walk_policy/--trot_policy`` in seconds.
+    """
+    import jax.numpy as jnp
+    from brax.training.acme import running_statistics, specs
+
+    from cpgrl_jax.observations import PROPRIO_SIZE
+    from cpgrl_jax.training import checkpoint as ckpt
+    from cpgrl_jax.training import policy as policy_lib
+    from cpgrl_jax.training import presets
+
+    obs_size, action_size = PROPRIO_SIZE + 8 + 1, 8  # flat env: proprioception, last action, command
+    cfg = presets.scale_to_num_envs("isaacgym", 8, num_timesteps=192, num_evals=2, num_eval_envs=8,
+                                    episode_length=100, policy_hidden_layer_sizes=(32, 32),
+                                    value_hidden_layer_sizes=(32, 32))
+    meta = ckpt.CheckpointMetadata(step=0, wall_time_s=0.0, observation_size=(obs_size,), action_size=action_size,
+                                   ppo_config=cfg.to_dict(), env_name="flat",
+                                   env_config={"robot": "go1", "cpg": {"gait": "trot"}})
+    network = policy_lib.make_ppo_network(meta)
+    k_policy, k_value = jax.random.split(jax.random.PRNGKey(0))
+    params = (running_statistics.init_state(specs.Array((obs_size,), jnp.float32)),
+              network.policy_network.init(k_policy), network.value_network.init(k_value))
+    return ckpt.save_checkpoint(tmp_path_factory.mktemp("tiny_policy") / "policy", params, meta)
+
+
+@pytest.fixture(scope="session")
+def gap_env():
+    """A Go1 gap env (features observation, curriculum from scale 0.5) and its jitted, vmapped reset/step."""
+    from cpgrl_jax.envs.gap import GapCurriculumConfig, GapEnv, GapEnvConfig
+
+    env = GapEnv(GapEnvConfig(observation="features", curriculum=GapCurriculumConfig(initial_scale=0.5)))
     return env, jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.step))

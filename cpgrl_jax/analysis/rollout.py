@@ -45,6 +45,8 @@ class Trajectory:
       reward: (T, N) reward per step.
       alive: (T, N) True until the first fall (inclusive of the falling step: False from then on).
       command: (T, N) commanded forward speed (m/s) or NaN if the task has none.
+      qpos: (T, N, nq) full MuJoCo generalized positions (free joint then leg joints), for replay
+        and rendering (``cpgrl_jax.viz.video``).
       dt: sample period (s), static.
       mass: robot mass (kg), static.
     """
@@ -72,6 +74,7 @@ class Trajectory:
     reward: jax.Array
     alive: jax.Array
     command: jax.Array
+    qpos: jax.Array
     dt: float = struct.field(pytree_node=False, default=0.01)
     mass: float = struct.field(pytree_node=False, default=0.0)
 
@@ -89,6 +92,7 @@ def _record(env: CpgEnv, state, action: jax.Array, alive: jax.Array) -> dict:
         cpg_r=cpg.r, cpg_dr=cpg.dr, cpg_theta=cpg.theta, cpg_dtheta=cpg.dtheta, mu=mu, omega=omega, x_off=x_off,
         action=action, torque=data.ctrl, joint_vel=data.qvel[env.index.joint_dof], power=state.metrics["power"],
         reward=state.reward, alive=alive, command=state.info.get("command", jnp.nan * jnp.ones(())),
+        qpos=data.qpos,
     )
 
 

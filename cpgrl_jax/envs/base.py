@@ -174,6 +174,12 @@ def trunk_touching(data: mjx.Data, index: ModelIndex) -> jax.Array:
     return jnp.any(dist < 0.0)
 
 
+def _cast_like(value, reference) -> jax.Array:
+    """``value`` as an array with the dtype and shape of ``reference`` (a reset override leaf)."""
+    reference = jnp.asarray(reference)
+    return jnp.asarray(value, dtype=reference.dtype).reshape(reference.shape)
+
+
 class CpgEnv(Env):
     """Base environment: the CPG/IK/PD/physics loop, fall detection and proprioception.
 
@@ -258,7 +264,7 @@ class CpgEnv(Env):
         for name, value in (overrides or {}).items():
             if name not in info:
                 raise ValueError(f"unknown reset override {name!r}; this task's info has {sorted(info)}")
-            info[name] = jnp.asarray(value, dtype=jnp.asarray(info[name]).dtype).reshape(jnp.shape(info[name]))
+            info[name] = jax.tree.map(_cast_like, value, info[name])  # arrays or pytrees (e.g. a GapLayout)
         model = self._physics_model(info)
         data = mjx.forward(model, mjx.make_data(model).replace(qpos=qpos))
         obs = self._observation(data, info, k_next)
@@ -290,8 +296,8 @@ class CpgEnv(Env):
         """Runs ``substeps`` of CPG -> pattern -> IK -> PD -> mjx.step.
 
         Returns:
-          (data, cpg, loop stats): loop stats hold the substep means of mechanical power (W)
-          and the last torque (N m).
+          (data, cpg, loop stats): loop stats hold the substep means of mechanical power (W),
+          the last torque (N m) and each foot's peak normal force over the substeps ((4,) N).
         """
         cfg, index = self.config, self.index
 
@@ -304,14 +310,14 @@ class CpgEnv(Env):
             tau = control.pd_torque(q_des, q, dq, cfg.pd, self._torque_limit)
             data = mjx.step(model, data.replace(ctrl=tau))
             power = jnp.sum(jnp.abs(tau * data.qvel[index.joint_dof]))
-            return (data, cpg), (power, tau)
+            return (data, cpg), (power, tau, foot_forces(data, index))
 
-        (data, cpg), (power, tau) = jax.lax.scan(substep, (data, cpg), None, length=cfg.physics.substeps)
-        return data, cpg, {"power": jnp.mean(power), "tau": tau[-1]}
+        (data, cpg), (power, tau, forces) = jax.lax.scan(substep, (data, cpg), None, length=cfg.physics.substeps)
+        return data, cpg, {"power": jnp.mean(power), "tau": tau[-1], "peak_foot_force": jnp.max(forces, axis=0)}
 
     @staticmethod
     def _zero_loop_stats():
-        return {"power": jnp.zeros(()), "tau": jnp.zeros(12)}
+        return {"power": jnp.zeros(()), "tau": jnp.zeros(12), "peak_foot_force": jnp.zeros(4)}
 
     # ----- state quantities ------------------------------------------------------------------
     def base_pose(self, data: mjx.Data):

@@ -109,3 +109,51 @@ def standing_qpos(model: mujoco.MjModel, robot: RobotSpec, joint_qpos_index: np.
     qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
     qpos[joint_qpos_index] = robot.tiled(robot.standing_joints)
     return qpos
+
+
+PLATFORM_PREFIX = "platform"
+"""Window boxes of the gap scene are named ``platform_0 .. platform_{K-1}``."""
+
+
+def platform_geom_names(num_boxes: int) -> tuple[str, ...]:
+    """Names of the K window boxes of ``gap_scene``."""
+    return tuple(f"{PLATFORM_PREFIX}_{i}" for i in range(num_boxes))
+
+
+def gap_scene(robot: RobotSpec, physics: PhysicsConfig, num_boxes: int = 5, depth: float = 0.7,
+              half_width: float = 5.0) -> mujoco.MjModel:
+    """Robot above a window of K platform boxes (gap course terrain, see ``terrain.mjcf_boxes``).
+
+    The boxes start parked far away and are placed per env and per policy step by the gap env
+    (``model.replace(geom_pos=..., geom_size=...)``). Contacts: each foot sphere and the trunk box
+    against each window box, nothing else. A plane at z = -depth (the gap bottoms) is drawn but
+    has no contact pair: a robot that drops into a gap counts as fallen long before reaching it.
+
+    Args:
+      robot: the robot.
+      physics: simulation options.
+      num_boxes: K, window boxes.
+      depth: gap depth (m); boxes span z in [-depth, 0].
+      half_width: half-width of the boxes along y (m).
+
+    Returns:
+      The compiled MjModel.
+
+    Raises:
+      ValueError: if num_boxes < 1 or depth / half_width is not positive.
+    """
+    if num_boxes < 1:
+        raise ValueError(f"num_boxes must be >= 1, got {num_boxes}")
+    if depth <= 0.0 or half_width <= 0.0:
+        raise ValueError(f"depth and half_width must be > 0 m, got {depth}, {half_width}")
+    spec = robot_spec(robot, physics)
+    names = platform_geom_names(num_boxes)
+    for i, name in enumerate(names):
+        spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=[100.0 + 10.0 * i, 0.0, -0.5 * depth],
+                                size=[0.5, half_width, 0.5 * depth], rgba=[0.5, 0.6, 0.7, 1.0], contype=0,
+                                conaffinity=0)
+    spec.worldbody.add_geom(name=FLOOR_GEOM, type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[0.0, 0.0, -depth],
+                            size=[0, 0, 0.05], rgba=[0.3, 0.3, 0.35, 1.0], contype=0, conaffinity=0)
+    add_terrain_pairs(spec, names)
+    add_lighting(spec)
+    return spec.compile()

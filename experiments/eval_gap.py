@@ -1,0 +1,70 @@
+"""Evaluate a saved gap policy: crossing success vs gap width (and v_max) over fixed courses.
+
+Example:
+  python -m experiments.eval_gap --policy runs/gap_go1_heightmap_vhigh_flow_plow/policy \
+      --widths 0.15 0.25 0.30 --speeds 1.0 1.3 --courses 256
+
+Rebuilds the env from the checkpoint's env_config (curriculum off), runs every (width, speed,
+course) episode in one batched rollout (cpgrl_jax.analysis.gaps) and writes gap_eval.csv and
+gap_eval.md (success, gaps crossed, mean speed, peak contact force, all-feet-airborne fraction
+near gaps, fall rate) into --out (default: the policy's run directory).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import pathlib
+import sys
+
+from experiments import common
+
+_LOG = logging.getLogger("eval_gap")
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--policy", required=True, help="policy directory (RUN/policy or a checkpoint)")
+    parser.add_argument("--widths", type=float, nargs="+", default=[0.15, 0.25, 0.30], help="gap widths, m")
+    parser.add_argument("--speeds", type=float, nargs="+", default=None,
+                        help="v_max values, m/s (default: the top of the training speed range)")
+    parser.add_argument("--courses", type=int, default=256, help="fixed courses per (width, speed)")
+    parser.add_argument("--seconds", type=float, default=12.0, help="episode duration, s")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default=None, help="output directory (default: the policy's run directory)")
+    return parser.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    common.setup()
+    from cpgrl_jax.analysis.gaps import GapEvalConfig, evaluate_gap_crossing
+    from cpgrl_jax.envs.gap import GapCurriculumConfig, GapEnv, GapEnvConfig
+    from cpgrl_jax.training.policy import load_policy
+
+    policy_path = pathlib.Path(args.policy)
+    try:
+        policy, meta = load_policy(policy_path)
+        env_cfg = GapEnvConfig.from_dict(dict(meta.env_config))
+        env_cfg = dataclasses.replace(env_cfg, curriculum=GapCurriculumConfig(enabled=False))
+        speeds = tuple(args.speeds) if args.speeds else (env_cfg.speed_range[1],)
+        cfg = GapEvalConfig(widths=tuple(args.widths), speeds=speeds, courses=args.courses, seconds=args.seconds,
+                            seed=args.seed)
+    except (FileNotFoundError, ValueError, TypeError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    rows, _ = evaluate_gap_crossing(GapEnv(env_cfg), policy, cfg)
+    out = pathlib.Path(args.out) if args.out else policy_path.resolve().parent
+    path = common.write_rows(rows, out, "gap_eval",
+                             f"{env_cfg.robot} gaps ({env_cfg.observation}): crossing success vs width")
+    for r in rows:
+        _LOG.info("width %.2f m, v_max %.2f m/s: success %.1f%%, %.2f gaps, %.2f m/s, peak %.0f N, airborne %.2f",
+                  r["width"], r["speed"], 100 * r["success"], r["gaps_crossed"], r["mean_speed"], r["peak_force"],
+                  r["airborne_near_gaps"])
+    _LOG.info("table at %s", path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,116 @@
+"""Policies for the study scripts: load ``--<gait>_policy PATH``, or train it with ``--train``.
+
+Shared by ``flat_gait_transition`` and ``fixed_cpg``. Training uses the flat env (reward r1,
+Supplementary Method 2) with the gait's CPG coupling and ``cpgrl_jax.training.train``, into
+``<out>/train_<gait>/`` (``--resume`` continues an interrupted run there).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import pathlib
+from typing import Any
+
+from cpgrl_jax.analysis.rollout import Policy
+from cpgrl_jax.cpg import CPGParams
+from cpgrl_jax.envs.flat import FlatEnv, FlatEnvConfig
+from cpgrl_jax.training import presets
+from experiments import common
+
+_LOG = logging.getLogger("study_policies")
+
+QUICK_PPO = {"num_envs": 8, "num_timesteps": 400, "num_evals": 2, "num_eval_envs": 8, "episode_length": 100}
+"""A tiny PPO run (one update, compiled on CPU in about two minutes): --quick --train."""
+
+
+def add_policy_args(parser: argparse.ArgumentParser, gaits: tuple[str, ...]) -> None:
+    """--<gait>_policy for each gait, --train, --train_speed, --quick and the training arguments."""
+    for gait in gaits:
+        parser.add_argument(f"--{gait}_policy", default=None, metavar="PATH",
+                            help=f"saved {gait} policy (<run>/policy/ of train_flat); or use --train")
+    parser.add_argument("--train", action="store_true",
+                        help="train every gait whose policy is not given (flat env), into <out>/train_<gait>/")
+    parser.add_argument("--train_speed", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+                        help="commanded speed range for --train (m/s; default: the script's speeds)")
+    parser.add_argument("--quick", action="store_true",
+                        help="tiny sizes everywhere (CPU smoke run of a few minutes; numbers meaningless)")
+    common.add_training_args(parser, default_preset="isaacgym")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class GaitPolicy:
+    """A loaded policy and the env (with its gait's CPG coupling) it is evaluated in.
+
+    Attributes:
+      gait: CPG coupling name.
+      env: flat env; keep this object for all rollouts of the policy (compiled code is cached per env).
+      policy: inference function (obs, key) -> (action, {}); likewise keep this object.
+      path: checkpoint directory.
+      metadata: checkpoint metadata.
+    """
+
+    gait: str
+    env: FlatEnv
+    policy: Policy
+    path: pathlib.Path
+    metadata: Any
+
+
+def _ppo_config(args: argparse.Namespace) -> presets.PPOConfig:
+    if args.quick:
+        return presets.scale_to_num_envs(args.preset, QUICK_PPO["num_envs"], seed=args.seed,
+                                         **{k: v for k, v in QUICK_PPO.items() if k != "num_envs"})
+    return common.ppo_config_from_args(args)
+
+
+def train_gait(args: argparse.Namespace, gait: str, run_dir: pathlib.Path, speed: tuple[float, float]) -> pathlib.Path:
+    """Trains a flat-terrain policy for ``gait``; returns its policy directory."""
+    from cpgrl_jax.training import train  # pylint: disable=import-outside-toplevel
+
+    episode_length = QUICK_PPO["episode_length"] if args.quick else args.episode_length
+    env_cfg = FlatEnvConfig(robot=args.robot, cpg=CPGParams(gait=gait), command_range=tuple(speed),
+                            episode_length=episode_length)
+    _LOG.info("training a %s policy at %.2f-%.2f m/s into %s", gait, speed[0], speed[1], run_dir)
+    result = train(FlatEnv(env_cfg), _ppo_config(args), run_dir, resume=args.resume, env_name="flat",
+                   env_config=dataclasses.asdict(env_cfg), progress=not args.quick)
+    return result.policy_path
+
+
+def _robot_of(metadata: Any, default: str) -> str:
+    robot = (metadata.env_config or {}).get("robot")
+    return robot if isinstance(robot, str) else default
+
+
+def gait_policy(args: argparse.Namespace, gait: str, out: pathlib.Path, speed: tuple[float, float]) -> GaitPolicy:
+    """Loads ``--<gait>_policy`` or, with --train, trains it first.
+
+    Args:
+      args: parsed arguments of :func:`add_policy_args`.
+      gait: CPG coupling the policy drives (the env is built with it).
+      out: the script's output directory (training goes to ``out/train_<gait>``).
+      speed: (low, high) command range for training (m/s).
+
+    Raises:
+      ValueError: no policy path and no --train, or a policy whose sizes do not fit the env.
+    """
+    from cpgrl_jax.training import load_policy  # pylint: disable=import-outside-toplevel
+
+    path = getattr(args, f"{gait}_policy")
+    if path is None:
+        if not args.train:
+            raise ValueError(f"give --{gait}_policy PATH or --train")
+        path = train_gait(args, gait, out / f"train_{gait}", speed)
+    fn, metadata = load_policy(path)
+    trained_gait = (metadata.env_config or {}).get("cpg", {}).get("gait")
+    if trained_gait not in (None, gait):
+        _LOG.warning("%s was trained with the %s coupling; evaluating it as %s", path, trained_gait, gait)
+    env = FlatEnv(FlatEnvConfig(robot=_robot_of(metadata, args.robot), cpg=CPGParams(gait=gait)))
+    obs_size = metadata.observation_size
+    if tuple(obs_size if isinstance(obs_size, (tuple, list)) else (obs_size,)) != (env.observation_size,) \
+            or metadata.action_size != env.action_size:
+        raise ValueError(f"policy {path} takes obs {obs_size} -> action {metadata.action_size}, but the flat env "
+                         f"has obs {env.observation_size} -> action {env.action_size}")
+    return GaitPolicy(gait=gait, env=env, policy=lambda obs, key: (fn(obs, key), {}), path=pathlib.Path(path),
+                      metadata=metadata)

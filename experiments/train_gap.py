@@ -1,0 +1,92 @@
+"""Train a gap-crossing CPG-RL policy (uncoupled CPG + foot offsets, reward r2), then evaluate it.
+
+Examples:
+  python -m experiments.train_gap --num_envs 4096
+  python -m experiments.train_gap --obs features --viability high --force medium --power low
+  python -m experiments.train_gap --robot a1 --obs lidar --out runs/gap_a1_lidar --resume
+
+Writes into --out: checkpoints/, policy/, metrics.csv, train_summary.json and (unless
+--eval_courses 0) gap_eval.csv / gap_eval.md (crossing success vs gap width, see eval_gap).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import pathlib
+import sys
+
+from cpgrl_jax import rewards
+from cpgrl_jax.envs.gap import OBSERVATIONS, GapCurriculumConfig, GapEnv, GapEnvConfig
+from experiments import common
+
+_LOG = logging.getLogger("train_gap")
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    common.add_training_args(parser, default_preset="isaacgym")
+    parser.add_argument("--obs", default="heightmap", choices=OBSERVATIONS, help="exteroceptive observation")
+    for term in ("viability", "force", "power"):
+        default = "high" if term == "viability" else "low"
+        parser.add_argument(f"--{term}", default=default, choices=rewards.WEIGHT_LEVELS,
+                            help=f"r2 {term} weight level (Supplementary Table 4, default {default})")
+    parser.add_argument("--power_mode", default="mechanical", choices=rewards.POWER_MODES)
+    parser.add_argument("--speed", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+                        help="v_max range of the progress cap, m/s (default 1.0 1.3)")
+    parser.add_argument("--widths", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+                        help="training gap width range, m (default 0.10 0.35)")
+    parser.add_argument("--no_curriculum", action="store_true", help="draw every course from the full width range")
+    parser.add_argument("--eval_courses", type=int, default=64, help="courses per evaluation width (0: skip)")
+    parser.add_argument("--eval_widths", type=float, nargs="+", default=[0.15, 0.25, 0.30], help="m")
+    parser.add_argument("--eval_speeds", type=float, nargs="+", default=[1.3], help="m/s")
+    parser.add_argument("--eval_seconds", type=float, default=12.0)
+    return parser.parse_args(argv)
+
+
+def env_config_from_args(args: argparse.Namespace) -> GapEnvConfig:
+    cfg = GapEnvConfig(robot=args.robot, observation=args.obs, episode_length=args.episode_length,
+                       rewards=rewards.gap_reward_weights(args.viability, args.force, args.power,
+                                                          power_mode=args.power_mode),
+                       curriculum=GapCurriculumConfig(enabled=not args.no_curriculum))
+    if args.speed:
+        cfg = dataclasses.replace(cfg, speed_range=tuple(args.speed))
+    if args.widths:
+        cfg = dataclasses.replace(cfg, course=dataclasses.replace(cfg.course, gap_width_range=tuple(args.widths)))
+    return cfg
+
+
+def default_out(args: argparse.Namespace) -> pathlib.Path:
+    return pathlib.Path(f"runs/gap_{args.robot}_{args.obs}_v{args.viability}_f{args.force}_p{args.power}")
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    common.setup()
+    try:
+        env_cfg = env_config_from_args(args)
+        ppo_cfg = common.ppo_config_from_args(args)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    out = pathlib.Path(args.out) if args.out else default_out(args)
+    from cpgrl_jax.training.train import train
+
+    result = train(GapEnv(env_cfg), ppo_cfg, out, resume=args.resume, env_name="gap",
+                   env_config=dataclasses.asdict(env_cfg))
+    _LOG.info("trained %d samples in %.1f s (this call %.1f s); policy at %s", result.num_samples,
+              result.total_wall_time_s, result.wall_time_s, result.policy_path)
+    common.write_json({"num_samples": result.num_samples, "total_wall_time_s": result.total_wall_time_s,
+                       "final_metrics": dict(result.final_metrics)}, out / "train_summary.json")
+    if args.eval_courses > 0:
+        from experiments import eval_gap
+
+        eval_gap.main(["--policy", str(result.policy_path), "--out", str(out), "--courses", str(args.eval_courses),
+                       "--seconds", str(args.eval_seconds), "--widths", *map(str, args.eval_widths),
+                       "--speeds", *map(str, args.eval_speeds)])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
