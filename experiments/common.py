@@ -17,7 +17,7 @@ def setup(cache_dir: str | None = None) -> None:
     """Logging to stderr and JAX's persistent compilation cache (``$CPGRL_JAX_CACHE`` or ``~/.cache``)."""
     import jax
 
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s", force=True)
     for noisy in ("absl", "jax._src", "orbax", "etils"):
         logging.getLogger(noisy).setLevel(logging.WARNING)
     cache = cache_dir or os.environ.get("CPGRL_JAX_CACHE", str(pathlib.Path.home() / ".cache" / "cpgrl_jax"))
