@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from cpgrl_jax import rewards
 from cpgrl_jax.analysis.dcm import GRAVITY
 
 
@@ -23,7 +24,7 @@ def mechanical_power(tau, dq) -> jnp.ndarray:
     tau, dq = jnp.asarray(tau), jnp.asarray(dq)
     if tau.ndim < 1 or tau.shape != dq.shape:
         raise ValueError(f"tau and dq must have the same shape (..., J), got {tau.shape} and {dq.shape}")
-    return jnp.sum(jnp.abs(tau * dq), axis=-1)
+    return rewards.mechanical_power(tau, dq)
 
 
 def cost_of_transport(power, forward_speed, mass, g: float = GRAVITY, axis: int = 0) -> jnp.ndarray:

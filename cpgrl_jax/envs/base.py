@@ -23,7 +23,7 @@ from brax import math as bmath
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from cpgrl_jax import control, kinematics
+from cpgrl_jax import control, kinematics, rewards
 from cpgrl_jax.cpg import oscillator, pattern
 from cpgrl_jax.envs import scene
 from cpgrl_jax.observations import PROPRIO_SIZE, add_noise, proprioception
@@ -309,7 +309,7 @@ class CpgEnv(Env):
             q, dq = data.qpos[index.joint_qpos], data.qvel[index.joint_dof]
             tau = control.pd_torque(q_des, q, dq, cfg.pd, self._torque_limit)
             data = mjx.step(model, data.replace(ctrl=tau))
-            power = jnp.sum(jnp.abs(tau * data.qvel[index.joint_dof]))
+            power = rewards.mechanical_power(tau, data.qvel[index.joint_dof])
             return (data, cpg), (power, tau, foot_forces(data, index))
 
         (data, cpg), (power, tau, forces) = jax.lax.scan(substep, (data, cpg), None, length=cfg.physics.substeps)
