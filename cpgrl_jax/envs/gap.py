@@ -23,12 +23,11 @@ Curriculum (``GapCurriculumConfig``). Each env holds a width scale s in [min_sca
 episode ends (fall, finish or time limit) s grows by ``step_up`` if the base crossed all gaps
 and shrinks by ``step_down`` otherwise, and the next course is drawn with the new s (in the
 terminal step, so it is in the terminal ``info``). ``GapEnv.persistent_info_keys`` names the
-entries ("layout", "width_scale") that an auto-reset must carry into the next episode for the
-curriculum to act; a wrapper that replaces every info entry by the fresh reset's restarts each
-episode at ``initial_scale``. The default ``initial_scale = 1.0`` keeps that case the plain
-full-range randomisation; set it to 0 for an easy start. (A wrapper that keeps those entries
-still takes the first observation of the next episode from its fresh reset, whose course is
-another draw: one observation per episode then shows the wrong course.)
+entries ("layout", "width_scale") that an auto-reset carries into the next episode
+(``cpgrl_jax.training.train.RedrawAutoResetWrapper`` does), so the curriculum starts at
+``initial_scale = 0`` (every gap at the narrowest width) and widens as success grows. (The
+first observation of the next episode still comes from the fresh reset, whose course is another
+draw: one observation per episode shows the wrong course.)
 
 Actions. a = [a_osc (8), a_off (4)] in [-1, 1]^12 (``foot_offsets=True``), independent
 oscillators (``CPGParams(gait="none")``, Supplementary Table 1). Ranges (``gap_action_ranges``):
@@ -127,7 +126,7 @@ class GapCurriculumConfig:
     """
 
     enabled: bool = True
-    initial_scale: float = 1.0
+    initial_scale: float = 0.0
     min_scale: float = 0.0
     step_up: float = 0.05
     step_down: float = 0.1

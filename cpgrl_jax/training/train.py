@@ -79,11 +79,11 @@ def _where_done(done: jax.Array, fresh: Any, stepped: Any, name: str) -> Any:
                          f"{name}; they must match to auto-reset: {err}") from err
 
 
-def _merge_reset(done: jax.Array, fresh: State, stepped: State) -> State:
-    """`stepped` with obs, pipeline_state and per-episode info of `fresh`."""
+def _merge_reset(done: jax.Array, fresh: State, stepped: State, keep: tuple[str, ...] = ()) -> State:
+    """`stepped` with obs, pipeline_state and per-episode info of `fresh`, except the `keep` keys."""
     info = dict(stepped.info)
     for key in stepped.info:
-        if key in fresh.info and key not in TRANSITION_INFO_KEYS:
+        if key in fresh.info and key not in TRANSITION_INFO_KEYS and key not in keep:
             info[key] = _where_done(done, fresh.info[key], stepped.info[key],
                                     f"info[{key!r}]")
     return stepped.replace(
@@ -105,7 +105,9 @@ class RedrawAutoResetWrapper(Wrapper):
     is done.
 
     Wraps a batched env (brax's Vmap + Episode wrappers); `reset` takes keys of
-    shape (num_envs, 2).
+    shape (num_envs, 2). Info keys that the env lists in `persistent_info_keys`
+    (e.g. a curriculum level and the course drawn at the terminal step) carry over
+    from the terminal step instead of the fresh reset.
     """
 
     def reset(self, rng: jax.Array) -> State:
@@ -123,9 +125,10 @@ class RedrawAutoResetWrapper(Wrapper):
         stepped = self.env.step(state, action)
         keys = jax.vmap(jax.random.split)(rng)
         done = stepped.done.astype(bool)
+        keep = tuple(getattr(self.env, "persistent_info_keys", ()))  # brax Wrapper delegates attributes
         out = jax.lax.cond(
             jnp.any(done),
-            lambda: _merge_reset(done, self.env.reset(keys[:, 1]), stepped),
+            lambda: _merge_reset(done, self.env.reset(keys[:, 1]), stepped, keep),
             lambda: stepped)
         return out.replace(info={**out.info, RESET_RNG_KEY: keys[:, 0]})
 

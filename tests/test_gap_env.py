@@ -1,0 +1,345 @@
+"""Gap env: observation variants, r2 terms and presets, falls into gaps, per-env courses, the box window
+that follows the robot, the curriculum, and the train_gap / eval_gap command lines."""
+
+import csv
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from cpgrl_jax import rewards
+from cpgrl_jax.envs.base import foot_forces
+from cpgrl_jax.envs.gap import (OBSERVATIONS, GapCurriculumConfig, GapEnvConfig, exteroception, exteroception_size,
+                                finish_x, gap_action_ranges, gap_features, next_width_scale, width_range)
+from cpgrl_jax.observations import PROPRIO_SIZE
+from cpgrl_jax.terrain import GapCourseConfig, fixed_layout, gaps_crossed, platform_window
+
+N = 4
+TWO_GAPS = fixed_layout([0.2, 0.3], [0.5], GapCourseConfig(num_gaps=2))  # gaps (1.0, 1.2) and (1.7, 2.0)
+ATOL = 1e-5
+
+
+# ----------------------------------------------------------------------------- observations (pure)
+
+
+def _extero(observation, base_pos, yaw=0.0, feet_x=(0.0,) * 4):
+    cfg = GapEnvConfig(observation=observation)
+    out = exteroception(cfg, TWO_GAPS, jnp.asarray(base_pos, jnp.float32), jnp.asarray(yaw), jnp.asarray(feet_x))
+    assert out.shape == (exteroception_size(cfg),)
+    return np.asarray(out)
+
+
+def test_observation_sizes():
+    sizes = {name: exteroception_size(GapEnvConfig(observation=name)) for name in OBSERVATIONS}
+    assert sizes == {"blind": 0, "features": 15, "heightmap": 60, "heightmap_centered": 187, "lidar": 11}
+
+
+def test_features_on_a_known_layout():
+    # FL over gap 0, FR on the landing, HL on the run-up, HR past every gap, base before gap 0.
+    obs = _extero("features", (0.8, 0.0, 0.3), feet_x=(1.1, 1.3, 0.5, 2.5)).reshape(5, 3)
+    expected_m = np.array([
+        [0.0, 0.2, 0.1],  # FL: over gap 0 -> edge 0, landing 0.1 m ahead
+        [0.4, 0.3, 0.7],  # FR: next is gap 1
+        [0.5, 0.2, 0.7],  # HL
+        [2.0, 0.0, 2.0],  # HR: nothing left -> max distance, width 0
+        [0.2, 0.2, 0.4],  # base
+    ])
+    np.testing.assert_allclose(obs, expected_m * np.array([0.5, 2.5, 0.5]), atol=ATOL)
+
+
+def test_heightmaps_on_a_known_layout():
+    hm = _extero("heightmap", (0.8, 0.0, 0.3)).reshape(12, 5)  # x-major, x from 0.93 to 1.47 m
+    xs = 0.8 + np.linspace(0.13, 0.67, 12)
+    expected = np.where((xs > 1.0) & (xs < 1.2), -1.0, -0.3)  # gap floor 0.7 m below, base 0.3 m up
+    np.testing.assert_allclose(hm, np.repeat(expected[:, None], 5, axis=1), atol=ATOL)
+    centered = _extero("heightmap_centered", (1.12, 0.0, 0.3)).reshape(17, 11)  # no point on an edge
+    xs = 1.12 + np.linspace(-0.8, 0.8, 17)
+    expected = np.where(((xs > 1.0) & (xs < 1.2)) | ((xs > 1.7) & (xs < 2.0)), -1.0, -0.3)
+    np.testing.assert_allclose(centered, np.repeat(expected[:, None], 11, axis=1), atol=ATOL)
+    assert _extero("blind", (0.8, 0.0, 0.3)).shape == (0,)
+
+
+def test_lidar_on_a_known_layout():
+    rays = _extero("lidar", (0.0, 0.0, 0.3))
+    pitches = np.deg2rad(np.linspace(10.0, 80.0, 11))
+    hit_x = 0.25 + 0.3 / np.tan(pitches)
+    on_platform = ~(((hit_x > 1.0) & (hit_x < 1.2)) | ((hit_x > 1.7) & (hit_x < 2.0)))
+    flat = np.minimum(0.3 / np.sin(pitches), 2.0) / 2.0
+    np.testing.assert_allclose(rays[on_platform], flat[on_platform], atol=ATOL)
+    assert np.all(rays > 0.0) and np.all(rays <= 1.0)
+    assert np.all(rays[~on_platform] > flat[~on_platform])  # those rays see into a gap
+
+
+# ----------------------------------------------------------------------------- r2 and presets (pure)
+
+
+def test_gap_weight_presets_are_table4():
+    high = rewards.gap_reward_weights("high", "high", "high")
+    assert (high.progress, high.force, high.power, high.orientation) == (8.0, -0.01, -0.001, -0.25)
+    medium = rewards.gap_reward_weights("medium", "medium", "medium")
+    assert (medium.progress, medium.force, medium.power) == (4.0, -0.005, -0.0005)
+    low = rewards.gap_reward_weights("low", "low", "low")
+    assert (low.progress, low.force, low.power) == (0.8, -0.001, -0.0001)
+    zero = rewards.gap_reward_weights("zero", "zero", "zero")
+    assert (zero.progress, zero.force, zero.power, zero.orientation) == (0.0, 0.0, 0.0, -0.25)
+    assert rewards.GapRewardWeights() == rewards.gap_reward_weights()
+    assert rewards.gap_reward_weights(power_mode="printed").power_mode == "printed"
+    with pytest.raises(ValueError, match="force"):
+        rewards.gap_reward_weights(force="huge")
+    with pytest.raises(ValueError, match="power_mode"):
+        rewards.GapRewardWeights(power_mode="electrical")
+    with pytest.raises(ValueError, match="orientation"):
+        rewards.GapRewardWeights(orientation=0.1)
+
+
+def test_gap_reward_terms_by_hand():
+    w = rewards.gap_reward_weights("high", "medium", "low")
+    forces = jnp.array([100.0, 200.0, 250.0, 0.0])  # 20 + 70 N above 180 N
+    rpy = jnp.array([0.3, 0.0, 0.4])
+    terms = rewards.gap_reward_terms(w, jnp.array(0.02), jnp.array(0.013), forces, jnp.array(50.0), rpy)
+    assert float(terms["reward/progress"]) == pytest.approx(8.0 * 0.013)  # capped at d_max
+    assert float(terms["reward/force"]) == pytest.approx(-0.005 * 90.0)
+    assert float(terms["reward/power"]) == pytest.approx(-0.0001 * 50.0)
+    assert float(terms["reward/orientation"]) == pytest.approx(-0.25 * 0.5)
+    no_yaw = rewards.gap_reward_terms(dataclasses.replace(w, penalize_yaw=False), jnp.array(0.005), jnp.array(0.013),
+                                      forces, jnp.array(50.0), rpy)
+    assert float(no_yaw["reward/orientation"]) == pytest.approx(-0.25 * 0.3)
+    assert float(no_yaw["reward/progress"]) == pytest.approx(8.0 * 0.005)
+
+
+def test_curriculum_rule_and_width_range():
+    cur = GapCurriculumConfig(initial_scale=0.5)
+    assert float(next_width_scale(cur, jnp.float32(0.5), jnp.array(True))) == pytest.approx(0.55)
+    assert float(next_width_scale(cur, jnp.float32(0.5), jnp.array(False))) == pytest.approx(0.4)
+    assert float(next_width_scale(cur, jnp.float32(0.05), jnp.array(False))) == 0.0
+    assert float(next_width_scale(cur, jnp.float32(0.98), jnp.array(True))) == 1.0
+    np.testing.assert_allclose(width_range(GapEnvConfig(), 0.5), [0.10, 0.225], atol=ATOL)
+
+
+def test_gap_config_defaults_and_validation():
+    cfg = GapEnvConfig()
+    assert cfg.foot_offsets and cfg.cpg.gait == "none" and cfg.ranges == gap_action_ranges()
+    assert cfg.course.num_gaps == 8 and cfg.course.gap_width_range == (0.10, 0.35)
+    assert GapEnvConfig.from_dict(dataclasses.asdict(cfg)) == cfg
+    lidar = GapEnvConfig(observation="lidar", speed_range=(1.3, 1.3))
+    assert GapEnvConfig.from_dict(dataclasses.asdict(lidar)) == lidar
+    for kwargs, field in [(dict(observation="camera"), "observation"), (dict(speed_range=(1.3, 1.0)), "speed_range"),
+                          (dict(window_boxes=0), "window_boxes"), (dict(finish_distance=5.0), "finish_distance"),
+                          (dict(gap_fall_margin=-0.1), "gap_fall_margin")]:
+        with pytest.raises(ValueError, match=field):
+            GapEnvConfig(**kwargs)
+    with pytest.raises(ValueError, match="initial_scale"):
+        GapCurriculumConfig(min_scale=0.5, initial_scale=0.2)
+
+
+# ----------------------------------------------------------------------------- the MJX env
+
+
+def _batch(layout, n=N):
+    return jax.tree.map(lambda x: jnp.broadcast_to(x, (n,) + x.shape), layout)
+
+
+def _teleport(env, state, x, z=None):
+    """Moves every env's base to world x (and height z); returns the new state."""
+    data = state.pipeline_state
+    i = env.index.root_qpos
+    qpos = data.qpos.at[:, i].set(x)
+    if z is not None:
+        qpos = qpos.at[:, i + 2].set(z)
+    return state.replace(pipeline_state=data.replace(qpos=qpos))
+
+
+def _with_layout(state, layout):
+    """Every env on ``layout``, each leg's CPG phase at 3 pi / 2 (mid-stance) so that STAND keeps the feet down."""
+    cpg = state.info["cpg"]
+    cpg = cpg.replace(theta=jnp.full_like(cpg.theta, 1.5 * np.pi))
+    return state.replace(info={**state.info, "cpg": cpg, "layout": _batch(layout, state.obs.shape[0])})
+
+
+_OMEGA_LO, _OMEGA_HI = gap_action_ranges().omega
+STAND = jnp.concatenate([-jnp.ones((N, 4)), jnp.full((N, 4), -2.0 * _OMEGA_LO / (_OMEGA_HI - _OMEGA_LO) - 1.0),
+                         jnp.zeros((N, 4))], axis=1)
+"""mu = mu_low (no stride), omega = 0 rad/s, x_off = 0: with the phases in stance the feet stay put."""
+
+
+@pytest.mark.slow
+def test_reset_shapes_and_courses_differ_across_envs_and_resets(gap_env):
+    env, reset, _ = gap_env
+    assert env.action_size == 12 and env.observation_size == PROPRIO_SIZE + 12 + 1 + 15
+    a = reset(jax.random.split(jax.random.PRNGKey(0), N))
+    b = reset(jax.random.split(jax.random.PRNGKey(1), N))
+    assert a.obs.shape == (N, env.observation_size)
+    widths_a, widths_b = np.asarray(a.info["layout"].gap_width), np.asarray(b.info["layout"].gap_width)
+    assert widths_a.shape == (N, 8)
+    assert len({tuple(np.round(w, 6)) for w in widths_a}) == N  # every env its own course
+    assert not np.allclose(widths_a, widths_b)  # redrawn at reset
+    assert np.all(widths_a >= 0.10 - ATOL) and np.all(widths_a <= 0.225 + ATOL)  # scale 0.5
+    assert not np.allclose(np.asarray(a.info["layout"].gap_start), np.asarray(b.info["layout"].gap_start))
+    speeds = np.asarray(a.info["command"])
+    assert np.all((speeds >= 1.0) & (speeds <= 1.3))
+
+
+@pytest.mark.slow
+def test_step_obs_reward_and_metrics_on_a_known_layout(gap_env):
+    env, reset, step = gap_env
+    layout = fixed_layout(0.25, 0.5, env.config.course)
+    state = step(_with_layout(reset(jax.random.split(jax.random.PRNGKey(2), N)), layout), STAND)
+    data = state.pipeline_state
+    base = data.qpos[:, env.index.root_qpos:env.index.root_qpos + 3]
+    feet_x = data.geom_xpos[:, env.index.foot_geoms, 0]
+    expected = jax.vmap(lambda b, f: gap_features(layout, b[0], f, 2.0))(base, feet_x)
+    np.testing.assert_allclose(state.obs[:, -15:], expected, atol=1e-5)
+    np.testing.assert_allclose(state.obs[:, -16], state.info["command"], atol=1e-6)
+    terms = sum(v for k, v in state.metrics.items() if k.startswith("reward/"))
+    np.testing.assert_allclose(state.reward, terms, rtol=1e-5, atol=1e-7)
+    for name in ("reward/progress", "reward/force", "reward/power", "reward/orientation", "gaps_crossed",
+                 "forward_speed", "peak_foot_force", "width_scale", "finished"):
+        assert state.metrics[name].shape == (N,)
+    assert np.all(np.asarray(state.metrics["gaps_crossed"]) == 0.0)
+    assert np.all(np.asarray(state.done) == 0.0)
+
+
+@pytest.mark.slow
+def test_window_follows_the_robot_and_carries_it(gap_env):
+    env, reset, step = gap_env
+    layout = fixed_layout(0.25, [0.4, 0.6, 0.8, 1.0, 0.5, 0.7, 0.9], env.config.course)
+    x = float(layout.gap_end[3]) + 0.5  # middle of landing 3 (1.0 m long), 5.3 m from the start
+    state = _teleport(env, _with_layout(reset(jax.random.split(jax.random.PRNGKey(3), N)), layout), x)
+    for _ in range(30):  # the base drops ~1 mm in the first step (window still at x = 0), then settles
+        state = step(state, STAND)
+    np.testing.assert_allclose(state.info["window_xy"][:, 0], state.pipeline_state.qpos[:, env.index.root_qpos],
+                               atol=1e-6)
+    model = jax.vmap(env._physics_model)(state.info)  # the model the next step simulates
+    k = env.config.window_boxes
+    centers, halves = jax.vmap(lambda wx: platform_window(layout, wx, k))(state.info["window_xy"][:, 0])
+    np.testing.assert_allclose(model.geom_pos[:, env.box_geoms, 0], centers, atol=1e-5)
+    np.testing.assert_allclose(model.geom_size[:, env.box_geoms, 0], halves, atol=1e-5)
+    np.testing.assert_allclose(model.geom_pos[:, env.box_geoms, 2] + model.geom_size[:, env.box_geoms, 2], 0.0,
+                               atol=1e-6)  # box tops at z = 0
+    offsets = np.abs(np.asarray(centers) - x)
+    gaps_to_boxes = offsets - np.asarray(halves)  # <= 0: the box is under the base
+    assert np.all(np.min(gaps_to_boxes, axis=1) <= 0.0) and np.all(gaps_to_boxes < 2.0)  # boxes around the robot
+    # The robot stands on the landing 5 m down the course: the boxes there carry its weight.
+    assert np.all(np.asarray(state.done) == 0.0)
+    forces = jax.vmap(lambda d: foot_forces(d, env.index))(state.pipeline_state)
+    np.testing.assert_allclose(np.sum(forces, axis=1), env._mass * 9.81, rtol=0.15)
+    np.testing.assert_allclose(state.metrics["gaps_crossed"], 0.0)  # none crossed in the last step
+    assert np.all(np.asarray(jax.vmap(lambda q: gaps_crossed(layout, q[env.index.root_qpos]))(
+        state.pipeline_state.qpos)) == 4)
+
+
+@pytest.mark.slow
+def test_falling_into_a_gap_ends_the_episode_and_updates_the_curriculum(gap_env):
+    env, reset, step = gap_env
+    layout = fixed_layout(0.6, 1.0, dataclasses.replace(env.config.course, gap_width_range=(0.1, 0.6)))
+    start = reset(jax.random.split(jax.random.PRNGKey(4), N))
+    over_gap = float(layout.gap_start[0]) + 0.3
+    # Below the platform tops over a gap: fallen at once.
+    state = step(_teleport(env, _with_layout(start, layout), over_gap, z=-0.1), STAND)
+    assert np.all(np.asarray(state.done) == 1.0) and np.all(np.asarray(state.metrics["fall/low_base"]) == 1.0)
+    # The terminal step holds the next episode's course, drawn with a narrower range (0.5 -> 0.4).
+    np.testing.assert_allclose(state.info["width_scale"], 0.4, atol=1e-6)
+    assert np.all(np.asarray(state.info["layout"].gap_width) <= 0.10 + 0.4 * 0.25 + ATOL)
+    assert np.all(np.asarray(state.info["episode_step"]) == 0)
+    # Standing over a 0.6 m gap: the robot drops in and the episode ends within 0.6 s.
+    state = _teleport(env, _with_layout(start, layout), over_gap)
+    done_at = np.full(N, -1)
+    for t in range(60):
+        state = step(state, STAND)
+        done_at = np.where((done_at < 0) & (np.asarray(state.done) == 1.0), t, done_at)
+        if np.all(done_at >= 0):
+            break
+    assert np.all(done_at >= 0), done_at
+    assert np.all(np.asarray(state.pipeline_state.qpos[:, env.index.root_qpos + 2]) < 0.2)
+
+
+@pytest.mark.slow
+def test_reaching_the_finish_line_ends_the_episode_without_a_fall(gap_env):
+    env, reset, step = gap_env
+    layout = fixed_layout(0.2, 0.5, env.config.course)
+    x = float(finish_x(layout, env.config.finish_distance)) + 0.2
+    state = reset(jax.random.split(jax.random.PRNGKey(5), N))
+    state = step(_teleport(env, _with_layout(state, layout), x), STAND)
+    assert np.all(np.asarray(state.done) == 1.0) and np.all(np.asarray(state.metrics["finished"]) == 1.0)
+    assert np.all(np.asarray(state.metrics["fall"]) == 0.0)
+    np.testing.assert_allclose(state.info["width_scale"], 0.55, atol=1e-6)  # success -> wider gaps
+
+
+# ----------------------------------------------------------------------------- command lines
+
+
+@pytest.mark.slow
+def test_train_gap_and_eval_gap_cli(tmp_path):
+    from experiments import eval_gap, train_gap
+
+    out = tmp_path / "run"
+    rc = train_gap.main(["--num_envs", "8", "--num_timesteps", "2000", "--episode_length", "20", "--num_evals", "2",
+                         "--obs", "features", "--force", "medium", "--eval_courses", "0", "--out", str(out)])
+    assert rc == 0 and (out / "policy").is_dir() and (out / "metrics.csv").is_file()
+    with open(out / "metrics.csv", newline="") as f:
+        columns = set(next(csv.reader(f)))
+    for name in ("reward/progress", "reward/force", "reward/power", "reward/orientation", "gaps_crossed",
+                 "forward_speed", "peak_foot_force"):
+        assert f"eval/episode_{name}" in columns, sorted(columns)
+    rc = eval_gap.main(["--policy", str(out / "policy"), "--widths", "0.15", "0.30", "--speeds", "1.3",
+                        "--courses", "2", "--seconds", "0.3", "--out", str(tmp_path / "eval")])
+    assert rc == 0
+    with open(tmp_path / "eval" / "gap_eval.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [float(r["width"]) for r in rows] == [0.15, 0.30]
+    assert set(rows[0]) == {"width", "speed", "courses", "success", "gaps_crossed", "mean_speed", "peak_force",
+                            "airborne_near_gaps", "fall_rate"}
+    assert (tmp_path / "eval" / "gap_eval.md").read_text().startswith("## go1 gaps (features)")
+    assert eval_gap.main(["--policy", str(tmp_path / "missing")]) == 2
+
+
+# ----------------------------------------------------------------------------- crossing table (pure)
+
+
+def test_crossing_table_from_a_hand_made_record():
+    from cpgrl_jax.analysis.gaps import GapEvalConfig, GapRecord, crossing_table, eval_layouts
+
+    cfg = GapEvalConfig(widths=(0.2, 0.3), speeds=(1.0,), courses=2, seconds=0.05, warmup_s=0.0, near_gap=0.1)
+    layouts = eval_layouts(GapCourseConfig(num_gaps=2), cfg.widths, cfg.courses, jax.random.PRNGKey(0))
+    np.testing.assert_allclose(layouts.gap_width, [[0.2, 0.2], [0.2, 0.2], [0.3, 0.3], [0.3, 0.3]])
+    landings = layouts.gap_start[:, 1] - layouts.gap_end[:, 0]
+    np.testing.assert_allclose(landings[:2], landings[2:], atol=ATOL)  # the same landings for every width
+    t, n = 5, 4
+    live = np.ones((t, n), bool)
+    live[3:, 1] = False  # episode 1 ends (falls) at step 2
+    fall = np.zeros((t, n), bool)
+    fall[2, 1] = True
+    fall[4, 3] = True  # episode 3 falls on its last step
+    crossed = np.array([[0, 0, 0, 0], [1, 1, 1, 1], [2, 1, 2, 1], [2, 2, 2, 2], [2, 2, 2, 2]])
+    base_x = np.where(np.arange(t)[:, None] == 0, 0.95, 5.0) * np.ones((1, n))  # near gap 0 at step 0 only
+    contact = np.ones((t, n, 4), bool)
+    contact[0, 0] = False  # episode 0 airborne near the gap
+    record = GapRecord(base_x=jnp.asarray(base_x), forward_speed=jnp.full((t, n), 1.2),
+                       contact=jnp.asarray(contact), peak_foot_force=jnp.asarray(np.arange(t * n).reshape(t, n) * 1.0),
+                       gaps_crossed=jnp.asarray(crossed), fall=jnp.asarray(fall), live=jnp.asarray(live))
+    rows = crossing_table(record, layouts, cfg, num_gaps=2, dt=0.01)
+    assert [(r["width"], r["speed"]) for r in rows] == [(0.2, 1.0), (0.3, 1.0)]
+    assert rows[0]["success"] == 0.5 and rows[0]["fall_rate"] == 0.5 and rows[0]["gaps_crossed"] == 1.5
+    assert rows[1]["success"] == 0.5 and rows[1]["gaps_crossed"] == 2.0
+    assert rows[0]["mean_speed"] == pytest.approx(1.2)
+    assert rows[0]["peak_force"] == pytest.approx((16 + 9) / 2)  # episode 1's peak is its last live step
+    assert rows[1]["airborne_near_gaps"] == 0.0
+    assert rows[0]["airborne_near_gaps"] == pytest.approx(0.5)
+
+
+def test_five_window_boxes_cover_the_feet_reach_on_the_tightest_course():
+    from cpgrl_jax.terrain import on_platform
+
+    layout = fixed_layout(0.10, 0.15, GapCourseConfig())  # shortest gaps and landings everywhere
+    xs = jnp.linspace(0.6, 3.0, 241)  # base positions over run-up, gaps and landings
+    points = xs[:, None] + jnp.linspace(-0.45, 0.45, 181)[None]  # the feet's reach around the base
+
+    def uncovered(k):
+        centers, halves = jax.vmap(lambda x: platform_window(layout, x, k))(xs)
+        inside = jnp.abs(points[..., None] - centers[:, None, :]) <= halves[:, None, :] + 1e-6
+        return np.asarray(on_platform(layout, points) & ~jnp.any(inside, axis=-1))
+
+    assert not uncovered(GapEnvConfig().window_boxes).any()
+    assert uncovered(4).any()  # why the default is 5, not 4
