@@ -12,12 +12,19 @@ from typing import Any, Sequence
 
 from cpgrl_jax.training import presets
 
+SHUTDOWN_TIMEOUT_S = 3600
+"""How long a finished process of a multi-host run waits at exit for the others (JAX's default: 300 s)."""
+
 
 def setup(cache_dir: str | None = None) -> None:
-    """Logging to stderr and JAX's persistent compilation cache (``$CPGRL_JAX_CACHE`` or ``~/.cache``)."""
+    """Logging to stderr and JAX's persistent compilation cache (``$CPGRL_JAX_CACHE`` or ``~/.cache``).
+
+    In a multi-process run (after ``init_distributed``) only process 0 logs at INFO; the others log warnings only.
+    """
     import jax
 
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s", force=True)
+    level = logging.INFO if is_main_process() else logging.WARNING
+    logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s", force=True)
     for noisy in ("absl", "jax._src", "orbax", "etils"):
         logging.getLogger(noisy).setLevel(logging.WARNING)
     cache = cache_dir or os.environ.get("CPGRL_JAX_CACHE", str(pathlib.Path.home() / ".cache" / "cpgrl_jax"))
@@ -46,18 +53,34 @@ def init_distributed(args: argparse.Namespace) -> None:
     """Calls ``jax.distributed.initialize`` when --coordinator (or JAX's own env variables) asks for it.
 
     Must run before any other JAX call. Brax PPO then spreads ``num_envs`` over every device of
-    every process; only process 0 writes logs and checkpoints.
+    every process; only process 0 writes logs and checkpoints. A second call in the same process (e.g.
+    the next run of a sweep) does nothing.
     """
     import jax
 
     if args.coordinator is None and args.num_processes is None:
         return
+    if jax.distributed.is_initialized():
+        return
     if args.coordinator is None or args.num_processes is None or args.process_id is None:
         raise ValueError("multi-host training needs all of --coordinator, --num_processes and --process_id")
     if not 0 <= args.process_id < args.num_processes:
         raise ValueError(f"--process_id must be in [0, {args.num_processes}), got {args.process_id}")
+    # Process 0 evaluates and writes after training while the others wait in the shutdown barrier at exit:
+    # give it an hour (JAX's default is 5 minutes).
     jax.distributed.initialize(coordinator_address=args.coordinator, num_processes=args.num_processes,
-                               process_id=args.process_id)
+                               process_id=args.process_id, shutdown_timeout_seconds=SHUTDOWN_TIMEOUT_S)
+
+
+def is_main_process() -> bool:
+    """True unless this is a non-zero process of a ``jax.distributed`` run (the one that writes outputs).
+
+    Does not initialise a JAX backend when ``jax.distributed`` was not initialised, so it is safe to call
+    before ``init_distributed``.
+    """
+    import jax
+
+    return not jax.distributed.is_initialized() or jax.process_index() == 0
 
 
 def ppo_config_from_args(args: argparse.Namespace) -> presets.PPOConfig:

@@ -63,8 +63,9 @@ def default_out(args: argparse.Namespace) -> pathlib.Path:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    common.setup()
     try:
+        common.init_distributed(args)
+        common.setup()
         env_cfg = env_config_from_args(args)
         ppo_cfg = common.ppo_config_from_args(args)
     except ValueError as err:
@@ -77,6 +78,8 @@ def main(argv=None) -> int:
                    env_config=dataclasses.asdict(env_cfg))
     _LOG.info("trained %d samples in %.1f s (this call %.1f s); policy at %s", result.num_samples,
               result.total_wall_time_s, result.wall_time_s, result.policy_path)
+    if not common.is_main_process():  # multi-host: process 0 writes the summary and evaluates.
+        return 0
     common.write_json({"num_samples": result.num_samples, "total_wall_time_s": result.total_wall_time_s,
                        "final_metrics": dict(result.final_metrics)}, out / "train_summary.json")
     if args.eval_courses > 0:

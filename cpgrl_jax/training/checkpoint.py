@@ -14,10 +14,15 @@ the final policy of a run is `<run_dir>/policy/`, in the same format. Every
 checkpoint is written into a staging directory and renamed into place, so a
 process killed while saving leaves the previous checkpoints intact and never a
 half-written `<step>/`.
+
+In a multi-process (`jax.distributed`) run, saving and loading touch only the
+calling process: orbax's checkpointer otherwise waits at a barrier for every
+process, and only process 0 saves (see `training.train`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import enum
 import json
@@ -27,9 +32,13 @@ import pathlib
 import shutil
 from collections.abc import Mapping
 from typing import Any
+from unittest import mock
 
+import jax
 import numpy as np
 from brax.training import checkpoint as brax_checkpoint
+from flax import serialization
+from orbax import checkpoint as ocp
 
 from cpgrl_jax.training import presets
 
@@ -124,6 +133,48 @@ def _shape_from_json(size: Any) -> Any:
     return size
 
 
+class _ProcessLocalOrbax:
+    """Stands in for the `orbax.checkpoint` module inside brax's checkpoint code.
+
+    Everything is orbax's, except that `PyTreeCheckpointer()` returns a
+    checkpointer whose only active (and primary) process is the calling one, so
+    it neither waits for nor writes on behalf of the other processes.
+    """
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(ocp, name)
+
+    @staticmethod
+    def PyTreeCheckpointer() -> ocp.Checkpointer:  # pylint: disable=invalid-name
+        index = jax.process_index()
+        options = ocp.options.MultiprocessingOptions(primary_host=index,
+                                                     active_processes={index})
+        return ocp.Checkpointer(
+            ocp.PyTreeCheckpointHandler(multiprocessing_options=options),
+            multiprocessing_options=options)
+
+
+@contextlib.contextmanager
+def _process_local():
+    """Makes brax's checkpoint save/load process-local in multi-process runs."""
+    if jax.process_count() == 1:
+        yield
+        return
+    with mock.patch.object(brax_checkpoint, "ocp", _ProcessLocalOrbax()):
+        yield
+
+
+def _host_arrays(params: Params) -> Params:
+    """`params` as nested dicts of numpy arrays (the tree orbax stores anyway).
+
+    orbax refuses to save process-local `jax.Array`s (what brax's `_unpmap`
+    returns) once `jax.process_count() > 1`; flax structs (brax's `UInt64` count)
+    turn numpy leaves back into `jax.Array`s, hence the state dicts.
+    """
+    return tuple(jax.tree.map(np.asarray, serialization.to_state_dict(p))
+                 for p in params)
+
+
 def brax_network_config(metadata: CheckpointMetadata) -> Any:
     """brax's network config (ConfigDict) of the networks `metadata` describes."""
     cfg = presets.PPOConfig.from_dict(metadata.ppo_config)
@@ -151,8 +202,9 @@ def save_checkpoint(path: str | os.PathLike, params: Params,
     network_config = brax_network_config(metadata)
     staging = path.parent / f"{_STAGING_PREFIX}{path.name}-{os.getpid()}"
     shutil.rmtree(staging, ignore_errors=True)
-    brax_checkpoint.save(staging, metadata.step, params, network_config,
-                         NETWORK_CONFIG_FILE)
+    with _process_local():
+        brax_checkpoint.save(staging, metadata.step, _host_arrays(params),
+                             network_config, NETWORK_CONFIG_FILE)
     written = staging / f"{metadata.step:012d}"
     (written / METADATA_FILE).write_text(text)
     old = path.parent / f"{_STAGING_PREFIX}{path.name}-old-{os.getpid()}"
@@ -241,7 +293,8 @@ def load_checkpoint(path: str | os.PathLike
     path = pathlib.Path(path).resolve()  # orbax needs absolute paths
     metadata = load_metadata(path)
     try:
-        params = brax_checkpoint.load(path)
+        with _process_local():
+            params = brax_checkpoint.load(path)
     except Exception as err:  # orbax raises many types for damaged files.
         raise ValueError(f"checkpoint {path} could not be restored (corrupt or "
                          f"incomplete): {type(err).__name__}: {err}") from err

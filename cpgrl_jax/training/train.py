@@ -13,6 +13,14 @@ through its callbacks:
 
 A killed run loses at most the work since its last checkpoint: call `train`
 again with `resume=True` (same `run_dir`, same or larger `num_timesteps`).
+
+Devices and processes: brax pmaps the training over every local device and, after
+`jax.distributed.initialize`, over every process; `num_envs` is split evenly
+over `jax.device_count()` devices. Every process runs `train` with the same
+arguments; only process 0 writes (checkpoints, metrics.csv, policy/, progress
+line). On resume every process reads the latest checkpoint of `run_dir`, which
+must therefore be the same directory for all of them (a shared filesystem);
+`train` checks that they all start from the same step.
 """
 
 from __future__ import annotations
@@ -29,10 +37,12 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from brax import envs as brax_envs
 from brax.envs.base import Env, State, Wrapper
 from brax.training.agents.ppo import networks as ppo_networks
 from brax.training.agents.ppo import train as ppo_train
+from jax.experimental import multihost_utils
 
 from cpgrl_jax.training import checkpoint as ckpt
 from cpgrl_jax.training import compat
@@ -306,7 +316,7 @@ class _Session:
     def on_params(self, step: int, make_policy: Any, params: ckpt.Params) -> None:
         """brax `policy_params_fn`: checkpoint after every training interval."""
         del make_policy
-        if step == 0:  # before training: nothing new to save.
+        if step == 0 or jax.process_index() != 0:  # nothing new / not the writer.
             return
         self.last_step = self.start.step + int(step)
         ckpt.save_step(self.run_dir, params, self.metadata(self.last_step, params),
@@ -314,6 +324,8 @@ class _Session:
 
     def on_progress(self, step: int, metrics: Mapping[str, Any]) -> None:
         """brax `progress_fn`: one metrics row and a progress update."""
+        if jax.process_index() != 0:
+            return
         step = self.start.step + int(step)
         wall = self.wall_time()
         rate = math.nan
@@ -328,11 +340,30 @@ class _Session:
 
 
 def _check_devices(cfg: PPOConfig) -> None:
+    """Raises ValueError unless num_envs splits evenly over all devices."""
     devices = jax.local_device_count() * jax.process_count()
     if cfg.num_envs % devices:
-        raise ValueError(f"num_envs ({cfg.num_envs}) must be a multiple of the "
-                         f"number of devices ({devices}); brax gives each device "
-                         "num_envs / devices environments.")
+        raise ValueError(
+            f"num_envs ({cfg.num_envs}) must be a multiple of the number of "
+            f"devices ({devices} = {jax.local_device_count()} local x "
+            f"{jax.process_count()} process(es)); brax gives each device "
+            "num_envs / devices environments. Pick num_envs divisible by "
+            f"{devices}.")
+
+
+def _check_same_start(start: _Start, run_dir: pathlib.Path) -> None:
+    """Raises ValueError (on every process) unless all resume from one step."""
+    if jax.process_count() == 1:
+        return
+    high, low = divmod(start.step, 2**31)  # int32 halves: x64 may be off.
+    got = multihost_utils.process_allgather(np.array([high, low], np.int32))
+    steps = [int(h) * 2**31 + int(lo) for h, lo in np.asarray(got).reshape(-1, 2)]
+    if len(set(steps)) > 1:
+        raise ValueError(
+            f"the processes would resume {run_dir} from different steps "
+            f"(per process: {steps}); every process must see the same run_dir "
+            "(a shared filesystem, or copy process 0's checkpoints/ to every "
+            "host before resuming).")
 
 
 def _check_compatible(meta: ckpt.CheckpointMetadata, cfg: PPOConfig,
@@ -458,10 +489,12 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
     env_config = ckpt.to_jsonable(env_config or {}, "env_config")
     action_size = int(env.action_size)
     start = _resume_point(run_dir, ppo_cfg, resume, env_name, action_size)
+    _check_same_start(start, run_dir)
     plan = _plan(ppo_cfg, start.step)
     session = _Session(run_dir=run_dir, cfg=ppo_cfg, start=start,
                        env_name=env_name, env_config=env_config,
-                       action_size=action_size, progress=progress and bool(plan),
+                       action_size=action_size,
+                       progress=progress and bool(plan) and jax.process_index() == 0,
                        keep=keep_checkpoints,
                        keep_rows_before=start.step if plan else math.inf)
     if plan is None:
@@ -483,4 +516,6 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
         make_policy, params, _ = ppo_train.train(environment=env, **kwargs)
     finally:
         session.progress.close()
+    # brax calls policy_params_fn on process 0 only; brax trains exactly plan[0].
+    session.last_step = start.step + plan[0]
     return _result(session, make_policy, params, t_call)
