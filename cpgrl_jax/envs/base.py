@@ -189,6 +189,8 @@ class CpgEnv(Env):
     """
 
     _task_obs_size: int = 0
+    _track_peak_foot_force: bool = False
+    """True: loop stats' ``peak_foot_force`` is the max over the substeps (else the last substep's)."""
 
     def __init__(self, config: CpgEnvConfig):
         self.config = config
@@ -310,10 +312,13 @@ class CpgEnv(Env):
             tau = control.pd_torque(q_des, q, dq, cfg.pd, self._torque_limit)
             data = mjx.step(model, data.replace(ctrl=tau))
             power = rewards.mechanical_power(tau, data.qvel[index.joint_dof])
-            return (data, cpg), (power, tau, foot_forces(data, index))
+            # Per-substep foot forces only for tasks that penalise peaks (static flag: no cost otherwise).
+            forces = foot_forces(data, index) if self._track_peak_foot_force else jnp.zeros(4)
+            return (data, cpg), (power, tau, forces)
 
         (data, cpg), (power, tau, forces) = jax.lax.scan(substep, (data, cpg), None, length=cfg.physics.substeps)
-        return data, cpg, {"power": jnp.mean(power), "tau": tau[-1], "peak_foot_force": jnp.max(forces, axis=0)}
+        peak = jnp.max(forces, axis=0) if self._track_peak_foot_force else foot_forces(data, index)
+        return data, cpg, {"power": jnp.mean(power), "tau": tau[-1], "peak_foot_force": peak}
 
     @staticmethod
     def _zero_loop_stats():

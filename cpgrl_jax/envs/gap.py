@@ -300,6 +300,7 @@ class GapEnv(CpgEnv):
 
     persistent_info_keys: tuple[str, ...] = ("layout", "width_scale")
     """Info entries describing the next episode's course, set in the terminal step (curriculum)."""
+    _track_peak_foot_force = True  # r2 penalises landing impacts, which fall between policy steps
 
     def __init__(self, config: GapEnvConfig | None = None):
         config = config or GapEnvConfig()
