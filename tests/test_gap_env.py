@@ -11,7 +11,7 @@ import pytest
 
 from cpgrl_jax import rewards
 from cpgrl_jax.envs.base import foot_forces
-from cpgrl_jax.envs.gap import (OBSERVATIONS, GapCurriculumConfig, GapEnvConfig, exteroception, exteroception_size,
+from cpgrl_jax.envs.gap import (MIN_WINDOW_BOXES, OBSERVATIONS, GapCurriculumConfig, GapEnvConfig, exteroception, exteroception_size,
                                 finish_x, gap_action_ranges, gap_features, next_width_scale, width_range)
 from cpgrl_jax.observations import PROPRIO_SIZE
 from cpgrl_jax.terrain import GapCourseConfig, fixed_layout, gaps_crossed, platform_window
@@ -126,7 +126,9 @@ def test_gap_config_defaults_and_validation():
     lidar = GapEnvConfig(observation="lidar", speed_range=(1.3, 1.3))
     assert GapEnvConfig.from_dict(dataclasses.asdict(lidar)) == lidar
     for kwargs, field in [(dict(observation="camera"), "observation"), (dict(speed_range=(1.3, 1.0)), "speed_range"),
-                          (dict(window_boxes=0), "window_boxes"), (dict(finish_distance=5.0), "finish_distance"),
+                          (dict(window_boxes=1), "window_boxes"),
+                          (dict(collision_window="shared", window_boxes=4), "window_boxes"),
+                          (dict(collision_window="grid"), "collision_window"), (dict(finish_distance=5.0), "finish_distance"),
                           (dict(gap_fall_margin=-0.1), "gap_fall_margin")]:
         with pytest.raises(ValueError, match=field):
             GapEnvConfig(**kwargs)
@@ -209,18 +211,21 @@ def test_window_follows_the_robot_and_carries_it(gap_env):
     state = _teleport(env, _with_layout(reset(jax.random.split(jax.random.PRNGKey(3), N)), layout), x)
     for _ in range(30):  # the base drops ~1 mm in the first step (window still at x = 0), then settles
         state = step(state, STAND)
-    np.testing.assert_allclose(state.info["window_xy"][:, 0], state.pipeline_state.qpos[:, env.index.root_qpos],
-                               atol=1e-6)
+    window_xy, data = state.info["window_xy"], state.pipeline_state
+    assert window_xy.shape == (N, 5, 2)  # FL, FR, HL, HR, base
+    np.testing.assert_allclose(window_xy[:, :4], data.geom_xpos[:, env.index.foot_geoms, :2], atol=1e-6)
+    np.testing.assert_allclose(window_xy[:, 4], data.qpos[:, env.index.root_qpos:env.index.root_qpos + 2], atol=1e-6)
     model = jax.vmap(env._physics_model)(state.info)  # the model the next step simulates
     k = env.config.window_boxes
-    centers, halves = jax.vmap(lambda wx: platform_window(layout, wx, k))(state.info["window_xy"][:, 0])
-    np.testing.assert_allclose(model.geom_pos[:, env.box_geoms, 0], centers, atol=1e-5)
-    np.testing.assert_allclose(model.geom_size[:, env.box_geoms, 0], halves, atol=1e-5)
+    centers, halves = jax.vmap(jax.vmap(lambda wx: platform_window(layout, wx, k)))(window_xy[..., 0])
+    np.testing.assert_allclose(model.geom_pos[:, env.box_geoms, 0], centers.reshape(N, -1), atol=1e-5)
+    np.testing.assert_allclose(model.geom_size[:, env.box_geoms, 0], halves.reshape(N, -1), atol=1e-5)
     np.testing.assert_allclose(model.geom_pos[:, env.box_geoms, 2] + model.geom_size[:, env.box_geoms, 2], 0.0,
                                atol=1e-6)  # box tops at z = 0
-    offsets = np.abs(np.asarray(centers) - x)
-    gaps_to_boxes = offsets - np.asarray(halves)  # <= 0: the box is under the base
-    assert np.all(np.min(gaps_to_boxes, axis=1) <= 0.0) and np.all(gaps_to_boxes < 2.0)  # boxes around the robot
+    for row in range(5):  # each body's own boxes: the platform under it (distance <= 0) among them
+        gaps_to_boxes = np.abs(np.asarray(centers[:, row]) - np.asarray(window_xy[:, row, :1])) - np.asarray(
+            halves[:, row])
+        assert np.all(np.min(gaps_to_boxes, axis=1) <= 0.0) and np.all(gaps_to_boxes < 1.0)
     # The robot stands on the landing 5 m down the course: the boxes there carry its weight.
     assert np.all(np.asarray(state.done) == 0.0)
     forces = jax.vmap(lambda d: foot_forces(d, env.index))(state.pipeline_state)
@@ -329,7 +334,25 @@ def test_crossing_table_from_a_hand_made_record():
     assert rows[0]["airborne_near_gaps"] == pytest.approx(0.5)
 
 
-def test_five_window_boxes_cover_the_feet_reach_on_the_tightest_course():
+def test_two_boxes_per_foot_cover_every_platform_a_foot_reaches_in_one_step():
+    from cpgrl_jax.terrain import on_platform
+
+    layout = fixed_layout(0.10, 0.15, GapCourseConfig())  # shortest gaps and landings everywhere
+    feet = jnp.linspace(0.4, 3.0, 521)  # foot x at a window update, over run-up, gaps and landings
+    reach = 0.05 + 0.025  # 10 ms of a 5 m/s swing plus the foot radius (m)
+    points = feet[:, None] + jnp.linspace(-reach, reach, 31)[None]
+
+    def uncovered(k):
+        centers, halves = jax.vmap(lambda x: platform_window(layout, x, k))(feet)
+        inside = jnp.abs(points[..., None] - centers[:, None, :]) <= halves[:, None, :] + 1e-6
+        return np.asarray(on_platform(layout, points) & ~jnp.any(inside, axis=-1))
+
+    assert GapEnvConfig().collision_window == "per_body"
+    assert not uncovered(GapEnvConfig().window_boxes).any()
+    assert uncovered(1).any()  # why 2 per body, not 1
+
+
+def test_five_shared_window_boxes_cover_the_feet_reach_on_the_tightest_course():
     from cpgrl_jax.terrain import on_platform
 
     layout = fixed_layout(0.10, 0.15, GapCourseConfig())  # shortest gaps and landings everywhere
@@ -341,5 +364,5 @@ def test_five_window_boxes_cover_the_feet_reach_on_the_tightest_course():
         inside = jnp.abs(points[..., None] - centers[:, None, :]) <= halves[:, None, :] + 1e-6
         return np.asarray(on_platform(layout, points) & ~jnp.any(inside, axis=-1))
 
-    assert not uncovered(GapEnvConfig().window_boxes).any()
-    assert uncovered(4).any()  # why the default is 5, not 4
+    assert not uncovered(MIN_WINDOW_BOXES["shared"]).any()
+    assert uncovered(4).any()  # why the shared window needs 5, not 4

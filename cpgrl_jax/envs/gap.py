@@ -3,12 +3,22 @@
 Terrain. Every env runs its own course (``terrain.gaps``: a run-up, G = 8 gaps with widths and
 landing lengths drawn uniformly from ``course.gap_width_range`` / ``landing_length_range``, a
 final platform; gaps 0.7 m deep). The layout lives in ``State.info["layout"]`` and is redrawn at
-every reset. MJX collides only the 4 foot spheres and the trunk box with a window of K = 5
-platform boxes (``scene.gap_scene``): once per 100 Hz policy step the env takes the K platforms
-nearest to the base x at the end of the previous step (``info["window_xy"]``) and writes their
-``geom_pos``/``geom_size`` into the model it steps (``_physics_model``), so the 1 kHz loop never
-recomputes the window. Why 5 and not 4: a foot reaches about 0.45 m from the base (Go1 hip 0.19 m
-+ amplitude 0.18 m + x_off 0.07 m). On a stretch of the shortest landings (0.15 m) and gaps (0.10
+every reset. MJX collides only the 4 foot spheres and the trunk box with platform boxes near
+them (``scene.gap_scene``). Default ``collision_window="per_body"``: each of the five bodies has
+its own K = 2 boxes, the two platforms nearest to it (distance 0 for the platform under it), so
+10 contact pairs. Once per 100 Hz policy step the env reads the feet's and the base's xy at the
+end of the previous step (``info["window_xy"]``, (5, 2), rows ``scene.WINDOW_BODIES``), picks
+each body's platforms and writes them into the model it steps (``_physics_model``, via
+``model.replace(geom_pos/geom_size)``), so the 1 kHz loop never recomputes the window. Why 2
+suffice for a foot: over a gap the two nearest platforms are the gap's edges; on a platform they
+are that platform and its nearer neighbour, and in the 10 ms until the next update a foot moves
+a few cm, less than the narrowest gap (0.10 m) minus the foot radius, so it can reach no other.
+The trunk's two platforms cover it too (it is 0.38 m long at most; on shorter stretches a
+trunk low enough to touch a third platform has also dropped below the base-height limit).
+``collision_window="shared"`` is the earlier design, kept for comparison
+(``benchmarks/NOTES.md``): K = 5 boxes around the base, each colliding with every foot and the
+trunk (25 pairs). 5 and not 4 because a foot reaches about 0.45 m from the base (Go1 hip 0.19 m
++ amplitude 0.18 m + x_off 0.07 m): on a stretch of the shortest landings (0.15 m) and gaps (0.10
 m) the 5 nearest platforms always cover +-0.45 m around the base, while with 4 and the base over
 a gap the second platform ahead and the second behind tie for the last slot and one of them,
 possibly under a front foot, is left out. The gap bottoms have no contact: a robot
@@ -100,6 +110,12 @@ from cpgrl_jax.terrain.heightmap import HeightmapConfig, LidarConfig
 OBSERVATIONS: tuple[str, ...] = ("blind", "features", "heightmap", "heightmap_centered", "lidar")
 """Exteroceptive observation variants (Supplementary Table 1), see the module docstring."""
 
+COLLISION_WINDOWS: tuple[str, ...] = ("per_body", "shared")
+"""Ways to pick the platform boxes that collide (see the module docstring)."""
+
+MIN_WINDOW_BOXES = {"per_body": 2, "shared": 5}
+"""Fewest window boxes that keep every platform a foot can reach in one step in the window."""
+
 FEATURE_WIDTH_SCALE = 1.0 / 0.4
 """Gap widths in the ``features`` observation are divided by 0.4 m (the widest gaps of the study)."""
 
@@ -157,7 +173,9 @@ class GapEnvConfig(CpgEnvConfig):
       speed_range: (low, high) v_max of the progress cap, drawn per episode (m/s).
       rewards: r2 weights.
       curriculum: width curriculum.
-      window_boxes: K, platform boxes that collide (the window that follows the robot, see above).
+      collision_window: "per_body" (each foot and the trunk collide with their own K nearest
+        platforms) or "shared" (K platforms around the base collide with all five), see above.
+      window_boxes: K, boxes per body ("per_body", >= 2) or in total ("shared", >= 5).
       box_half_width: half-width of the platform boxes along y (m).
       gap_fall_margin: over a gap, the robot has fallen once its base is this far below the
         platform tops (m).
@@ -177,7 +195,8 @@ class GapEnvConfig(CpgEnvConfig):
     speed_range: tuple[float, float] = (1.0, 1.3)
     rewards: rewards.GapRewardWeights = dataclasses.field(default_factory=rewards.GapRewardWeights)
     curriculum: GapCurriculumConfig = dataclasses.field(default_factory=GapCurriculumConfig)
-    window_boxes: int = 5
+    collision_window: str = "per_body"
+    window_boxes: int = 2
     box_half_width: float = 5.0
     gap_fall_margin: float = 0.05
     finish_distance: float = 1.0
@@ -189,8 +208,12 @@ class GapEnvConfig(CpgEnvConfig):
         lo, hi = self.speed_range
         if not 0.0 < lo <= hi:
             raise ValueError(f"speed_range must satisfy 0 < low <= high (m/s), got {self.speed_range}")
-        if isinstance(self.window_boxes, bool) or not isinstance(self.window_boxes, int) or self.window_boxes < 1:
-            raise ValueError(f"window_boxes must be an int >= 1, got {self.window_boxes!r}")
+        if self.collision_window not in COLLISION_WINDOWS:
+            raise ValueError(f"collision_window must be one of {COLLISION_WINDOWS}, got {self.collision_window!r}")
+        least = MIN_WINDOW_BOXES[self.collision_window]
+        if isinstance(self.window_boxes, bool) or not isinstance(self.window_boxes, int) or self.window_boxes < least:
+            raise ValueError(f"window_boxes must be an int >= {least} for collision_window "
+                             f"{self.collision_window!r} (fewer leave feet without ground), got {self.window_boxes!r}")
         if self.feature_max_distance <= 0.0 or self.box_half_width <= 0.0:
             raise ValueError("feature_max_distance and box_half_width must be > 0 m")
         if self.gap_fall_margin < 0.0:
@@ -306,22 +329,35 @@ class GapEnv(CpgEnv):
         config = config or GapEnvConfig()
         self._task_obs_size = 1 + exteroception_size(config)
         super().__init__(config)
-        names = scene.platform_geom_names(config.window_boxes)
+        names = scene.platform_geom_names(config.window_boxes, self._per_body)
         self.box_geoms = np.array([self.mj_model.geom(n).id for n in names])
         i = self.index.root_qpos
         self._start_xy = jnp.asarray(self._qpos0[i:i + 2], jnp.float32)
+        self._start_window_xy = jnp.tile(self._start_xy, (len(scene.WINDOW_BODIES), 1))
+
+    @property
+    def _per_body(self) -> bool:
+        return self.config.collision_window == "per_body"
 
     def _build_model(self) -> mujoco.MjModel:
         cfg = self.config
-        return scene.gap_scene(self.robot, cfg.physics, cfg.window_boxes, cfg.course.gap_depth, cfg.box_half_width)
+        return scene.gap_scene(self.robot, cfg.physics, cfg.window_boxes, cfg.course.gap_depth, cfg.box_half_width,
+                               per_body=cfg.collision_window == "per_body")
 
     # ----- terrain ---------------------------------------------------------------------------
     def box_window(self, info: dict[str, Any]) -> tuple[jax.Array, jax.Array]:
-        """(K, 3) positions and (K, 3) half-sizes of the window boxes around ``info["window_xy"]`` (m)."""
-        layout, xy = info["layout"], info["window_xy"]
-        centers, halves = mjcf_boxes.platform_window(layout, xy[0], self.config.window_boxes)
-        return mjcf_boxes.box_pos_size(centers, halves, depth=layout.gap_depth, half_width=self.config.box_half_width,
-                                       y_center=xy[1])
+        """(B, 3) positions and (B, 3) half-sizes (m) of the B window boxes, in ``box_geoms`` order.
+
+        Per body: the K platforms nearest to each row of ``info["window_xy"]`` (feet, then base),
+        B = 5 K. Shared: the K platforms nearest to the base, B = K.
+        """
+        layout, xy, k = info["layout"], info["window_xy"], self.config.window_boxes
+        if not self._per_body:
+            xy = xy[-1:]  # the base row
+        centers, halves = jax.vmap(lambda x: mjcf_boxes.platform_window(layout, x, k))(xy[:, 0])
+        y = jnp.repeat(xy[:, 1], k)
+        return mjcf_boxes.box_pos_size(centers.reshape(-1), halves.reshape(-1), depth=layout.gap_depth,
+                                       half_width=self.config.box_half_width, y_center=y)
 
     def _physics_model(self, info: dict[str, Any]) -> mjx.Model:
         pos, size = self.box_window(info)
@@ -343,7 +379,7 @@ class GapEnv(CpgEnv):
             "layout": gaps.sample_layout(k_layout, cfg.course, width_range(cfg, scale)),
             "width_scale": scale,
             "command": jax.random.uniform(k_speed, (), minval=lo, maxval=hi),
-            "window_xy": self._start_xy,
+            "window_xy": self._start_window_xy,
             "episode_step": jnp.int32(0),
         }
 
@@ -381,8 +417,10 @@ class GapEnv(CpgEnv):
     def _next_step_info(self, state: State, done: jax.Array) -> dict[str, Any]:
         """Window position for the next step and, at an episode's end, the next course."""
         cfg, info = self.config, state.info
-        pos = self.base_pose(state.pipeline_state)[0]
-        xy = jnp.where(jnp.all(jnp.isfinite(pos[:2])), pos[:2], self._start_xy)
+        data = state.pipeline_state
+        pos = self.base_pose(data)[0]
+        xy = jnp.concatenate([data.geom_xpos[self.index.foot_geoms][:, :2], pos[None, :2]])
+        xy = jnp.where(jnp.all(jnp.isfinite(xy)), xy, self._start_window_xy)
         ended = (done > 0) | (info["episode_step"] + 1 >= cfg.episode_length)
         update = {"window_xy": xy, "episode_step": jnp.where(ended, 0, info["episode_step"] + 1)}
         if not cfg.curriculum.enabled:
