@@ -44,6 +44,9 @@ def add_training_args(parser: argparse.ArgumentParser, default_preset: str) -> N
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help="run directory (default: runs/<task>_<robot>_...)")
     parser.add_argument("--resume", action="store_true", help="continue from the latest checkpoint in --out")
+    parser.add_argument("--time_limit", type=float, default=None, metavar="SECONDS",
+                        help="stop at the last checkpoint that leaves another interval inside this wall time "
+                             "(e.g. a batch-job limit); rerun with --resume to go on")
     parser.add_argument("--coordinator", default=None, help="ADDR:PORT of process 0 for multi-host training")
     parser.add_argument("--num_processes", type=int, default=None, help="processes (hosts) in a multi-host run")
     parser.add_argument("--process_id", type=int, default=None, help="this process's rank in a multi-host run")
@@ -93,6 +96,34 @@ def ppo_config_from_args(args: argparse.Namespace) -> presets.PPOConfig:
     if args.num_envs is not None:
         return presets.scale_to_num_envs(args.preset, args.num_envs, **overrides)
     return presets.make_ppo_config(args.preset, **overrides)
+
+
+def train_and_summarize(args: argparse.Namespace, env: Any, env_name: str, env_config: Any,
+                        ppo_cfg: presets.PPOConfig, out: pathlib.Path):
+    """Trains (``training.train``), logs the totals and writes ``train_summary.json``.
+
+    Returns the TrainResult on the process that writes outputs when the run is complete (so the
+    caller evaluates it), else None (another process of a multi-host run, or --time_limit hit).
+    """
+    import dataclasses
+
+    from cpgrl_jax.training.train import train
+
+    log = logging.getLogger(f"train_{env_name}")
+    result = train(env, ppo_cfg, out, resume=args.resume, env_name=env_name,
+                   env_config=dataclasses.asdict(env_config), time_limit_s=args.time_limit)
+    log.info("trained %d samples in %.1f s (this call %.1f s); policy at %s", result.num_samples,
+             result.total_wall_time_s, result.wall_time_s, result.policy_path)
+    if not is_main_process():  # multi-host: process 0 writes the summary and evaluates.
+        return None
+    write_json({"num_samples": result.num_samples, "total_wall_time_s": result.total_wall_time_s,
+                "complete": result.complete, "final_metrics": dict(result.final_metrics)},
+               out / "train_summary.json")
+    if not result.complete:
+        log.info("stopped at the time limit after %d of %d samples; rerun with --resume to go on",
+                 result.num_samples, ppo_cfg.num_timesteps)
+        return None
+    return result
 
 
 def write_rows(rows: Sequence[dict], out_dir: pathlib.Path, name: str, title: str) -> pathlib.Path:

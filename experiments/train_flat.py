@@ -12,7 +12,6 @@ eval.csv / eval.md (mean speed vs command, fall rate) and eval_speed.png.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import logging
 import pathlib
 import sys
@@ -78,16 +77,8 @@ def main(argv=None) -> int:
         return 2
     out = pathlib.Path(args.out or f"runs/flat_{args.robot}_{args.gait}")
     env = FlatEnv(env_cfg)
-    from cpgrl_jax.training.train import train
-
-    result = train(env, ppo_cfg, out, resume=args.resume, env_name="flat", env_config=dataclasses.asdict(env_cfg))
-    _LOG.info("trained %d samples in %.1f s (this call %.1f s); policy at %s", result.num_samples,
-              result.total_wall_time_s, result.wall_time_s, result.policy_path)
-    if not common.is_main_process():  # multi-host: process 0 writes the summary and evaluates.
-        return 0
-    common.write_json({"num_samples": result.num_samples, "total_wall_time_s": result.total_wall_time_s,
-                       "final_metrics": dict(result.final_metrics)}, out / "train_summary.json")
-    if args.eval_episodes > 0:
+    result = common.train_and_summarize(args, env, "flat", env_cfg, ppo_cfg, out)
+    if result is not None and args.eval_episodes > 0:
         speeds = args.eval_speeds or EVAL_SPEEDS.get(args.gait, EVAL_SPEEDS["trot"])
         evaluate(env, result.policy_path, speeds, args.eval_episodes, args.eval_seconds, out)
     return 0

@@ -13,15 +13,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import logging
 import pathlib
 import sys
 
 from cpgrl_jax import rewards
 from cpgrl_jax.envs.gap import OBSERVATIONS, GapCurriculumConfig, GapEnv, GapEnvConfig
 from experiments import common
-
-_LOG = logging.getLogger("train_gap")
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -72,17 +69,8 @@ def main(argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     out = pathlib.Path(args.out) if args.out else default_out(args)
-    from cpgrl_jax.training.train import train
-
-    result = train(GapEnv(env_cfg), ppo_cfg, out, resume=args.resume, env_name="gap",
-                   env_config=dataclasses.asdict(env_cfg))
-    _LOG.info("trained %d samples in %.1f s (this call %.1f s); policy at %s", result.num_samples,
-              result.total_wall_time_s, result.wall_time_s, result.policy_path)
-    if not common.is_main_process():  # multi-host: process 0 writes the summary and evaluates.
-        return 0
-    common.write_json({"num_samples": result.num_samples, "total_wall_time_s": result.total_wall_time_s,
-                       "final_metrics": dict(result.final_metrics)}, out / "train_summary.json")
-    if args.eval_courses > 0:
+    result = common.train_and_summarize(args, GapEnv(env_cfg), "gap", env_cfg, ppo_cfg, out)
+    if result is not None and args.eval_courses > 0:
         from experiments import eval_gap
 
         eval_gap.main(["--policy", str(result.policy_path), "--out", str(out), "--courses", str(args.eval_courses),

@@ -259,6 +259,25 @@ def test_killed_run_resumes_from_last_checkpoint(trained, tmp_path):
     assert again.num_samples == 1280 and again.start_step == 1280  # done: no-op
 
 
+def test_time_limit_stops_at_a_checkpoint_and_resume_finishes(tmp_path):
+    run_dir = tmp_path / "run"
+    # Any interval is longer than 1 ms: the call stops right after the first checkpoint.
+    first = train(PointMass(), TINY, run_dir, progress=False, env_name="point_mass", time_limit_s=1e-3)
+    assert not first.complete and first.num_samples == 320
+    assert [p.name for p in first.checkpoint_paths] == ["320"]
+    _, meta = ckpt.load_checkpoint(first.policy_path)
+    assert meta.step == 320
+    obs = jnp.zeros((PointMass().observation_size,))
+    action = first.make_policy(first.params, deterministic=True)(obs, jax.random.PRNGKey(0))[0]
+    again = load_policy(first.policy_path)[0](obs, jax.random.PRNGKey(0))
+    np.testing.assert_allclose(action, again, atol=1e-6)  # policy/ holds the params it returned
+    rest = train(PointMass(), TINY, run_dir, resume=True, progress=False, env_name="point_mass",
+                 time_limit_s=3600.0)
+    assert rest.complete and rest.start_step == 320 and rest.num_samples == 640
+    with pytest.raises(ValueError, match="time_limit_s"):
+        train(PointMass(), TINY, tmp_path / "bad", progress=False, time_limit_s=0.0)
+
+
 def test_fresh_run_refuses_used_run_dir(trained):
     with pytest.raises(ValueError, match="resume=True"):
         train(PointMass(), TINY, trained.run_dir, progress=False)

@@ -262,6 +262,8 @@ class TrainResult:
       resumed_from: checkpoint this call resumed from, or None.
       make_policy: brax's `make_policy(params, deterministic)`.
       params: final (normalizer_params, policy_params, value_params).
+      complete: False when `time_limit_s` stopped the call before
+        `num_timesteps` (the policy is then the last checkpoint's; resume to go on).
     """
 
     run_dir: pathlib.Path
@@ -277,6 +279,11 @@ class TrainResult:
     make_policy: Callable[..., Any] = dataclasses.field(repr=False,
                                                         compare=False)
     params: ckpt.Params = dataclasses.field(repr=False, compare=False)
+    complete: bool = True
+
+
+class _TimeLimitReached(Exception):
+    """Raised from brax's `policy_params_fn` to end a call at its time limit."""
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -293,11 +300,14 @@ class _Session:
     """State shared by brax's callbacks during one `train` call."""
 
     def __init__(self, *, run_dir, cfg, start, env_name, env_config,
-                 action_size, progress, keep, keep_rows_before):
+                 action_size, progress, keep, keep_rows_before,
+                 time_limit_s=None):
         self.run_dir, self.cfg, self.start = run_dir, cfg, start
         self.env_name, self.env_config = env_name, env_config
         self.action_size, self.keep = action_size, keep
         self.t0 = time.monotonic()
+        self.time_limit_s, self.last_params_time = time_limit_s, self.t0
+        self.stop_params: ckpt.Params | None = None
         self.last_step = start.step
         self.last_report: tuple[int, float] | None = None
         self.csv = _MetricsCsv(run_dir / METRICS_FILE, keep_rows_before)
@@ -321,6 +331,14 @@ class _Session:
         self.last_step = self.start.step + int(step)
         ckpt.save_step(self.run_dir, params, self.metadata(self.last_step, params),
                        keep=self.keep)
+        now = time.monotonic()
+        interval, self.last_params_time = now - self.last_params_time, now
+        if (self.time_limit_s is not None and self.last_step < self.cfg.num_timesteps
+                and now - self.t0 + 1.1 * interval > self.time_limit_s):
+            _LOG.info("time limit: another interval (~%.0f s) would end after %.0f s; stopping "
+                      "at step %d (resume to go on)", interval, self.time_limit_s, self.last_step)
+            self.stop_params = params
+            raise _TimeLimitReached
 
     def on_progress(self, step: int, metrics: Mapping[str, Any]) -> None:
         """brax `progress_fn`: one metrics row and a progress update."""
@@ -443,11 +461,38 @@ def _result(session: _Session, make_policy, params, t_call: float
         make_policy=make_policy, params=params)
 
 
+def brax_kwargs(ppo_cfg: PPOConfig, start_step: int = 0,
+                **extra: Any) -> dict[str, Any]:
+    """Keyword arguments (all but `environment`) of brax's `ppo.train` as `train` passes them.
+
+    `ppo_cfg.to_brax_kwargs()` with the `num_timesteps`/`num_evals` that finish
+    the run from `start_step` (`_plan`), the segment's seed and
+    `wrap_env_fn=wrap_for_training`, then `extra` (callbacks, `eval_env`,
+    `restore_params`, `run_evals`, ...).
+
+    Raises:
+      ValueError: nothing is left to train after `start_step` samples.
+    """
+    plan = _plan(ppo_cfg, start_step)
+    if plan is None:
+        raise ValueError(f"nothing to train: start_step {start_step} >= "
+                         f"num_timesteps {ppo_cfg.num_timesteps}")
+    kwargs = ppo_cfg.to_brax_kwargs()
+    kwargs.update(
+        num_timesteps=plan[0], num_evals=plan[1],
+        seed=hash((ppo_cfg.seed, start_step)) % (2**31 - 1) if start_step
+        else ppo_cfg.seed,
+        wrap_env_fn=wrap_for_training)
+    kwargs.update(extra)
+    return kwargs
+
+
 def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
           eval_env: Env | None = None, resume: bool = False,
           env_name: str = "", env_config: Any = None, progress: bool = True,
           keep_checkpoints: int = 3,
-          randomization_fn: Callable[..., Any] | None = None) -> TrainResult:
+          randomization_fn: Callable[..., Any] | None = None,
+          time_limit_s: float | None = None) -> TrainResult:
     """Trains a PPO policy on `env` with brax, checkpointing into `run_dir`.
 
     Resuming (`resume=True`) restores the normaliser, policy and value params of
@@ -473,6 +518,10 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
       progress: show a progress line (tqdm) besides the INFO log lines.
       keep_checkpoints: number of most recent checkpoints kept.
       randomization_fn: brax domain-randomisation function, or None.
+      time_limit_s: stop this call at the last checkpoint after which another
+        training interval (as long as the previous one) would end past this
+        many seconds; the result then has `complete=False` and `policy/` holds
+        that checkpoint. Single-process runs only. None: no limit.
 
     Returns:
       TrainResult with paths, final metrics, sample count and wall times.
@@ -484,6 +533,9 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
     t_call = time.monotonic()
     compat.install()
     _check_devices(ppo_cfg)
+    if time_limit_s is not None and (time_limit_s <= 0 or jax.process_count() > 1):
+        raise ValueError(f"time_limit_s must be > 0 and needs a single-process run, got {time_limit_s} "
+                         f"with {jax.process_count()} processes")
     run_dir = pathlib.Path(run_dir).resolve()  # orbax needs absolute paths
     run_dir.mkdir(parents=True, exist_ok=True)
     env_config = ckpt.to_jsonable(env_config or {}, "env_config")
@@ -496,7 +548,8 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
                        action_size=action_size,
                        progress=progress and bool(plan) and jax.process_index() == 0,
                        keep=keep_checkpoints,
-                       keep_rows_before=start.step if plan else math.inf)
+                       keep_rows_before=start.step if plan else math.inf,
+                       time_limit_s=time_limit_s)
     if plan is None:
         _LOG.info("%s already holds %d >= %d samples; nothing to train", run_dir,
                   start.step, ppo_cfg.num_timesteps)
@@ -504,16 +557,17 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
         network = policy_lib.make_ppo_network(ckpt.load_metadata(start.path))
         return _result(session, ppo_networks.make_inference_fn(network),
                        start.params, t_call)
-    kwargs = ppo_cfg.to_brax_kwargs()
-    kwargs.update(
-        num_timesteps=plan[0], num_evals=plan[1],
-        seed=hash((ppo_cfg.seed, start.step)) % (2**31 - 1) if start.step
-        else ppo_cfg.seed,
-        wrap_env_fn=wrap_for_training, randomization_fn=randomization_fn,
+    kwargs = brax_kwargs(
+        ppo_cfg, start.step, randomization_fn=randomization_fn,
         eval_env=eval_env, restore_params=start.params,
         progress_fn=session.on_progress, policy_params_fn=session.on_params)
     try:
         make_policy, params, _ = ppo_train.train(environment=env, **kwargs)
+    except _TimeLimitReached:
+        latest = ckpt.list_checkpoints(run_dir)[-1]
+        network = policy_lib.make_ppo_network(ckpt.load_metadata(latest))
+        result = _result(session, ppo_networks.make_inference_fn(network), session.stop_params, t_call)
+        return dataclasses.replace(result, complete=False)
     finally:
         session.progress.close()
     # brax calls policy_params_fn on process 0 only; brax trains exactly plan[0].
