@@ -1,39 +1,89 @@
-"""Throughput of the CPG env loop against bare ``mjx.step`` of the same model, on JAX's default device.
+"""Throughput of the CPG envs against bare ``mjx.step`` of the same model, and of PPO training, on JAX's default device.
 
-    python -m benchmarks.run                         # GPU: 1024 4096 8192 16384 envs; CPU: 16 64
-    python -m benchmarks.run --num_envs 4096 --steps 200 --out results/bench
+    python -m benchmarks.run                    # flat + gap; GPU: 1024 4096 8192 16384 envs, PPO 4096 8192
+    python -m benchmarks.run --envs gap --num_envs 4096 --steps 200 --no_ppo --out results/bench
+    python -m benchmarks.run --timestep 0.002 --substeps 5      # coarser physics, same 100 Hz policy
 
-For each num_envs: compile time and env steps/s (100 Hz policy steps) / physics steps/s (1 kHz)
-of (a) the full flat env step (CPG, IK, PD, observation, reward, fall checks) and (b) the same
-model stepped by bare ``mjx.step`` with constant torques, same contacts and solver options,
-10 substeps per step in a ``lax.scan``; the ratio (a)/(b) is our overhead. Also peak device
-memory where the backend reports it. Output: a Markdown table (stdout and bench.md) and bench.json.
+For each env (``flat``, ``gap``) and num_envs, one row:
+
+* our env loop: ``steps`` policy steps of the jitted, vmapped ``env.step`` (CPG, IK, PD, physics,
+  observation, reward, fall checks; zero actions) in one ``lax.scan``: env steps/s (policy steps
+  of ``timestep * substeps`` s, 100 Hz by default), physics steps/s (x substeps) and compile_s
+  (first call minus a timed call; a persistent compilation cache, as under pytest, shortens it);
+* bare ``mjx.step`` of the model the env steps, with constant torques, same substeps, as a
+  closed-over constant (a traced mjx.Model argument is ~1000x slower, NOTES.md 1). For the gap
+  env it is env 0's reset model with its collision-window boxes placed (``_physics_model``, the
+  default ``collision_window``), fixed, while our loop moves every env's boxes each step.
+  ours_over_bare and overhead_pct = (1 - ratio) * 100;
+* peak device memory of the process so far (cumulative over rows; None where the backend has
+  no memory stats, e.g. CPU).
+
+PPO table (``--ppo_envs``, skip with ``--no_ppo``): brax PPO through ``training.train.brax_kwargs``
+(``wrap_for_training``, the ``isaacgym`` preset scaled to num_envs) for ``--ppo_iterations`` updates,
+no evaluations: seconds from launch to the first update done (compile included) and steady
+samples/s between the first and the last update.
+
+Rows that fail (e.g. out of memory) keep an ``error`` field; bench.json and bench.md in ``--out``
+are rewritten after every row, so a killed run keeps what it measured.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import math
 import pathlib
+import shlex
 import sys
 import time
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import jax
 import jax.numpy as jnp
+import mujoco
 from mujoco import mjx
 
+from cpgrl_jax.envs import scene
+from cpgrl_jax.envs.base import CpgEnv
 
-def _timed(fn, *args):
+ENVS = ("flat", "gap")
+ENV_COLUMNS = ("env", "num_envs", "env_steps_per_s", "physics_steps_per_s", "bare_physics_steps_per_s",
+               "ours_over_bare", "overhead_pct", "compile_s", "peak_memory_gb")
+PPO_COLUMNS = ("env", "num_envs", "samples_per_s", "s_to_first_iteration", "iterations")
+_LABELS = {"peak_memory_gb": "peak_memory_gb (process so far)"}
+_HOLD_TORQUE = (0.0, 3.0, -6.0)
+"""Per-leg constant torques of the bare baseline (N m), roughly those of standing."""
+
+
+def make_env(name: str, robot: str, physics: scene.PhysicsConfig) -> CpgEnv:
+    """The default flat or gap env with ``physics`` (the CPG integrates at the physics timestep)."""
+    if name == "flat":
+        from cpgrl_jax.envs.flat import FlatEnv as env_cls, FlatEnvConfig as cfg_cls
+    else:
+        from cpgrl_jax.envs.gap import GapEnv as env_cls, GapEnvConfig as cfg_cls
+    cfg = cfg_cls(robot=robot)
+    cpg = dataclasses.replace(cfg.cpg, dt=physics.timestep)
+    return env_cls(dataclasses.replace(cfg, physics=physics, cpg=cpg))
+
+
+def _timed(fn: Callable, *args) -> tuple[Any, float]:
     t0 = time.perf_counter()
-    out = fn(*args)
-    jax.block_until_ready(out)
+    out = jax.block_until_ready(fn(*args))
     return out, time.perf_counter() - t0
 
 
-def bench_env(env, num_envs: int, steps: int) -> dict:
-    """Env steps/s of ``steps`` policy steps of ``num_envs`` envs under one jitted scan."""
-    reset = jax.jit(jax.vmap(env.reset))
-    state, _ = _timed(reset, jax.random.split(jax.random.PRNGKey(0), num_envs))
+def _compile_and_run(fn: Callable, x) -> tuple[float, float]:
+    """(compile_s, run_s): a first call (compile + run) and a timed second call of ``fn``."""
+    x, t_first = _timed(fn, x)
+    _, t_run = _timed(fn, x)
+    return max(t_first - t_run, 0.0), t_run
+
+
+def bench_env(env: CpgEnv, state, steps: int) -> dict[str, float]:
+    """Env steps/s of ``steps`` zero-action policy steps of the batched ``state`` under one jitted scan."""
+    num_envs = state.obs.shape[0]
     action = jnp.zeros((num_envs, env.action_size))
 
     @jax.jit
@@ -42,75 +92,176 @@ def bench_env(env, num_envs: int, steps: int) -> dict:
             return jax.vmap(env.step)(s, action), ()
         return jax.lax.scan(body, state, None, length=steps)[0]
 
-    state, t_compile = _timed(run, state)
-    state, t_run = _timed(run, state)
-    return {"compile_s": t_compile, "env_steps_per_s": num_envs * steps / t_run}
+    compile_s, run_s = _compile_and_run(run, state)
+    return {"compile_s": compile_s, "env_steps_per_s": num_envs * steps / run_s}
 
 
-def bench_bare_mjx(env, num_envs: int, steps: int) -> dict:
-    """Bare mjx.step of the env's model with constant torques, same substeps.
+def bench_bare_mjx(env: CpgEnv, state, steps: int) -> dict[str, float]:
+    """Env steps/s of bare mjx.step with constant torques, ``substeps`` per env step, from ``state``.
 
-    The model is a closed-over constant, as in the env (passing an mjx.Model as a traced jit
-    argument makes MJX orders of magnitude slower), and the start states come from the
-    jitted reset.
+    The model is the env's physics model of env 0 (its gap boxes placed), built once unbatched and
+    closed over as a constant, as the env holds its own (a traced mjx.Model argument makes MJX
+    orders of magnitude slower, NOTES.md 1).
     """
-    model = env.mjx_model
-    substeps = env.config.physics.substeps
-    data = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), num_envs)).pipeline_state
-    hold = jnp.asarray(env.robot.tiled((0.0, 3.0, -6.0)))  # roughly the standing joint torques (N m)
+    num_envs = state.obs.shape[0]
+    model = env._physics_model(jax.tree.map(lambda x: x[0], state.info))  # pylint: disable=protected-access
+    hold = jnp.asarray(env.robot.tiled(_HOLD_TORQUE))
 
     @jax.jit
     def run(data):
         def body(d, _):
             return jax.vmap(lambda x: mjx.step(model, x.replace(ctrl=hold)))(d), ()
-        return jax.lax.scan(body, data, None, length=steps * substeps)[0]
+        return jax.lax.scan(body, data, None, length=steps * env.config.physics.substeps)[0]
 
-    data, t_compile = _timed(run, data)
-    data, t_run = _timed(run, data)
-    return {"compile_s": t_compile, "env_steps_per_s": num_envs * steps / t_run}
+    compile_s, run_s = _compile_and_run(run, state.pipeline_state)
+    return {"compile_s": compile_s, "env_steps_per_s": num_envs * steps / run_s}
 
 
 def peak_memory_gb() -> float | None:
-    stats = jax.devices()[0].memory_stats() or {}
-    peak = stats.get("peak_bytes_in_use")
+    """Peak device memory in use by this process so far (GB), or None without memory stats."""
+    peak = (jax.devices()[0].memory_stats() or {}).get("peak_bytes_in_use")
     return None if peak is None else peak / 1e9
 
 
-def main(argv=None) -> int:
+def _error(err: Exception) -> str:
+    return f"{type(err).__name__}: {err}"[:500]
+
+
+def env_row(name: str, env: CpgEnv, num_envs: int, steps: int) -> dict[str, Any]:
+    """One throughput row; a failure keeps what was measured and records ``error``."""
+    substeps = env.config.physics.substeps
+    row: dict[str, Any] = {"env": name, "num_envs": num_envs}
+    try:
+        state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), num_envs))
+        ours = bench_env(env, state, steps)
+        row.update(env_steps_per_s=ours["env_steps_per_s"], physics_steps_per_s=ours["env_steps_per_s"] * substeps,
+                   compile_s=ours["compile_s"])
+        bare = bench_bare_mjx(env, state, steps)
+        ratio = ours["env_steps_per_s"] / bare["env_steps_per_s"]
+        row.update(bare_physics_steps_per_s=bare["env_steps_per_s"] * substeps, ours_over_bare=ratio,
+                   overhead_pct=(1.0 - ratio) * 100.0, bare_compile_s=bare["compile_s"])
+    except Exception as err:  # pylint: disable=broad-except  (e.g. out of memory at the largest size)
+        row["error"] = _error(err)
+    row["peak_memory_gb"] = peak_memory_gb()
+    return row
+
+
+def bench_ppo(env: CpgEnv, num_envs: int, iterations: int) -> dict[str, Any]:
+    """Brax PPO, ``isaacgym`` preset scaled to ``num_envs``, ``iterations`` updates, no evaluations.
+
+    Returns s_to_first_iteration (launch to the first progress_fn call: setup, compile and one
+    update) and samples_per_s = (step_K - step_1) / (t_K - t_1) over the progress_fn calls.
+    """
+    from brax.training.agents.ppo import train as ppo_train
+
+    from cpgrl_jax.training import compat, presets
+    from cpgrl_jax.training.train import brax_kwargs  # the package's `train` is the function
+
+    compat.install()
+    per_update = presets.scale_to_num_envs("isaacgym", num_envs).samples_per_update
+    cfg = presets.scale_to_num_envs("isaacgym", num_envs, num_timesteps=iterations * per_update,
+                                    num_evals=iterations + 1)
+    marks: list[tuple[int, float]] = []
+    t0 = time.monotonic()
+    ppo_train.train(environment=env, **brax_kwargs(
+        cfg, run_evals=False, progress_fn=lambda step, _: marks.append((int(step), time.monotonic()))))
+    (step_1, t_1), (step_k, t_k) = marks[0], marks[-1]
+    return {"samples_per_s": (step_k - step_1) / (t_k - t_1), "s_to_first_iteration": t_1 - t0,
+            "iterations": len(marks), "samples_per_update": cfg.samples_per_update}
+
+
+def ppo_row(name: str, env: CpgEnv, num_envs: int, iterations: int) -> dict[str, Any]:
+    """One PPO row; a failure records ``error``."""
+    row: dict[str, Any] = {"env": name, "num_envs": num_envs}
+    try:
+        row.update(bench_ppo(env, num_envs, iterations))
+    except Exception as err:  # pylint: disable=broad-except
+        row["error"] = _error(err)
+    return row
+
+
+def _fmt(value: Any) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return str(value).replace("|", "/").replace("\n", " ")
+    if isinstance(value, int):
+        return f"{value:,}"
+    return f"{value:,.0f}" if abs(value) >= 100 else f"{value:.3g}"
+
+
+def markdown_table(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> list[str]:
+    """Markdown lines of ``rows`` in ``columns`` (plus ``error`` when a row has one)."""
+    if any("error" in r for r in rows):
+        columns = (*columns, "error")
+    lines = ["| " + " | ".join(_LABELS.get(c, c) for c in columns) + " |", "|" + "---|" * len(columns)]
+    return lines + ["| " + " | ".join(_fmt(r.get(c)) for c in columns) + " |" for r in rows]
+
+
+def write_results(out: pathlib.Path, header: dict[str, Any], rows: list, ppo_rows: list) -> str:
+    """Writes bench.json and bench.md into ``out``; returns the Markdown."""
+    (out / "bench.json").write_text(json.dumps({**header, "rows": rows, "ppo_rows": ppo_rows}, indent=2) + "\n")
+    physics = f"{header['timestep'] * 1e3:g} ms physics x {header['substeps']} substeps"
+    lines = [f"## Env throughput on {header['device']} ({header['robot']}, {physics}, {header['steps']} policy "
+             f"steps per timed run; jax {header['jax']}, mujoco {header['mujoco']})", "",
+             *markdown_table(rows, ENV_COLUMNS)]
+    if ppo_rows:
+        lines += ["", f"## PPO training throughput on {header['device']} (isaacgym preset scaled to num_envs, "
+                  "no evaluations)", "", *markdown_table(ppo_rows, PPO_COLUMNS)]
+    text = "\n".join(lines) + "\n"
+    (out / "bench.md").write_text(text)
+    return text
+
+
+def _log(message: str) -> None:
+    print(f"[bench] {message}", flush=True)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--num_envs", type=int, nargs="+", default=None)
+    parser.add_argument("--envs", nargs="+", choices=ENVS, default=list(ENVS))
+    parser.add_argument("--num_envs", type=int, nargs="+", default=None,
+                        help="default: GPU 1024 4096 8192 16384, CPU 16 64")
     parser.add_argument("--steps", type=int, default=100, help="policy steps per timed run")
     parser.add_argument("--robot", default="go1")
+    parser.add_argument("--timestep", type=float, default=0.001, help="physics timestep (s)")
+    parser.add_argument("--substeps", type=int, default=10, help="physics steps per policy step")
+    parser.add_argument("--ppo_envs", type=int, nargs="+", default=None, help="default: GPU 4096 8192, CPU 16")
+    parser.add_argument("--ppo_iterations", type=int, default=5, help="PPO updates per PPO row (>= 2)")
+    parser.add_argument("--no_ppo", action="store_true", help="skip the PPO table")
     parser.add_argument("--out", default="results/bench")
     args = parser.parse_args(argv)
+    if args.ppo_iterations < 2:
+        parser.error("--ppo_iterations must be >= 2 (the steady rate spans the first to the last update)")
 
-    from cpgrl_jax.envs.flat import FlatEnv, FlatEnvConfig
-
-    platform = jax.devices()[0].platform
-    sizes = args.num_envs or ([1024, 4096, 8192, 16384] if platform == "gpu" else [16, 64])
-    env = FlatEnv(FlatEnvConfig(robot=args.robot))
-    substeps = env.config.physics.substeps
-    rows = []
-    for n in sizes:
-        ours = bench_env(env, n, args.steps)
-        bare = bench_bare_mjx(env, n, args.steps)
-        rows.append({
-            "num_envs": n, "env_steps_per_s": ours["env_steps_per_s"],
-            "physics_steps_per_s": ours["env_steps_per_s"] * substeps,
-            "bare_mjx_physics_steps_per_s": bare["env_steps_per_s"] * substeps,
-            "ours_over_bare": ours["env_steps_per_s"] / bare["env_steps_per_s"],
-            "compile_s": ours["compile_s"], "peak_memory_gb": peak_memory_gb(),
-        })
-    device = jax.devices()[0].device_kind
+    device = jax.devices()[0]
+    gpu = device.platform == "gpu"
+    sizes = args.num_envs or ([1024, 4096, 8192, 16384] if gpu else [16, 64])
+    ppo_sizes = [] if args.no_ppo else (args.ppo_envs or ([4096, 8192] if gpu else [16]))
+    physics = scene.PhysicsConfig(timestep=args.timestep, substeps=args.substeps)
+    header = {"device": device.device_kind, "platform": device.platform, "jax": jax.__version__,
+              "mujoco": mujoco.__version__, "command": shlex.join(["python", "-m", "benchmarks.run", *argv]),
+              "robot": args.robot, "timestep": args.timestep, "substeps": args.substeps, "steps": args.steps,
+              "peak_memory_note": "peak device memory of the process so far (cumulative over rows)"}
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "bench.json").write_text(json.dumps({"device": device, "robot": args.robot, "rows": rows}, indent=2))
-    fmt = lambda v: "-" if v is None else (f"{v:,.0f}" if isinstance(v, float) and v > 100 else f"{v:.3g}")  # noqa
-    lines = [f"Flat env ({args.robot}, 1 ms physics, 10 substeps) on {device}", "",
-             "| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])]
-    lines += ["| " + " | ".join(fmt(v) for v in r.values()) + " |" for r in rows]
-    (out / "bench.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    rows: list[dict[str, Any]] = []
+    ppo_rows: list[dict[str, Any]] = []
+    envs = {name: make_env(name, args.robot, physics) for name in args.envs}
+    for name, env in envs.items():
+        for n in sizes:
+            _log(f"{name} env loop + bare mjx, {n} envs ...")
+            rows.append(env_row(name, env, n, args.steps))
+            _log(json.dumps(rows[-1]))
+            write_results(out, header, rows, ppo_rows)
+    for name, env in envs.items():
+        for n in ppo_sizes:
+            _log(f"{name} PPO, {n} envs, {args.ppo_iterations} updates ...")
+            ppo_rows.append(ppo_row(name, env, n, args.ppo_iterations))
+            _log(json.dumps(ppo_rows[-1]))
+            write_results(out, header, rows, ppo_rows)
+    print(write_results(out, header, rows, ppo_rows), flush=True)
     return 0
 
 

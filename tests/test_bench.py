@@ -1,0 +1,62 @@
+"""benchmarks/run.py: a tiny CPU run of both tables, plus the fast pieces (formatting, error rows, PPO kwargs)."""
+
+import inspect
+import json
+import math
+
+import pytest
+
+from benchmarks import run
+
+_POSITIVE = ("env_steps_per_s", "physics_steps_per_s", "bare_physics_steps_per_s", "ours_over_bare", "compile_s",
+             "bare_compile_s")
+
+
+def test_fmt_and_error_column():
+    assert [run._fmt(v) for v in (12345.6, 0.97812, 16384, None, math.nan, -12.34)] == \
+        ["12,346", "0.978", "16,384", "-", "-", "-12.3"]
+    lines = run.markdown_table([{"env": "flat", "num_envs": 4, "error": "OOM | x"}], ("env", "num_envs"))
+    assert lines[0] == "| env | num_envs | error |" and lines[2] == "| flat | 4 | OOM / x |"
+
+
+def test_ppo_row_records_errors():
+    row = run.ppo_row("flat", None, 3, 2)  # 3 envs do not split into the preset's 4 minibatches
+    assert row["env"] == "flat" and "ValueError" in row["error"]
+
+
+def test_brax_kwargs_match_train():
+    from brax.training.agents.ppo import train as ppo_train
+
+    from cpgrl_jax.training import presets
+    from cpgrl_jax.training.train import brax_kwargs, wrap_for_training
+
+    cfg = presets.scale_to_num_envs("isaacgym", 8, num_timesteps=3 * 192, num_evals=4)
+    kwargs = brax_kwargs(cfg, run_evals=False)
+    assert set(kwargs) <= set(inspect.signature(ppo_train.train).parameters)
+    assert (kwargs["num_timesteps"], kwargs["num_evals"], kwargs["seed"]) == (576, 4, 0)
+    assert kwargs["wrap_env_fn"] is wrap_for_training and kwargs["run_evals"] is False
+    with pytest.raises(ValueError, match="nothing to train"):
+        brax_kwargs(cfg, start_step=576)
+
+
+@pytest.mark.slow
+def test_bench_cpu_tiny(tmp_path):
+    argv = ["--num_envs", "4", "--steps", "2", "--ppo_envs", "4", "--ppo_iterations", "2", "--out", str(tmp_path)]
+    assert run.main(argv) == 0
+    data = json.loads((tmp_path / "bench.json").read_text())
+    assert data["device"] and data["command"].endswith(" ".join(argv[:-1]) + f" {tmp_path}")
+    assert (data["timestep"], data["substeps"]) == (0.001, 10)
+    assert [(r["env"], r["num_envs"]) for r in data["rows"]] == [("flat", 4), ("gap", 4)]
+    assert [(r["env"], r["num_envs"]) for r in data["ppo_rows"]] == [("flat", 4), ("gap", 4)]
+    for row in data["rows"]:
+        assert "error" not in row, row
+        assert all(math.isfinite(row[k]) and row[k] > 0 for k in _POSITIVE), row
+        assert math.isfinite(row["overhead_pct"])
+        assert row["peak_memory_gb"] is None or row["peak_memory_gb"] > 0
+    for row in data["ppo_rows"]:
+        assert "error" not in row, row
+        assert math.isfinite(row["samples_per_s"]) and row["samples_per_s"] > 0
+        assert row["s_to_first_iteration"] > 0 and row["iterations"] == 2
+    md = (tmp_path / "bench.md").read_text()
+    assert "## Env throughput" in md and "## PPO training throughput" in md
+    assert md.count("| flat | 4 |") == 2 and md.count("| gap | 4 |") == 2
