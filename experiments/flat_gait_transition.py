@@ -152,7 +152,7 @@ def observed_gaits(traj: Trajectory, warmup_s: float) -> tuple[np.ndarray, np.nd
     """(N,) gait class index (``gait.GAITS``) and (N,) mean duty factor after the warm-up."""
     contacts = np.asarray(traj.contact)[_after(traj, warmup_s)[:, 0]].swapaxes(0, 1)
     classes = jax.vmap(functools.partial(gait.classify_gait, dt=traj.dt))(contacts)
-    duty = jax.vmap(gait.duty_factor)(contacts).mean(axis=-1)
+    duty = jax.vmap(lambda c: gait.duty_factor(gait.debounce_contacts(c)))(contacts).mean(axis=-1)
     return np.asarray(classes), np.asarray(duty)
 
 

@@ -30,6 +30,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     common.add_training_args(parser, default_preset="isaacgym")
     parser.add_argument("--gait", default="trot", choices=COUPLINGS, help="CPG phase coupling")
+    parser.add_argument("--coupling_strength", type=float, default=1.0,
+                        help="CPG coupling weight w_ij (CPG.md default 1; larger holds the gait's phase offsets "
+                             "against per-leg frequency differences)")
     parser.add_argument("--speed", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
                         help="commanded speed range, m/s (default: walk 0.3-1.0, trot and others 0.5-2.2)")
     parser.add_argument("--eval_episodes", type=int, default=256, help="episodes per evaluation speed (0: skip)")
@@ -40,7 +43,8 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 def env_config_from_args(args: argparse.Namespace) -> FlatEnvConfig:
     speed = tuple(args.speed) if args.speed else DEFAULT_SPEEDS.get(args.gait, DEFAULT_SPEEDS["trot"])
-    return FlatEnvConfig(robot=args.robot, cpg=CPGParams(gait=args.gait), command_range=speed,
+    cpg = CPGParams(gait=args.gait, coupling_strength=args.coupling_strength)
+    return FlatEnvConfig(robot=args.robot, cpg=cpg, command_range=speed,
                          episode_length=args.episode_length)
 
 

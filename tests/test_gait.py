@@ -126,6 +126,32 @@ def test_touchdowns_by_hand():
     np.testing.assert_allclose(G.duty_factor(contacts), [0.6, 0.3, 0.0, 0.0], rtol=1e-6)
 
 
+def test_debounce_removes_short_runs_and_keeps_long_ones_exactly():
+    leg = np.array([1, 1, 1, 1, 0, 1, 1, 1, 0, 0, 0, 0, 1, 0, 0, 0, 1, 1, 0, 0, 0, 1, 1, 1, 1, 1], bool)
+    #              stance, a 1-sample drop, stance, flight with 1- and 2-sample blips, stance
+    want = np.array([1, 1, 1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1], bool)
+    contacts = np.stack([leg, want, ~want, np.ones_like(leg)], axis=1)
+    out = np.asarray(G.debounce_contacts(contacts, 1))
+    np.testing.assert_array_equal(out[:, 0], want)
+    np.testing.assert_array_equal(out[:, 1:], contacts[:, 1:])  # clean sequences are unchanged
+    np.testing.assert_array_equal(G.debounce_contacts(contacts, 0), contacts)
+
+
+def test_flicker_no_longer_breaks_the_label():
+    # Real MJX contacts: a foot grazes the ground for one sample in swing and drops out for one
+    # sample in stance. Without debouncing the extra touchdowns split FL strides (label "other").
+    clean = footfalls(*PATTERNS["trot"])
+    rng = np.random.default_rng(0)
+    noisy = clean.copy()
+    for leg in range(4):
+        for t in rng.choice(np.arange(5, clean.shape[0] - 5), size=12, replace=False):
+            noisy[t, leg] = ~noisy[t, leg]  # single-sample flips
+    assert label(noisy, debounce=0) == "other"
+    assert label(noisy) == "trot"
+    f = G.gait_features(jnp.asarray(noisy), DT)
+    np.testing.assert_allclose(f.coherence, 1.0, atol=1e-3)
+
+
 def test_all_feet_airborne_fraction():
     np.testing.assert_allclose(G.all_feet_airborne_fraction(footfalls(*PATTERNS["pronk"])), 0.6, atol=1e-6)
     np.testing.assert_allclose(G.all_feet_airborne_fraction(footfalls(*PATTERNS["trot"])), 0.0, atol=1e-6)
@@ -173,3 +199,5 @@ def test_bad_arguments_raise():
         G.classify_windows(np.zeros((100, 4), bool), DT, window_s=1.0)
     with pytest.raises(ValueError, match="1-D"):
         G.transitions(np.zeros((3, 2), int))
+    with pytest.raises(ValueError, match="debounce"):
+        G.classify_gait(np.zeros((100, 4), bool), DT, debounce=-1)

@@ -8,6 +8,12 @@ work under ``jax.jit`` (``dt``, ``window_s`` and tolerances are static Python nu
 Called eagerly, the feature and classification kernels run as one compiled function each (compiled
 once per input shape and static arguments), not primitive by primitive.
 
+Debouncing: simulated contacts flicker (a foot that grazes the ground for one sample during swing,
+or loses contact for one sample during stance). Every feature function first removes stance and
+flight runs of at most ``2 * debounce`` samples (``debounce_contacts``: a morphological closing,
+then an opening, per leg), so such flicker neither adds touchdowns nor splits strides. The default
+``debounce = 1`` drops runs of 1-2 samples (10-20 ms at the 100 Hz policy rate); 0 turns it off.
+
 Touchdown phases: each touchdown of a leg at sample ``t`` is placed in the FL stride that contains
 it, ``phase = (t - t_FL_prev) / (t_FL_next - t_FL_prev)`` in [0, 1) cycles, so varying stride
 frequency is handled. The per-leg phase is the circular mean over its touchdowns, and the length of
@@ -73,6 +79,44 @@ def _check_dt(dt: float) -> None:
         raise ValueError(f"dt must be a Python number of seconds (a static argument), got {type(dt).__name__}")
     if not dt > 0.0:
         raise ValueError(f"dt must be a positive number of seconds, got {dt}")
+
+
+DEBOUNCE = 1
+"""Default debounce radius (samples): stance and flight runs of up to 2 samples are removed."""
+
+
+def _check_debounce(debounce: int) -> None:
+    if isinstance(debounce, bool) or not isinstance(debounce, numbers.Integral) or debounce < 0:
+        raise ValueError(f"debounce must be a Python int >= 0 (samples), got {debounce!r}")
+
+
+def _shifted_reduce(x: jnp.ndarray, radius: int, reduce) -> jnp.ndarray:
+    """``reduce`` (jnp.any / jnp.all) of x over the window [t - radius, t + radius], edges padded."""
+    n = x.shape[0]
+    padded = jnp.concatenate([jnp.repeat(x[:1], radius, axis=0), x, jnp.repeat(x[-1:], radius, axis=0)])
+    return reduce(jnp.stack([padded[k:k + n] for k in range(2 * radius + 1)]), axis=0)
+
+
+def debounce_contacts(contacts, debounce: int = DEBOUNCE) -> jnp.ndarray:
+    """Contacts without the short runs that simulated contacts flicker with.
+
+    A closing (dilate, then erode) fills flight runs of up to ``2 * debounce`` samples inside
+    stance; an opening (erode, then dilate) then removes stance runs of up to ``2 * debounce``
+    samples inside flight. Longer runs keep their exact start and end samples.
+
+    Args:
+      contacts: (T, 4) bool stance flags.
+      debounce: radius (samples, static); 0 returns the contacts unchanged.
+
+    Returns:
+      (T, 4) bool.
+    """
+    contacts = _check_contacts(contacts)
+    _check_debounce(debounce)
+    if debounce == 0:
+        return contacts
+    closed = _shifted_reduce(_shifted_reduce(contacts, debounce, jnp.any), debounce, jnp.all)
+    return _shifted_reduce(_shifted_reduce(closed, debounce, jnp.all), debounce, jnp.any)
 
 
 def touchdown_mask(contacts) -> jnp.ndarray:
@@ -174,23 +218,26 @@ def touchdown_phases(contacts):
     return jnp.where(has, phase, 0.0), jnp.where(has, coherence, 0.0)
 
 
-def gait_features(contacts, dt: float) -> GaitFeatures:
-    """All footfall features of one sequence, see :class:`GaitFeatures`.
+def gait_features(contacts, dt: float, debounce: int = DEBOUNCE) -> GaitFeatures:
+    """All footfall features of one sequence (after ``debounce_contacts``), see :class:`GaitFeatures`.
 
     Args:
       contacts: (T, 4) bool stance flags.
       dt: sample period (s).
+      debounce: debounce radius (samples); 0 uses the raw contacts.
 
     Returns:
       GaitFeatures.
     """
     contacts = _check_contacts(contacts)
     _check_dt(dt)
-    return _gait_features(contacts, float(dt))
+    _check_debounce(debounce)
+    return _gait_features(contacts, float(dt), int(debounce))
 
 
-@functools.partial(jax.jit, static_argnames=("dt",))
-def _gait_features(contacts: jnp.ndarray, dt: float) -> GaitFeatures:
+@functools.partial(jax.jit, static_argnames=("dt", "debounce"))
+def _gait_features(contacts: jnp.ndarray, dt: float, debounce: int = DEBOUNCE) -> GaitFeatures:
+    contacts = debounce_contacts(contacts, debounce)
     phase, coherence = touchdown_phases(contacts)
     n_fl = jnp.sum(touchdown_mask(contacts)[:, _FL])
     return GaitFeatures(
@@ -277,6 +324,7 @@ def classify_gait(
     phase_tol: float = 0.125,
     min_coherence: float = 0.8,
     walk_duty: float = 0.5,
+    debounce: int = DEBOUNCE,
 ) -> jnp.ndarray:
     """Gait class of a contact sequence (rules in :func:`classify_features`).
 
@@ -286,12 +334,13 @@ def classify_gait(
       phase_tol: phase tolerance (cycles), in (0, 0.25).
       min_coherence: least touchdown phase coherence of every leg, in [0, 1].
       walk_duty: mean duty factor a walk must exceed.
+      debounce: debounce radius (samples), see ``debounce_contacts``.
 
     Returns:
       () int32 index into ``GAITS``.
     """
     _check_rule_args(phase_tol, min_coherence)
-    return _classify_features(gait_features(contacts, dt), phase_tol, min_coherence, walk_duty)
+    return _classify_features(gait_features(contacts, dt, debounce), phase_tol, min_coherence, walk_duty)
 
 
 def classify_windows(
@@ -302,8 +351,9 @@ def classify_windows(
     phase_tol: float = 0.125,
     min_coherence: float = 0.8,
     walk_duty: float = 0.5,
+    debounce: int = DEBOUNCE,
 ):
-    """Gait class over consecutive time windows.
+    """Gait class over consecutive time windows (each debounced on its own).
 
     Args:
       contacts: (T, 4) bool stance flags.
@@ -311,6 +361,7 @@ def classify_windows(
       window_s: window length (s); make it span two or more strides.
       hop_s: start-to-start spacing of the windows (s); None means ``window_s`` (no overlap).
       phase_tol, min_coherence, walk_duty: as in :func:`classify_features`.
+      debounce: debounce radius (samples), see ``debounce_contacts``.
 
     Returns:
       classes: (W,) int32 indices into ``GAITS``, W = 1 + (T - window) // hop samples.
@@ -328,14 +379,15 @@ def classify_windows(
     starts = jnp.arange(1 + (n_samples - window) // hop) * hop
     windows = contacts[starts[:, None] + jnp.arange(window)[None, :]]
     _check_rule_args(phase_tol, min_coherence)
-    classes = _classify_batch(windows, float(dt), phase_tol, min_coherence, walk_duty)
+    _check_debounce(debounce)
+    classes = _classify_batch(windows, float(dt), phase_tol, min_coherence, walk_duty, int(debounce))
     t_center = (starts + 0.5 * (window - 1)) * dt
     return classes, t_center
 
 
-@functools.partial(jax.jit, static_argnames=("dt", "phase_tol", "min_coherence", "walk_duty"))
-def _classify_batch(windows, dt, phase_tol, min_coherence, walk_duty) -> jnp.ndarray:
-    features = jax.vmap(_gait_features, in_axes=(0, None))(windows, dt)
+@functools.partial(jax.jit, static_argnames=("dt", "phase_tol", "min_coherence", "walk_duty", "debounce"))
+def _classify_batch(windows, dt, phase_tol, min_coherence, walk_duty, debounce) -> jnp.ndarray:
+    features = jax.vmap(_gait_features, in_axes=(0, None, None))(windows, dt, debounce)
     return jax.vmap(_classify_features, in_axes=(0, None, None, None))(features, phase_tol, min_coherence, walk_duty)
 
 
