@@ -83,7 +83,7 @@ def _robot_of(metadata: Any, default: str) -> str:
     return robot if isinstance(robot, str) else default
 
 
-def _trained_cpg(metadata: Any, gait: str) -> CPGParams:
+def trained_cpg(metadata: Any, gait: str) -> CPGParams:
     """The CPG the policy was trained with (coupling strength, ...), with ``gait``'s coupling."""
     stored = (metadata.env_config or {}).get("cpg") or {}
     fields = {f.name for f in dataclasses.fields(CPGParams)}
@@ -113,7 +113,7 @@ def gait_policy(args: argparse.Namespace, gait: str, out: pathlib.Path, speed: t
     trained_gait = (metadata.env_config or {}).get("cpg", {}).get("gait")
     if trained_gait not in (None, gait):
         _LOG.warning("%s was trained with the %s coupling; evaluating it as %s", path, trained_gait, gait)
-    env = FlatEnv(FlatEnvConfig(robot=_robot_of(metadata, args.robot), cpg=_trained_cpg(metadata, gait)))
+    env = FlatEnv(FlatEnvConfig(robot=_robot_of(metadata, args.robot), cpg=trained_cpg(metadata, gait)))
     obs_size = metadata.observation_size
     if tuple(obs_size if isinstance(obs_size, (tuple, list)) else (obs_size,)) != (env.observation_size,) \
             or metadata.action_size != env.action_size:
