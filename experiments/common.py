@@ -8,7 +8,8 @@ import json
 import logging
 import os
 import pathlib
-from typing import Any, Sequence
+import sys
+from typing import Any, Callable, Sequence
 
 from cpgrl_jax.training import presets
 
@@ -96,6 +97,20 @@ def ppo_config_from_args(args: argparse.Namespace) -> presets.PPOConfig:
     if args.num_envs is not None:
         return presets.scale_to_num_envs(args.preset, args.num_envs, **overrides)
     return presets.make_ppo_config(args.preset, **overrides)
+
+
+def training_setup(args: argparse.Namespace, env_config_from_args: Callable[[argparse.Namespace], Any]):
+    """``init_distributed``, ``setup`` and the (env config, PPO config) of a training script.
+
+    Returns None after printing the error when an argument is invalid (the script exits with 2).
+    """
+    try:
+        init_distributed(args)
+        setup()
+        return env_config_from_args(args), ppo_config_from_args(args)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return None
 
 
 def train_and_summarize(args: argparse.Namespace, env: Any, env_name: str, env_config: Any,

@@ -71,14 +71,10 @@ def evaluate(env: FlatEnv, policy_path: pathlib.Path, speeds, episodes: int, sec
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    try:
-        common.init_distributed(args)
-        common.setup()
-        env_cfg = env_config_from_args(args)
-        ppo_cfg = common.ppo_config_from_args(args)
-    except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
+    configs = common.training_setup(args, env_config_from_args)
+    if configs is None:
         return 2
+    env_cfg, ppo_cfg = configs
     out = pathlib.Path(args.out or f"runs/flat_{args.robot}_{args.gait}")
     env = FlatEnv(env_cfg)
     result = common.train_and_summarize(args, env, "flat", env_cfg, ppo_cfg, out)

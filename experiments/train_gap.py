@@ -21,20 +21,31 @@ from cpgrl_jax.envs.gap import OBSERVATIONS, GapCurriculumConfig, GapEnv, GapEnv
 from experiments import common
 
 
-def parse_args(argv=None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    common.add_training_args(parser, default_preset="isaacgym")
-    parser.add_argument("--obs", default="heightmap", choices=OBSERVATIONS, help="exteroceptive observation")
-    for term in ("viability", "force", "power"):
-        default = "high" if term == "viability" else "low"
-        parser.add_argument(f"--{term}", default=default, choices=rewards.WEIGHT_LEVELS,
-                            help=f"r2 {term} weight level (Supplementary Table 4, default {default})")
+DEFAULT_OBS = "heightmap"
+"""Exteroception of a default run."""
+
+DEFAULT_LEVELS: dict[str, str] = {"viability": "high", "force": "low", "power": "low"}
+"""r2 weight levels (Supplementary Table 4) of a default run."""
+
+
+def add_env_args(parser: argparse.ArgumentParser) -> None:
+    """Gap env arguments besides --obs and the weight levels: --power_mode, --speed, --widths, --no_curriculum."""
     parser.add_argument("--power_mode", default="mechanical", choices=rewards.POWER_MODES)
     parser.add_argument("--speed", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
                         help="v_max range of the progress cap, m/s (default 1.0 1.3)")
     parser.add_argument("--widths", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
                         help="training gap width range, m (default 0.10 0.35)")
     parser.add_argument("--no_curriculum", action="store_true", help="draw every course from the full width range")
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    common.add_training_args(parser, default_preset="isaacgym")
+    parser.add_argument("--obs", default=DEFAULT_OBS, choices=OBSERVATIONS, help="exteroceptive observation")
+    for term, default in DEFAULT_LEVELS.items():
+        parser.add_argument(f"--{term}", default=default, choices=rewards.WEIGHT_LEVELS,
+                            help=f"r2 {term} weight level (Supplementary Table 4, default {default})")
+    add_env_args(parser)
     parser.add_argument("--eval_courses", type=int, default=64, help="courses per evaluation width (0: skip)")
     parser.add_argument("--eval_widths", type=float, nargs="+", default=[0.15, 0.25, 0.30], help="m")
     parser.add_argument("--eval_speeds", type=float, nargs="+", default=[1.3], help="m/s")
@@ -43,6 +54,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def env_config_from_args(args: argparse.Namespace) -> GapEnvConfig:
+    """The env of --robot, --obs, --episode_length, the weight levels and ``add_env_args``'s arguments."""
     cfg = GapEnvConfig(robot=args.robot, observation=args.obs, episode_length=args.episode_length,
                        rewards=rewards.gap_reward_weights(args.viability, args.force, args.power,
                                                           power_mode=args.power_mode),
@@ -60,14 +72,10 @@ def default_out(args: argparse.Namespace) -> pathlib.Path:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    try:
-        common.init_distributed(args)
-        common.setup()
-        env_cfg = env_config_from_args(args)
-        ppo_cfg = common.ppo_config_from_args(args)
-    except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
+    configs = common.training_setup(args, env_config_from_args)
+    if configs is None:
         return 2
+    env_cfg, ppo_cfg = configs
     out = pathlib.Path(args.out) if args.out else default_out(args)
     result = common.train_and_summarize(args, GapEnv(env_cfg), "gap", env_cfg, ppo_cfg, out)
     if result is not None and args.eval_courses > 0:

@@ -1,6 +1,7 @@
 """The study scripts' --quick modes write their tables, figures and reports (tiny untrained policy)."""
 
 import csv
+import dataclasses
 import json
 import pathlib
 import subprocess
@@ -10,7 +11,7 @@ import types
 import jax
 import pytest
 
-from experiments import fixed_cpg, flat_gait_transition, study_policies
+from experiments import fixed_cpg, flat_gait_transition, gap_study, study_policies
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 
@@ -90,8 +91,188 @@ def test_train_flag_trains_the_missing_gait_on_the_flat_env(tiny_policy_path, tm
     assert gp.env.config.cpg.gait == "walk" and gp.path == tiny_policy_path
 
 
-@pytest.mark.parametrize("module", ["experiments.flat_gait_transition", "experiments.fixed_cpg"])
+@pytest.mark.parametrize("module", ["experiments.flat_gait_transition", "experiments.fixed_cpg",
+                                    "experiments.gap_study"])
 def test_scripts_run_as_modules(module):
     out = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=120,
                          check=True, cwd=REPO)
     assert "--quick" in out.stdout and "--train" in out.stdout
+
+
+# ----------------------------------------------------------------------------- gap study
+
+
+@pytest.fixture(scope="module")
+def tiny_gap_policy_path(tmp_path_factory):
+    """An untrained gap policy (heightmap, v=zero, f=low, p=low; 32x32 MLPs), saved without training."""
+    import jax.numpy as jnp
+    from brax.training.acme import running_statistics, specs
+
+    from cpgrl_jax import rewards
+    from cpgrl_jax.observations import PROPRIO_SIZE
+    from cpgrl_jax.training import checkpoint as ckpt
+    from cpgrl_jax.training import policy as policy_lib
+    from cpgrl_jax.training import presets
+
+    obs_size, action_size = PROPRIO_SIZE + 12 + 1 + 60, 12  # proprioception, last action, v_max, 12 x 5 height map
+    cfg = presets.scale_to_num_envs("isaacgym", 8, num_timesteps=192, num_evals=2, num_eval_envs=8,
+                                    episode_length=100, policy_hidden_layer_sizes=(32, 32),
+                                    value_hidden_layer_sizes=(32, 32))
+    env_config = {"robot": "go1", "observation": "heightmap",
+                  "rewards": dataclasses.asdict(rewards.gap_reward_weights("zero", "low", "low"))}
+    meta = ckpt.CheckpointMetadata(step=0, wall_time_s=0.0, observation_size=(obs_size,), action_size=action_size,
+                                   ppo_config=cfg.to_dict(), env_name="gap", env_config=env_config)
+    network = policy_lib.make_ppo_network(meta)
+    k_policy, k_value = jax.random.split(jax.random.PRNGKey(0))
+    params = (running_statistics.init_state(specs.Array((obs_size,), jnp.float32)),
+              network.policy_network.init(k_policy), network.value_network.init(k_value))
+    return ckpt.save_checkpoint(tmp_path_factory.mktemp("tiny_gap_policy") / "policy", params, meta)
+
+
+@pytest.mark.slow
+def test_gap_study_quick_train_writes_everything(tiny_gap_policy_path, tmp_path):
+    zero, high = "heightmap_vzero_flow_plow", "heightmap_vhigh_flow_plow"
+    # --quick studies v=zero and v=high: v=zero uses the given policy, v=high is trained.
+    assert gap_study.main(["--quick", "--train", "--policy", f"{zero}={tiny_gap_policy_path}",
+                           "--out", str(tmp_path)]) == 0
+    for name in ("gap_study.csv", "gap_study.md", "gap_gaits.csv", "gap_gaits.md", "gap_summary.csv",
+                 "gap_summary.md", "success_vs_width.png", "gait_shares.png", "report.md", "summary.json"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert (tmp_path / f"train_{high}" / "policy").is_dir() and not (tmp_path / f"train_{zero}").exists()
+    rows = _rows(tmp_path / "gap_study.csv")
+    assert [(r["setting"], float(r["width"])) for r in rows] == [(zero, 0.15), (zero, 0.3), (high, 0.15), (high, 0.3)]
+    assert {"viability", "speed", "success", "gaps_crossed", "mean_speed", "peak_force", "cot",
+            "airborne_near_gaps", "fall_rate"} <= set(rows[0])
+    gait_rows = _rows(tmp_path / "gap_gaits.csv")
+    assert [(r["setting"], float(r["width"]), r["where"]) for r in gait_rows] == [
+        (s, w, where) for s in (zero, high) for w in (0.15, 0.3) for where in ("near_gaps", "away")]
+    assert {"samples", "airborne", "windows", "walk", "trot", "pace", "bound", "pronk", "other"} <= set(gait_rows[0])
+    assert [r["setting"] for r in _rows(tmp_path / "gap_summary.csv")] == [zero, high]
+    report = (tmp_path / "report.md").read_text()
+    assert "Trot -> pronk switching in front of gaps under high viability weight" in report
+    assert "From zero -> high viability weight" in report and "Device:" in report and "--quick" in report
+    assert json.loads((tmp_path / "summary.json").read_text())["policies"][zero] == str(tiny_gap_policy_path)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--settings", "obs=radar"], "unknown observation"),
+    (["--settings", "nonsense"], "unknown setting"),
+    (["--policy", "heightmap_vhigh_flow_plow"], "SLUG=PATH"),
+    (["--policy", "heightmap_vultra_flow_plow=x"], "unknown viability level"),
+    (["--policy", "heightmap_vhigh_flow_plow=/nonexistent/policy"], "/nonexistent/policy"),
+    (["--settings", "v=zero"], "give --policy SLUG=PATH or --train"),
+    ([], "nothing to study"),
+])
+def test_gap_study_bad_input_is_a_usage_error(argv, message, tmp_path, capsys):
+    assert gap_study.main(["--quick", "--out", str(tmp_path), *argv]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_gap_study_policy_of_another_setting_is_refused(tiny_gap_policy_path, tmp_path, capsys):
+    assert gap_study.main(["--policy", f"heightmap_vhigh_flow_plow={tiny_gap_policy_path}", "--out",
+                           str(tmp_path)]) == 2
+    assert "trained as heightmap_vzero_flow_plow" in capsys.readouterr().err
+
+
+def test_gap_study_settings_names_and_plan():
+    setting = gap_study.Setting.parse("obs=lidar,v=low")
+    assert setting == gap_study.Setting.parse("lidar_vlow_flow_plow") and setting.force == "low"
+    assert setting.name == "obs=lidar,v=low,f=low,p=low" and setting.slug == "lidar_vlow_flow_plow"
+    assert [s.slug for s in gap_study.DEFAULT_SETTINGS] == [
+        "heightmap_vzero_flow_plow", "heightmap_vlow_flow_plow", "heightmap_vmedium_flow_plow",
+        "heightmap_vhigh_flow_plow", "blind_vhigh_flow_plow", "features_vhigh_flow_plow", "lidar_vhigh_flow_plow"]
+    args = gap_study.parse_args(["--train", "--policy", "lidar_vzero_fhigh_plow=P", "--settings", "v=high"])
+    settings, given = gap_study.plan_settings(args)
+    assert [s.slug for s in settings] == ["heightmap_vhigh_flow_plow", "lidar_vzero_fhigh_plow"]
+    assert given == {settings[1]: pathlib.Path("P")}
+
+
+def _hand_made_gap_record(dt=0.01, steps=300):
+    """One episode at 1 m/s over gaps [1.0, 1.2] and [2.2, 2.4] m: trot, but pronk in the 24 samples up to
+    each gap crossing (t = 120 and 240)."""
+    import jax.numpy as jnp
+
+    from cpgrl_jax.analysis.gaps import GapRecord
+    from cpgrl_jax.terrain.gaps import GapCourseConfig, fixed_layout, gaps_crossed
+
+    layout = fixed_layout(0.2, 1.0, GapCourseConfig(num_gaps=2))
+    assert jnp.allclose(layout.gap_start, jnp.array([1.0, 2.2]))
+    t = jnp.arange(steps)
+    x = 0.01 * t + 0.005  # half a sample off the gap edges
+    phase = (t % 8)[:, None] + jnp.array([0, 4, 4, 0])  # FL, FR, HL, HR: diagonals together
+    trot = (phase % 8) < 4
+    pronk = jnp.repeat(((t % 8) < 4)[:, None], 4, axis=1)
+    at_gap = ((t >= 97) & (t <= 120)) | ((t >= 217) & (t <= 240))
+    contact = jnp.where(at_gap[:, None], pronk, trot)
+    ones = jnp.ones((steps, 1))
+    record = GapRecord(base_x=x[:, None], forward_speed=ones, contact=contact[:, None], peak_foot_force=ones,
+                       gaps_crossed=gaps_crossed(layout, x)[:, None], fall=jnp.zeros((steps, 1), bool),
+                       live=jnp.ones((steps, 1), bool), power=ones)
+    return record, jax.tree.map(lambda a: a[None], layout)
+
+
+def test_gap_gaits_windows_near_and_away_from_gaps():
+    import numpy as np
+
+    from cpgrl_jax.analysis import gaps
+    from cpgrl_jax.analysis.gait import GAITS
+
+    record, layouts = _hand_made_gap_record()
+    eval_cfg = gaps.GapEvalConfig(widths=(0.2,), speeds=(1.0,), courses=1, seconds=3.0, warmup_s=0.3, near_gap=0.3)
+    gait_cfg = gaps.GapGaitConfig(window_s=0.24, hop_s=0.1, away_distance=0.2)
+    g = jax.tree.map(np.asarray, gaps.gap_gaits(record, layouts, eval_cfg, gait_cfg, dt=0.01))
+    assert g.near_valid.tolist() == [[True, True]]
+    assert [GAITS[c] for c in g.near_class[0]] == ["pronk", "pronk"]
+    # Away windows (starts every 10 samples, base > 0.2 m from both gaps, after 0.3 s): before the first gap
+    # (x < 0.8 m), on the landing (1.4-2.0 m) and on the final platform (> 2.6 m).
+    starts = np.arange(g.away_valid.shape[1]) * 10
+    assert starts[g.away_valid[0]].tolist() == [30, 40, 50, 140, 150, 160, 170, 260, 270]
+    assert {GAITS[c] for c in g.away_class[0][g.away_valid[0]]} == {"trot"}
+    x, t = np.asarray(record.base_x[:, 0]), np.arange(300)
+    near = ((x >= 0.7) & (x <= 1.5)) | ((x >= 1.9) & (x <= 2.7))
+    assert g.samples_near.tolist() == [near.sum()] and g.samples_away.tolist() == [(~near & (t >= 30)).sum()]
+    assert g.airborne_away.tolist() == [0] and g.airborne_near.tolist() == [24]  # pronk flight: 3 x 4 per gap
+    assert gaps.gait_counts(g.away_class, g.away_valid)[GAITS.index("trot")] == 9
+    rows, pooled = gap_study.gait_tables(gap_study._head(gap_study.Setting()), g, gaps.eval_blocks(eval_cfg))
+    assert [r["where"] for r in rows] == ["near_gaps", "away"] and pooled["near_gaps"]["pronk"] == 1.0
+    summary = gap_study.summarize(gap_study.Setting(), [{"success": 1.0, "gaps_crossed": 2.0, "mean_speed": 1.0,
+                                                         "peak_force": 1.0, "cot": 1.0}], pooled, margin=0.1)
+    assert summary["trot_to_pronk"] and summary["main_gait_away"] == "trot" and summary["main_gait_near"] == "pronk"
+
+
+def test_block_cost_of_transport_masks_warmup_and_dead_samples():
+    import jax.numpy as jnp
+    import numpy as np
+
+    from cpgrl_jax.analysis import gaps
+
+    t, courses = 10, 2
+    cfg = gaps.GapEvalConfig(widths=(0.1, 0.2), speeds=(1.0,), courses=courses, seconds=0.1, warmup_s=0.02)
+    speed = jnp.concatenate([jnp.full((t, courses), 2.0), jnp.zeros((t, courses))], axis=1)  # block 1 stands
+    live = np.ones((t, 2 * courses), bool)
+    live[5:, 0] = False
+    power = np.full((t, 2 * courses), 100.0)
+    power[:2] = 1e6  # warm-up, left out
+    power[5:, 0] = 1e6  # after the episode ended, left out
+    record = gaps.GapRecord(base_x=speed, forward_speed=speed, contact=jnp.ones((t, 2 * courses, 4), bool),
+                            peak_foot_force=speed, gaps_crossed=jnp.zeros((t, 2 * courses), jnp.int32),
+                            fall=jnp.zeros((t, 2 * courses), bool), live=jnp.asarray(live), power=jnp.asarray(power))
+    cot = np.asarray(gaps.block_cost_of_transport(record, cfg, mass=10.0, dt=0.01))
+    np.testing.assert_allclose(cot[0], 100.0 / (10.0 * 9.81 * 2.0), rtol=1e-3)
+    assert np.isnan(cot[1])
+
+
+def test_gap_study_answer_from_hand_made_summaries():
+    def summary(viability, success, pronk_near, switch):
+        return {"setting": f"heightmap_v{viability}_flow_plow", "obs": "heightmap", "viability": viability,
+                "force": "low", "power": "low", "success": success, "pronk_near": pronk_near, "pronk_away": 0.0,
+                "trot_away": 0.8, "airborne_near": 0.1, "airborne_away": 0.0, "windows_near": 10,
+                "windows_away": 20, "main_gait_near": "pronk" if switch else "trot", "main_gait_away": "trot",
+                "trot_to_pronk": switch}
+
+    lines = gap_study.answer([summary("high", 0.9, 0.6, True), summary("zero", 0.1, 0.0, False)], margin=0.1)
+    text = "\n".join(lines)
+    assert "high viability weight: yes, in 1 of 1" in text
+    assert "From zero -> high viability weight (obs=heightmap, f=low, p=low), crossing success rises" in text
+    assert "appears at viability level(s) high" in text
+    assert gap_study.trend([0.5, 0.2, 0.4]) == "changes non-monotonically" and gap_study.trend([1.0]) == "undetermined"

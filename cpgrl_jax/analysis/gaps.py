@@ -14,11 +14,18 @@ override ``command``. One row per (width, speed):
     metres of a gap that have all four feet in the air (``gait.all_feet_airborne_fraction``), a
     pronk/flight indicator;
   * ``fall_rate``, ``courses``.
+
+Beyond the table (used by ``experiments.gap_study``): ``block_cost_of_transport`` (CoT of each
+block from the record's mechanical power) and ``gap_gaits``, the gaits around gaps: all-feet
+airborne samples near vs away from gaps, and the gait class (``gait.classify_gait``, debounced, the
+per-window classifier of ``gait.classify_windows``) of short windows ending where the base crosses
+each gap vs windows that stay far from every gap.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Callable
 
@@ -27,7 +34,8 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from cpgrl_jax.analysis.gait import all_feet_airborne_fraction
+from cpgrl_jax.analysis.cot import cost_of_transport
+from cpgrl_jax.analysis.gait import GAITS, all_feet_airborne_fraction, classify_gait
 from cpgrl_jax.terrain.gaps import GapCourseConfig, GapLayout, fixed_layout, gaps_crossed
 
 Policy = Callable[[jax.Array, jax.Array], jax.Array]
@@ -79,6 +87,8 @@ class GapRecord:
       gaps_crossed: (T, N) int, gaps of the episode's course the base has crossed.
       fall: (T, N) the step ended in a fall.
       live: (T, N) the episode had not ended before this step (the ending step is live).
+      power: (T, N) mechanical joint power sum_j |tau_j dq_j| over the step (W); None in records
+        built without it.
     """
 
     base_x: jax.Array
@@ -88,6 +98,7 @@ class GapRecord:
     gaps_crossed: jax.Array
     fall: jax.Array
     live: jax.Array
+    power: jax.Array | None = None
 
 
 def eval_layouts(course: GapCourseConfig, widths: tuple[float, ...], courses: int, key: jax.Array) -> GapLayout:
@@ -139,7 +150,7 @@ def gap_rollout(env, policy: Policy, key: jax.Array, layouts: GapLayout, command
             m, x = state.metrics, env.base_pose(state.pipeline_state)[0][0]
             rec = GapRecord(base_x=x, forward_speed=m["forward_speed"], contact=env.foot_contact(state.pipeline_state),
                             peak_foot_force=m["peak_foot_force"], gaps_crossed=gaps_crossed(layout, x),
-                            fall=m["fall"] > 0, live=live)
+                            fall=m["fall"] > 0, live=live, power=m["power"])
             return (state, live & (state.done == 0)), rec
 
         _, rec = jax.lax.scan(body, (state, jnp.array(True)), jax.random.split(k_run, num_steps))
@@ -150,12 +161,32 @@ def gap_rollout(env, policy: Policy, key: jax.Array, layouts: GapLayout, command
     return jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), rec)
 
 
+def gap_distance(layouts: GapLayout, base_x: jax.Array) -> jax.Array:
+    """(T, N) distance (m) from the base to the nearest gap of its own course (0 over a gap).
+
+    Args:
+      layouts: N courses (batched GapLayout).
+      base_x: (T, N) world x of the base (m).
+    """
+    x = jnp.asarray(base_x)[..., None]
+    outside = jnp.maximum(layouts.gap_start[None] - x, x - layouts.gap_end[None])
+    return jnp.min(jnp.maximum(outside, 0.0), axis=-1)
+
+
 def near_gaps(layouts: GapLayout, base_x: np.ndarray, distance: float) -> np.ndarray:
     """(T, N) bool: the base is within ``distance`` m of a gap of its own course (N courses)."""
-    x = np.asarray(base_x)[..., None]
-    start = np.asarray(layouts.gap_start)[None] - distance
-    end = np.asarray(layouts.gap_end)[None] + distance
-    return np.any((x >= start) & (x <= end), axis=-1)
+    return np.asarray(gap_distance(layouts, base_x) <= distance)
+
+
+def eval_blocks(cfg: GapEvalConfig) -> list[tuple[float, float, slice]]:
+    """(width, speed, episode slice) of each block of a record, width-major, then speed-major."""
+    pairs = [(float(w), float(v)) for w in cfg.widths for v in cfg.speeds]
+    return [(w, v, slice(b * cfg.courses, (b + 1) * cfg.courses)) for b, (w, v) in enumerate(pairs)]
+
+
+def after_warmup(num_steps: int, dt: float, warmup_s: float) -> np.ndarray:
+    """(T, 1) bool, samples at or after ``warmup_s`` (static; float64 times as in ``episode_stats``)."""
+    return (np.arange(num_steps) * dt >= warmup_s)[:, None]
 
 
 def episode_stats(record: GapRecord, num_gaps: int, dt: float, warmup_s: float) -> dict[str, np.ndarray]:
@@ -164,8 +195,7 @@ def episode_stats(record: GapRecord, num_gaps: int, dt: float, warmup_s: float) 
     live = rec.live
     fell = np.any(rec.fall & live, axis=0)
     crossed = np.max(np.where(live, rec.gaps_crossed, 0), axis=0)
-    t = np.arange(live.shape[0])[:, None] * dt
-    moving = live & (t >= warmup_s)
+    moving = live & after_warmup(live.shape[0], dt, warmup_s)
     speed = np.sum(rec.forward_speed * moving, axis=0) / np.maximum(moving.sum(axis=0), 1)
     peak = np.max(np.where(live, rec.peak_foot_force, 0.0), axis=0)
     return {"success": (crossed >= num_gaps) & ~fell, "fell": fell, "crossed": crossed, "mean_speed": speed,
@@ -187,10 +217,9 @@ def crossing_table(record: GapRecord, layouts: GapLayout, cfg: GapEvalConfig, nu
     near = near_gaps(layouts, record.base_x, cfg.near_gap) & np.asarray(record.live)
     contact = np.asarray(record.contact)
     rows = []
-    for block, (width, speed) in enumerate((w, v) for w in cfg.widths for v in cfg.speeds):
-        sl = slice(block * cfg.courses, (block + 1) * cfg.courses)
+    for width, speed, sl in eval_blocks(cfg):
         rows.append({
-            "width": float(width), "speed": float(speed), "courses": cfg.courses,
+            "width": width, "speed": speed, "courses": cfg.courses,
             "success": float(np.mean(stats["success"][sl])),
             "gaps_crossed": float(np.mean(stats["crossed"][sl])),
             "mean_speed": float(np.mean(stats["mean_speed"][sl])),
@@ -214,14 +243,198 @@ def evaluate_gap_crossing(env, policy: Policy, cfg: GapEvalConfig) -> tuple[list
       (T, N) record with N = len(widths) * len(speeds) * courses, in the same block order.
     """
     course = env.config.course
-    key_layout, key_run = jax.random.split(jax.random.PRNGKey(cfg.seed))
+    layouts, commands = eval_courses(course, cfg)
+    key_run = jax.random.split(jax.random.PRNGKey(cfg.seed))[1]
+    num_steps = int(round(cfg.seconds / env.dt))
+    record = gap_rollout(env, policy, key_run, layouts, commands, num_steps)
+    return crossing_table(record, layouts, cfg, course.num_gaps, env.dt), record
+
+
+def eval_courses(course: GapCourseConfig, cfg: GapEvalConfig) -> tuple[GapLayout, jax.Array]:
+    """The courses and v_max of ``evaluate_gap_crossing`` (deterministic in ``cfg.seed``).
+
+    Returns:
+      (layouts, commands): N = len(widths) * len(speeds) * courses courses and (N,) v_max (m/s),
+      width-major, then speed-major blocks of ``courses`` episodes (``eval_blocks``).
+    """
+    key_layout = jax.random.split(jax.random.PRNGKey(cfg.seed))[0]
     per_width = eval_layouts(course, cfg.widths, cfg.courses, key_layout)
     num_speeds = len(cfg.speeds)
-    # Width-major, then speed-major blocks of `courses` episodes.
     layouts = jax.tree.map(
         lambda x: jnp.repeat(x.reshape((len(cfg.widths), 1, cfg.courses) + x.shape[1:]), num_speeds, axis=1)
         .reshape((-1,) + x.shape[1:]), per_width)
     commands = jnp.tile(jnp.repeat(jnp.asarray(cfg.speeds, jnp.float32), cfg.courses), len(cfg.widths))
-    num_steps = int(round(cfg.seconds / env.dt))
-    record = gap_rollout(env, policy, key_run, layouts, commands, num_steps)
-    return crossing_table(record, layouts, cfg, course.num_gaps, env.dt), record
+    return layouts, commands
+
+
+# ----- cost of transport and gaits around gaps ----------------------------------------------------
+def block_cost_of_transport(record: GapRecord, cfg: GapEvalConfig, mass: float, dt: float,
+                            min_speed: float = 0.05) -> jax.Array:
+    """Cost of transport of each (width, speed) block (``cot.cost_of_transport``).
+
+    mean(P) / (m g mean(v)) over the live samples after ``cfg.warmup_s`` of the block's episodes
+    (masked samples count as zero in both means, so the ratio is that of the kept samples).
+
+    Args:
+      record: (T, N) record with ``power``, blocks as in ``evaluate_gap_crossing``.
+      cfg: its evaluation config.
+      mass: robot mass (kg).
+      dt: sample period (s).
+      min_speed: blocks slower than this (m/s) get NaN (the CoT of a standing robot is meaningless).
+
+    Returns:
+      (B,) dimensionless CoT, B = len(widths) * len(speeds), in ``eval_blocks`` order.
+    """
+    if record.power is None:
+        raise ValueError("the record has no power; collect it with gap_rollout")
+    live = jnp.asarray(record.live)
+    keep = (live & after_warmup(live.shape[0], dt, cfg.warmup_s)).astype(jnp.float32)
+    num_blocks = len(cfg.widths) * len(cfg.speeds)
+
+    def by_block(x):  # (T, N) -> (T * courses, B)
+        x = jnp.asarray(x, jnp.float32).reshape(x.shape[0], num_blocks, cfg.courses)
+        return jnp.swapaxes(x, 1, 2).reshape(-1, num_blocks)
+
+    power, speed = by_block(record.power * keep), by_block(record.forward_speed * keep)
+    mean_speed = jnp.sum(speed, axis=0) / jnp.maximum(jnp.sum(by_block(keep), axis=0), 1.0)
+    return jnp.where(mean_speed >= min_speed, cost_of_transport(power, speed, mass), jnp.nan)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class GapGaitConfig:
+    """Windows of ``gap_gaits``.
+
+    Attributes:
+      window_s: window length (s); short (0.3-0.5 s, one to three strides) to resolve single gaps.
+      hop_s: start-to-start spacing of the candidate windows away from gaps (s).
+      away_distance: a window is "away from gaps" when the base stays farther than this from every
+        gap for the whole window (m); on the default courses it fits on the longest landings and
+        the final platform.
+    """
+
+    window_s: float = 0.4
+    hop_s: float = 0.1
+    away_distance: float = 0.2
+
+    def __post_init__(self):
+        if self.window_s <= 0.0 or self.hop_s <= 0.0 or self.away_distance < 0.0:
+            raise ValueError(f"window_s and hop_s must be > 0 s and away_distance >= 0 m, got {self}")
+
+
+@struct.dataclass
+class GapGaits:
+    """Gait evidence around gaps, per episode (N episodes, G gaps, W candidate windows away).
+
+    Attributes:
+      near_class: (N, G) int32 gait (index into ``gait.GAITS``) of the window ending where the base
+        crosses each gap (its far edge).
+      near_valid: (N, G) bool, the base crossed that gap while live, a full window after t = 0.
+      away_class: (N, W) int32 gait of windows starting every hop.
+      away_valid: (N, W) bool, every sample of the window is live, after the warm-up and farther
+        than ``away_distance`` from every gap.
+      airborne_near, samples_near: (N,) int live samples within ``near_gap`` of a gap with all four
+        feet airborne, and all of them.
+      airborne_away, samples_away: (N,) int the same for live samples after the warm-up farther
+        than ``near_gap`` from every gap.
+    """
+
+    near_class: jax.Array
+    near_valid: jax.Array
+    away_class: jax.Array
+    away_valid: jax.Array
+    airborne_near: jax.Array
+    samples_near: jax.Array
+    airborne_away: jax.Array
+    samples_away: jax.Array
+
+
+def crossing_window_starts(gaps_crossed: jax.Array, live: jax.Array, num_gaps: int,
+                           window: int) -> tuple[jax.Array, jax.Array]:
+    """First samples of the windows of ``window`` samples ending where the base crosses each gap.
+
+    Args:
+      gaps_crossed: (T, N) int, gaps the base has crossed.
+      live: (T, N) bool.
+      num_gaps: G.
+      window: samples per window (static).
+
+    Returns:
+      starts: (N, G) int (0 where not valid); the window is [start, start + window).
+      valid: (N, G) bool, gap g was crossed at a live sample >= window - 1.
+    """
+    crossed = (jnp.asarray(gaps_crossed)[..., None] > jnp.arange(num_gaps)) & jnp.asarray(live)[..., None]
+    start = jnp.argmax(crossed, axis=0) - (window - 1)
+    valid = jnp.any(crossed, axis=0) & (start >= 0)
+    return jnp.where(valid, start, 0), valid
+
+
+def steady_window_starts(ok: jax.Array, window: int, hop: int) -> tuple[jax.Array, jax.Array]:
+    """Windows every ``hop`` samples in which every sample is ``ok``.
+
+    Args:
+      ok: (T, N) bool per sample.
+      window, hop: window length and start spacing (samples, static).
+
+    Returns:
+      starts: (N, W) int, W = 1 + (T - window) // hop, the same for every episode.
+      valid: (N, W) bool, ``ok`` over the whole window [start, start + window).
+    """
+    ok = jnp.asarray(ok)
+    csum = jnp.concatenate([jnp.zeros((1, ok.shape[1]), jnp.int32), jnp.cumsum(ok.astype(jnp.int32), axis=0)])
+    starts = jnp.arange(1 + (ok.shape[0] - window) // hop) * hop
+    valid = (csum[starts + window] - csum[starts]).T == window
+    return jnp.broadcast_to(starts, valid.shape), valid
+
+
+def classify_at(contact: jax.Array, starts: jax.Array, window: int, dt: float) -> jax.Array:
+    """Gait class of the windows [start, start + window) of each episode (debounced).
+
+    Args:
+      contact: (T, N, 4) bool foot contacts.
+      starts: (N, K) int first samples (start + window <= T).
+      window: samples per window (static).
+      dt: sample period (s).
+
+    Returns:
+      (N, K) int32 indices into ``gait.GAITS``.
+    """
+    idx = jnp.asarray(starts)[..., None] + jnp.arange(window)
+    windows = jnp.asarray(contact)[idx, jnp.arange(idx.shape[0])[:, None, None]]  # (N, K, window, 4)
+    classes = jax.vmap(functools.partial(classify_gait, dt=dt))(windows.reshape((-1,) + windows.shape[2:]))
+    return classes.reshape(idx.shape[:2])
+
+
+def gap_gaits(record: GapRecord, layouts: GapLayout, eval_cfg: GapEvalConfig, gait_cfg: GapGaitConfig,
+              dt: float) -> GapGaits:
+    """Airborne samples and gait windows near vs away from gaps (see :class:`GapGaits`).
+
+    Args:
+      record: (T, N) record of ``gap_rollout`` on ``layouts``.
+      layouts: its N courses.
+      eval_cfg: ``near_gap`` and ``warmup_s``.
+      gait_cfg: window length, hop and away distance.
+      dt: sample period (s).
+    """
+    live, contact = jnp.asarray(record.live), jnp.asarray(record.contact)
+    window, hop = int(round(gait_cfg.window_s / dt)), max(int(round(gait_cfg.hop_s / dt)), 1)
+    if not 2 <= window <= live.shape[0]:
+        raise ValueError(f"window_s={gait_cfg.window_s} s is {window} samples; need 2 to {live.shape[0]} "
+                         "(the rollout length)")
+    dist = gap_distance(layouts, record.base_x)
+    settled = live & after_warmup(live.shape[0], dt, eval_cfg.warmup_s)
+    near, away = live & (dist <= eval_cfg.near_gap), settled & (dist > eval_cfg.near_gap)
+    flight = ~jnp.any(contact, axis=-1)
+    near_start, near_valid = crossing_window_starts(record.gaps_crossed, live, layouts.num_gaps, window)
+    away_start, away_valid = steady_window_starts(settled & (dist > gait_cfg.away_distance), window, hop)
+    classes = classify_at(contact, jnp.concatenate([near_start, away_start], axis=1), window, dt)
+    count = lambda mask: jnp.sum(mask, axis=0).astype(jnp.int32)  # noqa: E731
+    return GapGaits(near_class=classes[:, :layouts.num_gaps], near_valid=near_valid,
+                    away_class=classes[:, layouts.num_gaps:], away_valid=away_valid,
+                    airborne_near=count(near & flight), samples_near=count(near),
+                    airborne_away=count(away & flight), samples_away=count(away))
+
+
+def gait_counts(classes: jax.Array, valid: jax.Array) -> jax.Array:
+    """(len(GAITS),) int number of valid windows of each gait label (any leading shape)."""
+    hits = (jnp.asarray(classes)[..., None] == jnp.arange(len(GAITS))) & jnp.asarray(valid)[..., None]
+    return jnp.sum(hits.reshape(-1, len(GAITS)), axis=0)

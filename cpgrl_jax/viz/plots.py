@@ -278,3 +278,89 @@ def plot_speed_tracking(commands, mean_speeds, fall_rates, path) -> Figure:
     ax_fall.set_xlabel("commanded speed (m/s)")
     ax_fall.set_ylabel("falls (% of episodes)")
     return _save(fig, path)
+
+
+def plot_gap_success(widths, success_by_setting, path, title: str | None = None) -> Figure:
+    """Gap-crossing success vs gap width, one curve per setting.
+
+    Args:
+      widths: (W,) gap widths (m).
+      success_by_setting: legend label -> (W,) success rate in [0, 1] (drawn in %).
+      path: output PNG path.
+      title: optional axes title.
+
+    Returns:
+      The figure (already written to ``path``).
+    """
+    widths = np.asarray(widths, dtype=float)
+    if widths.ndim != 1 or widths.size == 0 or not success_by_setting:
+        raise ValueError(f"need (W,) widths (m) and at least one setting, got {widths.shape}, "
+                         f"{len(success_by_setting)}")
+    fig = Figure(figsize=(7, 4.5), layout="constrained")
+    ax = fig.add_subplot()
+    for label, success in success_by_setting.items():
+        success = np.asarray(success, dtype=float)
+        if success.shape != widths.shape:
+            raise ValueError(f"success_by_setting[{label!r}] must have shape {widths.shape}, got {success.shape}")
+        ax.plot(widths, 100.0 * success, "o-", label=label)
+    ax.set_xlabel("gap width (m)")
+    ax.set_ylabel("crossing success (% of courses)")
+    ax.set_ylim(-5.0, 105.0)
+    ax.legend(fontsize="small")
+    if title:
+        ax.set_title(title)
+    return _save(fig, path)
+
+
+def plot_gait_shares(settings, gaits, near, away, airborne_near, airborne_away, path) -> Figure:
+    """Gait shares and all-feet-airborne fraction near vs away from gaps, per setting.
+
+    Args:
+      settings: S setting names.
+      gaits: L gait labels.
+      near: (S, L) share of each gait among the windows at gaps, in [0, 1] (NaN: no windows).
+      away: (S, L) the same away from gaps.
+      airborne_near: (S,) fraction of samples near gaps with all four feet airborne.
+      airborne_away: (S,) the same away from gaps.
+      path: output PNG path.
+
+    Returns:
+      The figure (already written to ``path``); axes[0] gait shares, axes[1] airborne fraction.
+    """
+    settings, gaits = list(settings), list(gaits)
+    shape = (len(settings), len(gaits))
+    near, away = np.asarray(near, dtype=float), np.asarray(away, dtype=float)
+    air_near, air_away = np.asarray(airborne_near, dtype=float), np.asarray(airborne_away, dtype=float)
+    if near.shape != shape or away.shape != shape or air_near.shape != shape[:1] or air_away.shape != shape[:1]:
+        raise ValueError(f"near/away must be (S, L) = {shape} and airborne_near/away (S,), got {near.shape}, "
+                         f"{away.shape}, {air_near.shape}, {air_away.shape}")
+    fig = Figure(figsize=(max(9.0, 1.6 * len(settings) + 5.0), 5.5), layout="constrained")
+    ax, ax_air = fig.subplots(1, 2, width_ratios=(2, 1))
+    x = np.arange(len(settings), dtype=float)
+    for offset, shares, hatch in ((-0.2, near, None), (0.2, away, "//")):
+        bottom = np.zeros(len(settings))
+        for i, name in enumerate(gaits):
+            value = 100.0 * np.nan_to_num(shares[:, i])
+            ax.bar(x + offset, value, 0.38, bottom=bottom, color=f"C{i}", hatch=hatch, edgecolor="k", lw=0.3,
+                   label=name if hatch is None else None)
+            bottom += value
+        _mark_missing(ax, x + offset, np.all(np.isnan(shares), axis=1))
+    ax.set_xticks(x, settings, rotation=30, ha="right", fontsize="small")
+    ax.set_ylabel("share of gait windows (%)")
+    ax.set_ylim(0.0, 100.0)
+    ax.set_title("left bars: windows ending at gap crossings; right (hatched): away from gaps", fontsize="small")
+    ax.legend(title="gait", fontsize="small", ncol=len(gaits), loc="lower left", bbox_to_anchor=(0.0, 1.08))
+    ax_air.bar(x - 0.2, 100.0 * np.nan_to_num(air_near), 0.38, label="near gaps")
+    ax_air.bar(x + 0.2, 100.0 * np.nan_to_num(air_away), 0.38, hatch="//", label="away from gaps")
+    _mark_missing(ax_air, x - 0.2, np.isnan(air_near))
+    _mark_missing(ax_air, x + 0.2, np.isnan(air_away))
+    ax_air.set_xticks(x, settings, rotation=30, ha="right", fontsize="small")
+    ax_air.set_ylabel("samples with all four feet airborne (%)")
+    ax_air.legend(fontsize="small")
+    return _save(fig, path)
+
+
+def _mark_missing(ax, x: np.ndarray, missing: np.ndarray) -> None:
+    """Writes "none" at the foot of the bars at ``x`` that have no data."""
+    for xi in x[np.asarray(missing, dtype=bool)]:
+        ax.text(xi, 0.0, "none", rotation=90, ha="center", va="bottom", fontsize=7)

@@ -1,0 +1,577 @@
+"""Gap-crossing study: the r2 reward-weight sweep (Supplementary Table 4) and the observation variants.
+
+The question: does trot -> pronk switching appear in front of gaps under a high viability weight, and
+how do crossing success and gaits change from zero to high weights? For every setting (observation
+variant x r2 weight levels) one gap policy is evaluated on the same fixed courses
+(``cpgrl_jax.analysis.gaps``: every (width, v_max, course) episode in one batched rollout):
+success, gaps crossed, mean speed, peak foot force, cost of transport (``analysis.cot``), the
+all-four-feet-airborne fraction near vs away from gaps, and the gait class (``analysis.gait``,
+debounced contacts) of short windows ending at each gap crossing vs windows far from every gap.
+The report answers the question from these numbers.
+
+Settings are named ``obs=heightmap,v=high,f=low,p=low`` (omitted keys take the train_gap
+defaults: obs=heightmap, v=high, f=low, p=low; ``v=zero`` alone is a setting) or by their slug
+``heightmap_vhigh_flow_plow``. Default: viability zero/low/medium/high (heightmap, force and power
+low), then the observations blind/features/heightmap/lidar at the default weights (7 settings).
+
+Policies: ``--policy SLUG=PATH`` (repeatable) evaluates a train_gap checkpoint as that setting (the
+env is rebuilt from its metadata, curriculum off; its observation and weights must match the slug);
+``--train`` trains every setting without a policy into ``<out>/train_<slug>/`` (reward r2, width
+curriculum, the training arguments of train_gap; ``--resume`` continues or reuses those runs,
+``--time_limit`` bounds the whole command). Without --settings the study covers the default
+settings with --train and the --policy settings without it.
+
+Examples:
+  python -m experiments.gap_study --train --num_envs 4096 --resume --out results/gap_study
+  python -m experiments.gap_study --settings v=zero v=high \\
+      --policy heightmap_vzero_flow_plow=runs/gap_go1_heightmap_vzero_flow_plow/policy \\
+      --policy heightmap_vhigh_flow_plow=runs/gap_go1_heightmap_vhigh_flow_plow/policy
+  python -m experiments.gap_study --quick --train --out /tmp/gap_quick   # CPU smoke run, a few minutes
+
+Writes into --out (default results/gap_study): gap_study.csv/.md (one row per setting x width x
+speed), gap_gaits.csv/.md (one row per setting x width x speed x near_gaps/away: airborne fraction
+and gait shares), gap_summary.csv/.md (one row per setting, pooled), success_vs_width.png,
+gait_shares.png, report.md and summary.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import math
+import pathlib
+import re
+import shlex
+import sys
+import time
+from typing import Any, Sequence
+
+import jax
+import numpy as np
+
+from cpgrl_jax import rewards
+from cpgrl_jax.analysis import gaps
+from cpgrl_jax.analysis.gait import GAITS
+from cpgrl_jax.envs.gap import OBSERVATIONS, GapCurriculumConfig, GapEnv, GapEnvConfig
+from cpgrl_jax.training import presets
+from cpgrl_jax.viz import plots
+from experiments import common, study_policies, train_gap
+
+_LOG = logging.getLogger("gap_study")
+
+TERMS = ("viability", "force", "power")
+_KEYS = {"obs": "obs", "v": "viability", "viability": "viability", "f": "force", "force": "force", "p": "power",
+         "power": "power"}
+_SLUG = re.compile(r"^(?P<obs>[a-z_]+)_v(?P<viability>[a-z]+)_f(?P<force>[a-z]+)_p(?P<power>[a-z]+)$")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Setting:
+    """One study setting: exteroception and r2 weight levels (Supplementary Table 4).
+
+    Attributes:
+      obs: observation variant, one of ``envs.gap.OBSERVATIONS``.
+      viability, force, power: levels of alpha_1, alpha_2, alpha_3, each one of ``rewards.WEIGHT_LEVELS``.
+    """
+
+    obs: str = train_gap.DEFAULT_OBS
+    viability: str = train_gap.DEFAULT_LEVELS["viability"]
+    force: str = train_gap.DEFAULT_LEVELS["force"]
+    power: str = train_gap.DEFAULT_LEVELS["power"]
+
+    def __post_init__(self):
+        if self.obs not in OBSERVATIONS:
+            raise ValueError(f"unknown observation {self.obs!r}; choose from {OBSERVATIONS}")
+        for term in TERMS:
+            if getattr(self, term) not in rewards.WEIGHT_LEVELS:
+                raise ValueError(f"unknown {term} level {getattr(self, term)!r}; choose from {rewards.WEIGHT_LEVELS}")
+
+    @property
+    def slug(self) -> str:
+        """Short name, e.g. ``heightmap_vhigh_flow_plow`` (as in train_gap's run directories)."""
+        return f"{self.obs}_v{self.viability}_f{self.force}_p{self.power}"
+
+    @property
+    def name(self) -> str:
+        """Long name, e.g. ``obs=heightmap,v=high,f=low,p=low``."""
+        return f"obs={self.obs},v={self.viability},f={self.force},p={self.power}"
+
+    @classmethod
+    def parse(cls, text: str) -> "Setting":
+        """A setting from its slug or from ``key=value`` pairs (keys obs, v, f, p), e.g. ``obs=lidar,v=low``."""
+        match = _SLUG.match(text)
+        if match:
+            return cls(**match.groupdict())
+        if "=" not in text:
+            raise ValueError(f"unknown setting {text!r}: use a slug like heightmap_vhigh_flow_plow or key=value "
+                             "pairs like obs=heightmap,v=high,f=low,p=low")
+        fields: dict[str, str] = {}
+        for pair in text.split(","):
+            key, _, value = pair.partition("=")
+            if key.strip() not in _KEYS or not value:
+                raise ValueError(f"bad setting {text!r}: {pair!r} is not one of obs=, v=, f=, p=")
+            fields[_KEYS[key.strip()]] = value.strip()
+        return cls(**fields)
+
+
+DEFAULT_SETTINGS: tuple[Setting, ...] = tuple(dict.fromkeys(
+    [Setting(viability=level) for level in rewards.WEIGHT_LEVELS]
+    + [Setting(obs=obs) for obs in ("blind", "features", "heightmap", "lidar")]))
+"""Viability zero..high (heightmap, force/power low), then the observation variants at the default weights."""
+
+QUICK_SETTINGS: tuple[Setting, ...] = (Setting(viability="zero"), Setting(viability="high"))
+"""--quick: the two ends of the viability sweep."""
+
+
+def setting_of(cfg: GapEnvConfig) -> Setting | None:
+    """The setting an env config was built with, None if its r2 weights are not levels of Table 4."""
+    weights = {"viability": cfg.rewards.progress, "force": cfg.rewards.force, "power": cfg.rewards.power}
+    levels = {}
+    for term, value in weights.items():
+        match = [lvl for lvl, w in rewards.GAP_LEVEL_WEIGHTS[term].items() if math.isclose(w, value, abs_tol=1e-12)]
+        if not match:
+            return None
+        levels[term] = match[0]
+    return Setting(obs=cfg.observation, **levels)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class StudyConfig:
+    """Sizes and thresholds of the study.
+
+    Attributes:
+      evaluation: widths, courses per (width, speed), rollout length, warm-up, near-gap distance, seed.
+      speeds: v_max values (m/s); None: the top of each policy's training speed range.
+      gaits: gait windows around gaps.
+      switch_margin: "trot -> pronk switching" needs trot as the main gait away from gaps and a pronk
+        share at gap crossings at least this much above the pronk share away (fraction of windows).
+    """
+
+    evaluation: gaps.GapEvalConfig = dataclasses.field(default_factory=gaps.GapEvalConfig)
+    speeds: tuple[float, ...] | None = None
+    gaits: gaps.GapGaitConfig = dataclasses.field(default_factory=gaps.GapGaitConfig)
+    switch_margin: float = 0.1
+
+    def __post_init__(self):
+        if not 0.0 < self.gaits.window_s < self.evaluation.seconds:
+            raise ValueError(f"the gait window ({self.gaits.window_s} s) must be shorter than the episodes "
+                             f"({self.evaluation.seconds} s)")
+        if self.speeds is not None and (not self.speeds or min(self.speeds) <= 0.0):
+            raise ValueError(f"speeds must be positive (m/s), got {self.speeds}")
+        if not 0.0 <= self.switch_margin <= 1.0:
+            raise ValueError(f"switch_margin must be in [0, 1], got {self.switch_margin}")
+
+
+QUICK = StudyConfig(evaluation=gaps.GapEvalConfig(widths=(0.15, 0.30), courses=2, seconds=1.5, warmup_s=0.3),
+                    gaits=gaps.GapGaitConfig(window_s=0.3))
+"""CPU smoke sizes: 2 widths x 2 courses, 1.5 s episodes."""
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--settings", nargs="+", default=None, metavar="SETTING",
+                        help="settings to study (slugs or obs=..,v=..,f=..,p=..); default: see above")
+    parser.add_argument("--policy", action="append", default=[], metavar="SLUG=PATH",
+                        help="trained gap policy (train_gap's <run>/policy) of a setting; repeatable")
+    parser.add_argument("--train", action="store_true", help="train every setting without --policy")
+    parser.add_argument("--quick", action="store_true",
+                        help="tiny sizes everywhere (CPU smoke run of a few minutes; numbers meaningless)")
+    common.add_training_args(parser, default_preset="isaacgym")
+    train_gap.add_env_args(parser)
+    parser.add_argument("--eval_courses", type=int, default=None, help="courses per (width, speed) (default 256)")
+    parser.add_argument("--eval_widths", type=float, nargs="+", default=None,
+                        help="gap widths, m (default 0.15 0.25 0.30)")
+    parser.add_argument("--eval_speeds", type=float, nargs="+", default=None,
+                        help="v_max values, m/s (default: the top of each policy's training range)")
+    parser.add_argument("--eval_seconds", type=float, default=None, help="episode duration, s (default 12)")
+    parser.add_argument("--gait_window", type=float, default=None, help="gait window length, s (default 0.4)")
+    parser.set_defaults(out="results/gap_study")
+    return parser.parse_args(argv)
+
+
+def study_config_from_args(args: argparse.Namespace) -> StudyConfig:
+    """The default (or --quick) sizes with the command-line overrides applied."""
+    cfg = QUICK if args.quick else StudyConfig()
+    overrides = {name: value for name, value in (("courses", args.eval_courses), ("seconds", args.eval_seconds),
+                                                 ("widths", args.eval_widths and tuple(args.eval_widths)))
+                 if value is not None}
+    gait_cfg = cfg.gaits if args.gait_window is None else dataclasses.replace(cfg.gaits, window_s=args.gait_window)
+    return dataclasses.replace(cfg, evaluation=dataclasses.replace(cfg.evaluation, **overrides), gaits=gait_cfg,
+                               speeds=tuple(args.eval_speeds) if args.eval_speeds else None)
+
+
+def plan_settings(args: argparse.Namespace) -> tuple[list[Setting], dict[Setting, pathlib.Path]]:
+    """The settings of the study (in order) and the given policy path of each that has one.
+
+    Raises:
+      ValueError: an unknown setting, a malformed or repeated --policy, or nothing to study.
+    """
+    given: dict[Setting, pathlib.Path] = {}
+    for item in args.policy:
+        slug, sep, path = item.partition("=")
+        if not sep or not path:
+            raise ValueError(f"bad --policy {item!r}: expected SLUG=PATH, e.g. "
+                             "heightmap_vhigh_flow_plow=runs/gap_go1_heightmap_vhigh_flow_plow/policy")
+        setting = Setting.parse(slug)
+        if setting in given:
+            raise ValueError(f"--policy given twice for setting {setting.slug}")
+        given[setting] = pathlib.Path(path)
+    if args.settings:
+        base = [Setting.parse(text) for text in args.settings]
+    elif args.train:
+        base = list(QUICK_SETTINGS if args.quick else DEFAULT_SETTINGS)
+    else:
+        base = []
+    settings = list(dict.fromkeys(base + list(given)))
+    if not settings:
+        raise ValueError("nothing to study: give --policy SLUG=PATH or --train")
+    missing = [s.slug for s in settings if s not in given]
+    if missing and not args.train:
+        raise ValueError(f"no policy for setting(s) {', '.join(missing)}: give --policy SLUG=PATH or --train")
+    return settings, given
+
+
+# ----- policies ----------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SettingPolicy:
+    """A gap policy and the env (from its checkpoint, curriculum off) it is evaluated in.
+
+    Attributes:
+      setting: the study setting it stands for.
+      env: gap env; keep this object for its rollouts (compiled code is cached per env).
+      policy: inference function (obs, key) -> action.
+      path: checkpoint directory.
+    """
+
+    setting: Setting
+    env: GapEnv
+    policy: gaps.Policy
+    path: pathlib.Path
+
+
+def load_setting_policy(setting: Setting, path: pathlib.Path) -> SettingPolicy:
+    """Loads a train_gap checkpoint and rebuilds its env (like eval_gap).
+
+    Raises:
+      FileNotFoundError: no checkpoint at ``path``.
+      ValueError: not a gap policy, trained with another observation or weight levels, or sizes that
+        do not fit the env.
+    """
+    from cpgrl_jax.training import load_policy  # pylint: disable=import-outside-toplevel
+
+    fn, meta = load_policy(path)
+    if meta.env_name not in ("gap", ""):
+        raise ValueError(f"{path} holds a {meta.env_name!r} policy, not a gap policy (see experiments.train_gap)")
+    env_cfg = GapEnvConfig.from_dict(dict(meta.env_config or {}))
+    env_cfg = dataclasses.replace(env_cfg, curriculum=GapCurriculumConfig(enabled=False))
+    trained = setting_of(env_cfg)
+    if env_cfg.observation != setting.obs or trained not in (None, setting):
+        found = trained.slug if trained else f"obs={env_cfg.observation} with other weights"
+        raise ValueError(f"--policy {setting.slug}={path}: that checkpoint was trained as {found}")
+    if trained is None:
+        _LOG.warning("%s was trained with r2 weights %s, not levels of Table 4; reported as %s", path,
+                     env_cfg.rewards, setting.slug)
+    env = GapEnv(env_cfg)
+    obs_size = tuple(np.atleast_1d(meta.observation_size).tolist())
+    if obs_size != (env.observation_size,) or meta.action_size != env.action_size:
+        raise ValueError(f"policy {path} takes obs {obs_size} -> action {meta.action_size}, but its gap env has "
+                         f"obs {env.observation_size} -> action {env.action_size}")
+    return SettingPolicy(setting=setting, env=env, policy=fn, path=pathlib.Path(path))
+
+
+def ppo_config(args: argparse.Namespace) -> presets.PPOConfig:
+    """The training preset with the command-line sizes, or study_policies.QUICK_PPO with --quick."""
+    if not args.quick:
+        return common.ppo_config_from_args(args)
+    sizes = dict(study_policies.QUICK_PPO)
+    return presets.scale_to_num_envs(args.preset, sizes.pop("num_envs"), seed=args.seed, **sizes)
+
+
+def train_setting(args: argparse.Namespace, setting: Setting, run_dir: pathlib.Path,
+                  time_left_s: float | None) -> pathlib.Path | None:
+    """Trains one setting (train_gap's env and common.train_and_summarize); None if stopped by the time limit."""
+    episode_length = study_policies.QUICK_PPO["episode_length"] if args.quick else args.episode_length
+    run_args = argparse.Namespace(**{**vars(args), "obs": setting.obs, "viability": setting.viability,
+                                     "force": setting.force, "power": setting.power,
+                                     "episode_length": episode_length, "time_limit": time_left_s})
+    env_cfg = train_gap.env_config_from_args(run_args)
+    _LOG.info("training %s into %s", setting.slug, run_dir)
+    try:
+        result = common.train_and_summarize(run_args, GapEnv(env_cfg), "gap", env_cfg, ppo_config(run_args), run_dir)
+    except ValueError as err:
+        hint = "" if args.resume else " (pass --resume to reuse or continue the runs in --out)"
+        raise ValueError(f"training {setting.slug}: {err}{hint}") from err
+    return None if result is None else result.policy_path
+
+
+# ----- evaluation ----------------------------------------------------------------------------------
+def _share(part: float, whole: float) -> float:
+    return float(part) / float(whole) if whole else math.nan
+
+
+def _head(setting: Setting) -> dict[str, Any]:
+    return {"setting": setting.slug, "obs": setting.obs, **{t: getattr(setting, t) for t in TERMS}}
+
+
+def gait_row(head: dict[str, Any], where: str, counts: np.ndarray, airborne: int, samples: int) -> dict[str, Any]:
+    """One gap_gaits row: airborne fraction of ``samples``, window count and share of each gait."""
+    windows = int(np.sum(counts))
+    return {**head, "where": where, "samples": int(samples), "airborne": _share(airborne, samples),
+            "windows": windows, **{g: _share(c, windows) for g, c in zip(GAITS, counts)}}
+
+
+def gait_tables(head: dict[str, Any], g: gaps.GapGaits, blocks) -> tuple[list[dict], dict[str, dict]]:
+    """gap_gaits rows per (width, speed) block and near/away, and the rows pooled over all blocks."""
+
+    def rows(sl: slice, extra: dict) -> dict[str, dict]:
+        return {where: gait_row({**head, **extra}, where, np.asarray(gaps.gait_counts(cls[sl], valid[sl])),
+                                int(np.sum(air[sl])), int(np.sum(num[sl])))
+                for where, cls, valid, air, num in (
+                    ("near_gaps", g.near_class, g.near_valid, g.airborne_near, g.samples_near),
+                    ("away", g.away_class, g.away_valid, g.airborne_away, g.samples_away))}
+
+    table = [row for width, speed, sl in blocks for row in rows(sl, {"width": width, "speed": speed}).values()]
+    return table, rows(slice(None), {})
+
+
+def evaluate_setting(sp: SettingPolicy, cfg: StudyConfig) -> tuple[list[dict], list[dict], dict[str, Any]]:
+    """All courses of one setting in one batched rollout; returns (gap_study rows, gap_gaits rows, summary)."""
+    env = sp.env
+    eval_cfg = dataclasses.replace(cfg.evaluation, speeds=cfg.speeds or (env.config.speed_range[1],))
+    rows, record = gaps.evaluate_gap_crossing(env, sp.policy, eval_cfg)
+    layouts, _ = gaps.eval_courses(env.config.course, eval_cfg)
+    cot = np.asarray(gaps.block_cost_of_transport(record, eval_cfg, env.robot.total_mass, env.dt))
+    gait = jax.tree.map(np.asarray, gaps.gap_gaits(record, layouts, eval_cfg, cfg.gaits, env.dt))
+    head = _head(sp.setting)
+    keys = ("width", "speed", "courses", "success", "gaps_crossed", "mean_speed", "peak_force")
+    study_rows = [{**head, **{k: r[k] for k in keys}, "cot": float(c), "airborne_near_gaps": r["airborne_near_gaps"],
+                   "fall_rate": r["fall_rate"]} for r, c in zip(rows, cot)]
+    gait_rows, pooled = gait_tables(head, gait, gaps.eval_blocks(eval_cfg))
+    summary = summarize(sp.setting, study_rows, pooled, cfg.switch_margin)
+    return study_rows, gait_rows, summary
+
+
+def main_gait(row: dict[str, Any]) -> str | None:
+    """The most frequent gait label other than "other" of a gait row, None if it has no such window."""
+    shares = {g: row[g] for g in GAITS if g != "other" and np.isfinite(row[g]) and row[g] > 0.0}
+    return max(shares, key=shares.get) if shares else None
+
+
+def pronk_switch(near: dict[str, Any], away: dict[str, Any], margin: float) -> bool:
+    """Trot is the main gait away from gaps and the pronk share at gap crossings exceeds it there by ``margin``."""
+    return main_gait(away) == "trot" and bool(np.isfinite(near["pronk"])) and \
+        near["pronk"] - np.nan_to_num(away["pronk"]) >= margin
+
+
+def summarize(setting: Setting, study_rows: list[dict], pooled: dict[str, dict], margin: float) -> dict[str, Any]:
+    """One gap_summary row: means over the widths and speeds, gaits pooled over all windows."""
+    near, away = pooled["near_gaps"], pooled["away"]
+
+    def mean(key: str) -> float:
+        values = np.asarray([r[key] for r in study_rows], dtype=float)
+        return float(np.mean(values[np.isfinite(values)])) if np.isfinite(values).any() else math.nan
+
+    return {**_head(setting), "success": mean("success"), "gaps_crossed": mean("gaps_crossed"),
+            "mean_speed": mean("mean_speed"), "peak_force": mean("peak_force"), "cot": mean("cot"),
+            "airborne_near": near["airborne"], "airborne_away": away["airborne"],
+            "windows_near": near["windows"], "windows_away": away["windows"],
+            "pronk_near": near["pronk"], "pronk_away": away["pronk"], "trot_near": near["trot"],
+            "trot_away": away["trot"], "main_gait_near": main_gait(near) or "-",
+            "main_gait_away": main_gait(away) or "-", "trot_to_pronk": pronk_switch(near, away, margin),
+            "near": near, "away": away}
+
+
+# ----- the answer ----------------------------------------------------------------------------------
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f}%" if np.isfinite(x) else "n/a"
+
+
+def _mostly(gait: str) -> str:
+    return "no regular gait" if gait == "-" else f"mostly {gait}"
+
+
+def trend(values: Sequence[float], tol: float = 1e-9) -> str:
+    """'rises', 'falls', 'stays flat', 'changes non-monotonically' or 'undetermined' (a NaN or < 2 values)."""
+    v = np.asarray(values, dtype=float)
+    if v.size < 2 or not np.all(np.isfinite(v)):
+        return "undetermined"
+    d = np.diff(v)
+    if np.all(np.abs(d) <= tol):
+        return "stays flat"
+    if np.all(d >= -tol):
+        return "rises"
+    if np.all(d <= tol):
+        return "falls"
+    return "changes non-monotonically"
+
+
+def viability_series(summaries: Sequence[dict]) -> list[dict]:
+    """The summaries of the settings that differ only in the viability level (the largest such group,
+    the train_gap defaults first on a tie), ordered zero -> high."""
+    groups: dict[tuple, list[dict]] = {}
+    for s in summaries:
+        groups.setdefault((s["obs"], s["force"], s["power"]), []).append(s)
+    default = (train_gap.DEFAULT_OBS, train_gap.DEFAULT_LEVELS["force"], train_gap.DEFAULT_LEVELS["power"])
+    key = max(groups, key=lambda k: (len(groups[k]), k == default)) if groups else None
+    series = groups.get(key, [])
+    return sorted(series, key=lambda s: rewards.WEIGHT_LEVELS.index(s["viability"])) if len(series) > 1 else []
+
+
+def answer(summaries: Sequence[dict], margin: float) -> list[str]:
+    """Plain-language answers to the study's question, computed from the per-setting summaries."""
+    lines = []
+    high = [s for s in summaries if s["viability"] == "high"]
+    if high:
+        switching = [s["setting"] for s in high if s["trot_to_pronk"]]
+        verdict = (f"yes, in {len(switching)} of {len(high)} high-viability setting(s) ({', '.join(switching)})"
+                   if switching else f"no, in none of the {len(high)} high-viability setting(s)")
+        lines.append(f"- **Trot -> pronk switching in front of gaps under high viability weight: {verdict}.** "
+                     f"(Criterion: trot is the main gait in windows away from gaps, and the pronk share of the "
+                     f"windows ending at gap crossings is at least {100 * margin:.0f} points above the pronk share "
+                     "away from gaps.)")
+        for s in high:
+            lines.append(f"  - {s['setting']}: away from gaps {_mostly(s['main_gait_away'])} "
+                         f"(trot {_pct(s['trot_away'])} of {s['windows_away']} windows), at gap crossings "
+                         f"{_mostly(s['main_gait_near'])} (pronk {_pct(s['pronk_near'])} of {s['windows_near']} "
+                         f"windows vs {_pct(s['pronk_away'])} away); all four feet airborne in "
+                         f"{_pct(s['airborne_near'])} of the samples near gaps vs {_pct(s['airborne_away'])} away.")
+    else:
+        lines.append("- **Trot -> pronk switching under high viability weight: not answered** (no v=high setting).")
+    series = viability_series(summaries)
+    if series:
+        levels = " -> ".join(s["viability"] for s in series)
+        group = f"obs={series[0]['obs']}, f={series[0]['force']}, p={series[0]['power']}"
+        for key, name in (("success", "crossing success"), ("pronk_near", "pronk share at gap crossings"),
+                          ("airborne_near", "all-feet-airborne fraction near gaps")):
+            values = [s[key] for s in series]
+            numbers = ", ".join(f"{s['viability']} {_pct(s[key])}" for s in series)
+            lines.append(f"- **From {levels} viability weight ({group}), {name} {trend(values)}:** {numbers}.")
+        switching = [s["viability"] for s in series if s["trot_to_pronk"]]
+        lines.append("- Trot -> pronk switching appears at viability level(s) " + ", ".join(switching) + "."
+                     if switching else "- Trot -> pronk switching appears at none of these viability levels.")
+    else:
+        lines.append("- **Zero -> high weights: not answered** (no two settings that differ only in the viability "
+                     "level).")
+    variants = [s for s in summaries if (s["viability"], s["force"], s["power"]) ==
+                tuple(train_gap.DEFAULT_LEVELS[t] for t in TERMS)]
+    if len({s["obs"] for s in variants}) > 1:
+        best = max(variants, key=lambda s: np.nan_to_num(s["success"], nan=-1.0))
+        lines.append("- **Observation variants** (default weights): crossing success "
+                     + ", ".join(f"{s['obs']} {_pct(s['success'])}" for s in variants)
+                     + f"; highest: {best['obs']}.")
+    return lines
+
+
+# ----- outputs ----------------------------------------------------------------------------------
+def plot_all(out: pathlib.Path, study_rows: list[dict], summaries: list[dict]) -> None:
+    """success_vs_width.png and gait_shares.png."""
+    curves: dict[str, list[tuple[float, float]]] = {}
+    multi_speed = len({r["speed"] for r in study_rows}) > 1
+    for r in study_rows:
+        label = f"{r['setting']} @ {r['speed']:g} m/s" if multi_speed else r["setting"]
+        curves.setdefault(label, []).append((r["width"], r["success"]))
+    widths = [w for w, _ in next(iter(curves.values()))]
+    plots.plot_gap_success(widths, {k: [s for _, s in v] for k, v in curves.items()}, out / "success_vs_width.png",
+                           title="Gap crossing success per setting")
+    names = [s["setting"] for s in summaries]
+    plots.plot_gait_shares(names, GAITS, [[s["near"][g] for g in GAITS] for s in summaries],
+                           [[s["away"][g] for g in GAITS] for s in summaries],
+                           [s["airborne_near"] for s in summaries], [s["airborne_away"] for s in summaries],
+                           out / "gait_shares.png")
+
+
+def device_line() -> str:
+    devices = jax.devices()
+    return f"{len(devices)} x {devices[0].platform} ({devices[0].device_kind})"
+
+
+def write_report(out: pathlib.Path, command: str, cfg: StudyConfig, policies: dict[str, str],
+                 lines: list[str], quick: bool) -> None:
+    e, g = cfg.evaluation, cfg.gaits
+    widths = ", ".join(f"{w:g}" for w in e.widths)
+    text = ["# Gap crossing: reward-weight sweep and observation variants", "",
+            f"Command: `{command}`", f"Device: {device_line()}", ""]
+    if quick:
+        text += ["**--quick run: tiny, barely trained policies; the numbers below are meaningless.**", ""]
+    text += ["Policies: " + ", ".join(f"{k} `{v}`" for k, v in policies.items()) + ".",
+             f"Evaluation: {e.courses} fixed courses per (width, v_max), widths {widths} "
+             f"m, v_max {'from --eval_speeds' if cfg.speeds else 'the top of each training range'}, "
+             f"{e.seconds:g} s per episode, seed {e.seed}. Near gaps: base within {e.near_gap:g} m of a gap; "
+             f"away: farther, after the first {e.warmup_s:g} s. Gait windows: {g.window_s:g} s ending where the "
+             f"base crosses each gap, vs windows every {g.hop_s:g} s with the base farther than "
+             f"{g.away_distance:g} m from every gap (debounced contacts, gait.classify_gait).", "",
+             "## Answer (computed from the tables)", "", *lines, "",
+             "## Figures", "",
+             "- `success_vs_width.png`: crossing success (% of courses) vs gap width (m), one curve per setting.",
+             "- `gait_shares.png`: left, the share of each gait among the windows ending at gap crossings (left bar) "
+             "and away from gaps (right bar, hatched) per setting; right, the share of samples with all four feet "
+             "airborne near vs away from gaps.", "",
+             *((out / f"{name}.md").read_text() for name in ("gap_summary", "gap_study", "gap_gaits"))]
+    (out / "report.md").write_text("\n".join(text) + "\n")
+
+
+def run(args: argparse.Namespace, command: str) -> dict | None:
+    """The whole study; returns the summary, or None if training stopped at --time_limit."""
+    t0 = time.monotonic()
+    if any(getattr(args, k) is not None for k in ("coordinator", "num_processes", "process_id")):
+        raise ValueError("gap_study trains on one host; train multi-host with experiments.train_gap or sweep, "
+                         "then pass --policy SLUG=PATH")
+    cfg = study_config_from_args(args)
+    settings, given = plan_settings(args)
+    out = pathlib.Path(args.out)
+    loaded = {s: load_setting_policy(s, path) for s, path in given.items()}  # fail fast on bad checkpoints
+    for setting in settings:
+        if setting in loaded:
+            continue
+        left = None if args.time_limit is None else args.time_limit - (time.monotonic() - t0)
+        path = train_setting(args, setting, out / f"train_{setting.slug}", left) if left is None or left > 0 else None
+        if path is None:
+            _LOG.warning("stopped at --time_limit before %s finished training; rerun the same command with --resume "
+                         "to go on (nothing evaluated yet)", setting.slug)
+            return None
+        loaded[setting] = load_setting_policy(setting, path)
+    study_rows, gait_rows, summaries = [], [], []
+    for setting in settings:
+        sp = loaded[setting]
+        rows, g_rows, summary = evaluate_setting(sp, cfg)
+        study_rows += rows
+        gait_rows += g_rows
+        summaries.append(summary)
+        for r in rows:
+            _LOG.info("%s width %.2f m, v_max %.2f m/s: success %.0f%%, %.2f gaps, CoT %.2f", setting.slug, r["width"],
+                      r["speed"], 100 * r["success"], r["gaps_crossed"], r["cot"])
+    table = [{k: v for k, v in s.items() if k not in ("near", "away")} for s in summaries]
+    common.write_rows(study_rows, out, "gap_study", "Gap crossing per setting, width and v_max")
+    common.write_rows(gait_rows, out, "gap_gaits", "Gaits near gaps (windows ending at gap crossings) and away "
+                                                   "from gaps: airborne fraction and gait shares")
+    common.write_rows(table, out, "gap_summary", "Per setting, over all widths and speeds")
+    plot_all(out, study_rows, summaries)
+    lines = answer(summaries, cfg.switch_margin)
+    policies = {sp.setting.slug: str(sp.path) for sp in (loaded[s] for s in settings)}
+    write_report(out, command, cfg, policies, lines, args.quick)
+    summary = {"command": command, "device": device_line(), "policies": policies, "settings": summaries,
+               "answer": lines, "config": dataclasses.asdict(cfg)}
+    common.write_json(summary, out / "summary.json")
+    return summary
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; see the module docstring. Bad input exits with status 2."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parse_args(argv)
+    common.setup()
+    try:
+        summary = run(args, shlex.join(["python", "-m", "experiments.gap_study", *argv]))
+    except (ValueError, FileNotFoundError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    if summary is not None:
+        for line in summary["answer"]:
+            _LOG.info("%s", line)
+        _LOG.info("report at %s", pathlib.Path(args.out) / "report.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
