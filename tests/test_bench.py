@@ -60,3 +60,13 @@ def test_bench_cpu_tiny(tmp_path):
     md = (tmp_path / "bench.md").read_text()
     assert "## Env throughput" in md and "## PPO training throughput" in md
     assert md.count("| flat | 4 |") == 2 and md.count("| gap | 4 |") == 2
+
+
+def test_physics_step_settings_keep_the_policy_rate():
+    from benchmarks import physics_step
+
+    for name, physics in physics_step.SETTINGS.items():
+        assert physics.control_dt == pytest.approx(0.01), name  # every setting steps the policy at 100 Hz
+    env = physics_step.make_env(physics_step.SETTINGS["2 ms x 5 substeps, Newton 1/5"])
+    assert env.config.cpg.dt == env.config.physics.timestep == 0.002 and env.dt == pytest.approx(0.01)
+    assert physics_step.main(["--seconds", "0"]) == 2
