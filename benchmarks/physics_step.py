@@ -3,8 +3,9 @@
     python -m benchmarks.physics_step                      # 1 s of trotting, 64 envs for the timing
     python -m benchmarks.physics_step --seconds 2 --num_envs 4096 --out results/physics_step
 
-For each setting (the default 1 ms Newton 1/5; a 2 ms step with 5 substeps per 100 Hz policy
-step, CPG and PD at 500 Hz; CG 1/1; the reference) one Go1 flat-env rollout with the mid-range
+For each setting (the default 1 ms Newton 1/5 with Euler integration and MJX's automatic, here
+dense, Jacobian; a 2 ms step with 5 substeps per 100 Hz policy step, CPG and PD at 500 Hz; CG
+1/1; implicitfast integration; a sparse Jacobian; the reference) one Go1 flat-env rollout with the mid-range
 action (zero policy output) from the same start: the largest base-position difference to the
 reference over the rollout (x, y, z, m), and the env steps/s of a jitted batch of ``--num_envs``
 envs on the default device. The 1 ms default stays the faithful setting (CPG.md); the rows
@@ -33,6 +34,8 @@ SETTINGS: dict[str, PhysicsConfig] = {
     "default: 1 ms, Newton 1/5": PhysicsConfig(),
     "2 ms x 5 substeps, Newton 1/5": PhysicsConfig(timestep=0.002, substeps=5),
     "1 ms, CG 1/1": PhysicsConfig(solver="cg", iterations=1, ls_iterations=1),
+    "1 ms, Newton 1/5, implicitfast": PhysicsConfig(integrator="implicitfast"),
+    "1 ms, Newton 1/5, sparse Jacobian": PhysicsConfig(jacobian="sparse"),
 }
 
 

@@ -3,6 +3,7 @@
     python -m benchmarks.run                    # flat + gap; GPU: 1024 4096 8192 16384 envs, PPO 4096 8192
     python -m benchmarks.run --envs gap --num_envs 4096 --steps 200 --no_ppo --out results/bench
     python -m benchmarks.run --timestep 0.002 --substeps 5      # coarser physics, same 100 Hz policy
+    python -m benchmarks.run --integrator implicitfast --jacobian sparse   # other MuJoCo options
 
 For each env (``flat``, ``gap``) and num_envs, one row:
 
@@ -201,7 +202,11 @@ def markdown_table(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> li
 def write_results(out: pathlib.Path, header: dict[str, Any], rows: list, ppo_rows: list) -> str:
     """Writes bench.json and bench.md into ``out``; returns the Markdown."""
     (out / "bench.json").write_text(json.dumps({**header, "rows": rows, "ppo_rows": ppo_rows}, indent=2) + "\n")
+    opts = header.get("physics", {})
     physics = f"{header['timestep'] * 1e3:g} ms physics x {header['substeps']} substeps"
+    if opts:
+        physics += (f", {opts['solver']} {opts['iterations']}/{opts['ls_iterations']}, {opts['integrator']}, "
+                    f"{opts['jacobian']} Jacobian")
     lines = [f"## Env throughput on {header['device']} ({header['robot']}, {physics}, {header['steps']} policy "
              f"steps per timed run; jax {header['jax']}, mujoco {header['mujoco']})", "",
              *markdown_table(rows, ENV_COLUMNS)]
@@ -227,6 +232,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--robot", default="go1")
     parser.add_argument("--timestep", type=float, default=0.001, help="physics timestep (s)")
     parser.add_argument("--substeps", type=int, default=10, help="physics steps per policy step")
+    defaults = scene.PhysicsConfig()
+    parser.add_argument("--solver", default=defaults.solver, help="newton or cg")
+    parser.add_argument("--iterations", type=int, default=defaults.iterations, help="solver iterations")
+    parser.add_argument("--ls_iterations", type=int, default=defaults.ls_iterations, help="line-search iterations")
+    parser.add_argument("--integrator", default=defaults.integrator, help="euler or implicitfast")
+    parser.add_argument("--jacobian", default=defaults.jacobian, help="auto, dense or sparse")
     parser.add_argument("--ppo_envs", type=int, nargs="+", default=None, help="default: GPU 4096 8192, CPU 16")
     parser.add_argument("--ppo_iterations", type=int, default=5, help="PPO updates per PPO row (>= 2)")
     parser.add_argument("--no_ppo", action="store_true", help="skip the PPO table")
@@ -239,10 +250,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     gpu = device.platform == "gpu"
     sizes = args.num_envs or ([1024, 4096, 8192, 16384] if gpu else [16, 64])
     ppo_sizes = [] if args.no_ppo else (args.ppo_envs or ([4096, 8192] if gpu else [16]))
-    physics = scene.PhysicsConfig(timestep=args.timestep, substeps=args.substeps)
+    try:
+        physics = scene.PhysicsConfig(timestep=args.timestep, substeps=args.substeps, solver=args.solver,
+                                      iterations=args.iterations, ls_iterations=args.ls_iterations,
+                                      integrator=args.integrator, jacobian=args.jacobian)
+    except ValueError as err:
+        parser.error(str(err))
     header = {"device": device.device_kind, "platform": device.platform, "jax": jax.__version__,
               "mujoco": mujoco.__version__, "command": shlex.join(["python", "-m", "benchmarks.run", *argv]),
-              "robot": args.robot, "timestep": args.timestep, "substeps": args.substeps, "steps": args.steps,
+              "robot": args.robot, "physics": dataclasses.asdict(physics), "timestep": args.timestep,
+              "substeps": args.substeps, "steps": args.steps,
               "peak_memory_note": "peak device memory of the process so far (cumulative over rows)"}
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

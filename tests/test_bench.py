@@ -1,4 +1,4 @@
-"""benchmarks/run.py: a tiny CPU run of both tables, plus the fast pieces (formatting, error rows, PPO kwargs)."""
+"""benchmarks/run.py: a tiny CPU run of the env table, PPO rows on a toy env, the fast pieces."""
 
 import inspect
 import json
@@ -39,27 +39,41 @@ def test_brax_kwargs_match_train():
         brax_kwargs(cfg, start_step=576)
 
 
+def test_ppo_row_measures_training_throughput():
+    from toy_env import PointMass
+
+    # The same brax PPO path as the MJX envs (brax_kwargs, isaacgym preset scaled to num_envs), on the
+    # point-mass toy env so that the test compiles in seconds; the CLI test below covers the env rows.
+    row = run.ppo_row("toy", PointMass(), 8, 3)
+    assert "error" not in row, row
+    assert math.isfinite(row["samples_per_s"]) and row["samples_per_s"] > 0
+    assert row["s_to_first_iteration"] > 0 and row["iterations"] == 3 and row["samples_per_update"] > 0
+
+
 @pytest.mark.slow
 def test_bench_cpu_tiny(tmp_path):
-    argv = ["--num_envs", "4", "--steps", "2", "--ppo_envs", "4", "--ppo_iterations", "2", "--out", str(tmp_path)]
+    argv = ["--num_envs", "4", "--steps", "2", "--no_ppo", "--integrator", "implicitfast", "--out", str(tmp_path)]
     assert run.main(argv) == 0
     data = json.loads((tmp_path / "bench.json").read_text())
     assert data["device"] and data["command"].endswith(" ".join(argv[:-1]) + f" {tmp_path}")
     assert (data["timestep"], data["substeps"]) == (0.001, 10)
+    assert data["physics"]["integrator"] == "implicitfast" and data["physics"]["solver"] == "newton"
     assert [(r["env"], r["num_envs"]) for r in data["rows"]] == [("flat", 4), ("gap", 4)]
-    assert [(r["env"], r["num_envs"]) for r in data["ppo_rows"]] == [("flat", 4), ("gap", 4)]
+    assert data["ppo_rows"] == []
     for row in data["rows"]:
         assert "error" not in row, row
         assert all(math.isfinite(row[k]) and row[k] > 0 for k in _POSITIVE), row
         assert math.isfinite(row["overhead_pct"])
         assert row["peak_memory_gb"] is None or row["peak_memory_gb"] > 0
-    for row in data["ppo_rows"]:
-        assert "error" not in row, row
-        assert math.isfinite(row["samples_per_s"]) and row["samples_per_s"] > 0
-        assert row["s_to_first_iteration"] > 0 and row["iterations"] == 2
     md = (tmp_path / "bench.md").read_text()
-    assert "## Env throughput" in md and "## PPO training throughput" in md
-    assert md.count("| flat | 4 |") == 2 and md.count("| gap | 4 |") == 2
+    assert "## Env throughput" in md and "implicitfast" in md and "## PPO training throughput" not in md
+    assert md.count("| flat | 4 |") == 1 and md.count("| gap | 4 |") == 1
+
+
+def test_bad_physics_option_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        run.main(["--jacobian", "banded"])
+    assert exit_info.value.code == 2 and "jacobian" in capsys.readouterr().err
 
 
 def test_physics_step_settings_keep_the_policy_rate():

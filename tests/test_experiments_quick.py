@@ -130,6 +130,7 @@ def tiny_gap_policy_path(tmp_path_factory):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("gap_ppo")
 def test_gap_study_quick_train_writes_everything(tiny_gap_policy_path, tmp_path):
     zero, high = "heightmap_vzero_flow_plow", "heightmap_vhigh_flow_plow"
     # --quick studies v=zero and v=high: v=zero uses the given policy, v=high is trained.

@@ -276,12 +276,31 @@ def test_reaching_the_finish_line_ends_the_episode_without_a_fall(gap_env):
 
 
 @pytest.mark.slow
+def test_train_gap_arguments_select_the_env():
+    from experiments import train_gap
+
+    args = train_gap.parse_args(["--robot", "a1", "--obs", "features", "--viability", "medium", "--force", "high",
+                                 "--power", "zero", "--speed", "0.8", "1.1", "--widths", "0.2", "0.3",
+                                 "--no_curriculum", "--episode_length", "300"])
+    cfg = train_gap.env_config_from_args(args)
+    assert (cfg.robot, cfg.observation, cfg.episode_length) == ("a1", "features", 300)
+    assert cfg.rewards == rewards.gap_reward_weights("medium", "high", "zero")
+    assert cfg.speed_range == (0.8, 1.1) and cfg.course.gap_width_range == (0.2, 0.3)
+    assert not cfg.curriculum.enabled
+    default = train_gap.env_config_from_args(train_gap.parse_args([]))
+    assert default.observation == "heightmap" and default.rewards == rewards.gap_reward_weights("high", "low", "low")
+    assert default.curriculum.enabled
+
+
+@pytest.mark.xdist_group("gap_ppo")
 def test_train_gap_and_eval_gap_cli(tmp_path):
     from experiments import eval_gap, train_gap
 
     out = tmp_path / "run"
-    rc = train_gap.main(["--num_envs", "8", "--num_timesteps", "2000", "--episode_length", "20", "--num_evals", "2",
-                         "--obs", "features", "--force", "medium", "--eval_courses", "0", "--out", str(out)])
+    # The default setting at gap_study's --quick sizes (study_policies.QUICK_PPO): the same programs as
+    # test_gap_study_quick_train_writes_everything, compiled once for both (persistent cache, same xdist worker).
+    rc = train_gap.main(["--num_envs", "8", "--num_timesteps", "400", "--episode_length", "100", "--num_evals", "2",
+                         "--eval_courses", "0", "--out", str(out)])
     assert rc == 0 and (out / "policy").is_dir() and (out / "metrics.csv").is_file()
     with open(out / "metrics.csv", newline="") as f:
         columns = set(next(csv.reader(f)))
@@ -296,7 +315,7 @@ def test_train_gap_and_eval_gap_cli(tmp_path):
     assert [float(r["width"]) for r in rows] == [0.15, 0.30]
     assert set(rows[0]) == {"width", "speed", "courses", "success", "gaps_crossed", "mean_speed", "peak_force",
                             "airborne_near_gaps", "fall_rate"}
-    assert (tmp_path / "eval" / "gap_eval.md").read_text().startswith("## go1 gaps (features)")
+    assert (tmp_path / "eval" / "gap_eval.md").read_text().startswith("## go1 gaps (heightmap)")
     assert eval_gap.main(["--policy", str(tmp_path / "missing")]) == 2
 
 

@@ -1,13 +1,9 @@
 """The fast solver settings stay close to a high-iteration reference over a short rollout."""
 
-import dataclasses
-
-import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from cpgrl_jax.envs.flat import FlatEnv, FlatEnvConfig
+from benchmarks.physics_step import base_positions, make_env
 from cpgrl_jax.envs.scene import PhysicsConfig
 
 pytestmark = pytest.mark.slow
@@ -16,16 +12,7 @@ STEPS = 50  # policy steps = 0.5 s of trotting in place-to-forward with the mid-
 
 
 def _base_trajectory(physics: PhysicsConfig) -> np.ndarray:
-    env = FlatEnv(dataclasses.replace(FlatEnvConfig(init_joint_noise=0.0), physics=physics))
-
-    @jax.jit
-    def run(key):
-        def body(s, _):
-            s = env.step(s, jnp.zeros(env.action_size))
-            return s, s.pipeline_state.qpos[:3]
-        return jax.lax.scan(body, env.reset(key), None, length=STEPS)[1]
-
-    return np.asarray(run(jax.random.PRNGKey(0)))
+    return base_positions(make_env(physics), STEPS)
 
 
 def test_default_solver_settings_match_reference():

@@ -206,19 +206,20 @@ def test_sweep_collects_tables(tmp_path):
 def test_flat_sweep_trains_two_runs_and_resumes(tmp_path, monkeypatch):
     monkeypatch.setenv("CPGRL_JAX_CACHE", jax.config.jax_compilation_cache_dir)  # keep the tests' cache
     out = tmp_path / "sweep"
-    argv = ["--task", "flat", "--gaits", "walk", "trot", "--seeds", "0", "--out", str(out), "--num_envs", "8",
+    # Two seeds of one gait: the second run compiles the same programs, read from the persistent cache.
+    argv = ["--task", "flat", "--gaits", "trot", "--seeds", "0", "1", "--out", str(out), "--num_envs", "8",
             "--num_timesteps", "400", "--num_evals", "2", "--episode_length", "50", "--eval_episodes", "2",
             "--eval_speeds", "0.5", "--eval_seconds", "0.5"]
     assert sweep.main(argv) == 0
     with open(out / "sweep.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    assert [(r["run"], r["gait"], r["status"]) for r in rows] == [("go1_walk_seed0", "walk", "done"),
-                                                                  ("go1_trot_seed0", "trot", "done")]
+    assert [(r["run"], r["gait"], r["seed"], r["status"]) for r in rows] == [("go1_trot_seed0", "trot", "0", "done"),
+                                                                             ("go1_trot_seed1", "trot", "1", "done")]
     for row in rows:
         assert int(row["num_samples"]) >= 400 and float(row["command"]) == 0.5
         assert float(row["fall_rate"]) >= 0 and float(row["final_episode_reward"]) == float(row["final_episode_reward"])
     assert (out / "sweep.md").read_text().startswith("## sweep over 2 flat runs")
     assert sweep.main(argv) == 2  # used run dirs without --resume
-    done = (out / "go1_walk_seed0" / sweep.DONE_FILE).stat().st_mtime_ns
+    done = (out / "go1_trot_seed0" / sweep.DONE_FILE).stat().st_mtime_ns
     assert sweep.main([*argv, "--resume"]) == 0  # both done: skipped, table rewritten
-    assert (out / "go1_walk_seed0" / sweep.DONE_FILE).stat().st_mtime_ns == done
+    assert (out / "go1_trot_seed0" / sweep.DONE_FILE).stat().st_mtime_ns == done

@@ -26,6 +26,8 @@ class PhysicsConfig:
       iterations: constraint-solver iterations per step.
       ls_iterations: line-search iterations per solver iteration.
       integrator: "euler" or "implicitfast".
+      jacobian: constraint Jacobian and mass matrix layout, "auto" (MJX: dense below 60 dofs off
+        TPU, so dense for our 18-dof robots), "dense" or "sparse".
       impl: MJX implementation ("jax").
     """
 
@@ -35,6 +37,7 @@ class PhysicsConfig:
     iterations: int = 1
     ls_iterations: int = 5
     integrator: str = "euler"
+    jacobian: str = "auto"
     impl: str = "jax"
 
     def __post_init__(self):
@@ -46,6 +49,8 @@ class PhysicsConfig:
             raise ValueError(f"PhysicsConfig.solver must be one of {sorted(_SOLVERS)}, got {self.solver!r}")
         if self.integrator not in _INTEGRATORS:
             raise ValueError(f"PhysicsConfig.integrator must be one of {sorted(_INTEGRATORS)}, got {self.integrator!r}")
+        if self.jacobian not in _JACOBIANS:
+            raise ValueError(f"PhysicsConfig.jacobian must be one of {sorted(_JACOBIANS)}, got {self.jacobian!r}")
         if self.iterations < 1 or self.ls_iterations < 1:
             raise ValueError("PhysicsConfig.iterations and ls_iterations must be >= 1")
 
@@ -57,6 +62,8 @@ class PhysicsConfig:
 
 _SOLVERS = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG}
 _INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
+_JACOBIANS = {"auto": mujoco.mjtJacobian.mjJAC_AUTO, "dense": mujoco.mjtJacobian.mjJAC_DENSE,
+              "sparse": mujoco.mjtJacobian.mjJAC_SPARSE}
 
 
 def robot_spec(robot: RobotSpec, physics: PhysicsConfig) -> mujoco.MjSpec:
@@ -65,6 +72,7 @@ def robot_spec(robot: RobotSpec, physics: PhysicsConfig) -> mujoco.MjSpec:
     spec.option.timestep = physics.timestep
     spec.option.solver = _SOLVERS[physics.solver]
     spec.option.integrator = _INTEGRATORS[physics.integrator]
+    spec.option.jacobian = _JACOBIANS[physics.jacobian]
     spec.option.iterations = physics.iterations
     spec.option.ls_iterations = physics.ls_iterations
     spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
