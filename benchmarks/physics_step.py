@@ -57,8 +57,9 @@ def base_positions(env: FlatEnv, steps: int) -> np.ndarray:
     return np.asarray(run(jax.random.PRNGKey(0)))
 
 
-def env_steps_per_s(env: FlatEnv, num_envs: int, steps: int) -> float:
-    """Policy steps/s of ``num_envs`` envs stepped ``steps`` times under one jit (second call timed)."""
+def env_steps_per_s(env: FlatEnv, num_envs: int, steps: int, repeats: int = 3) -> float:
+    """Policy steps/s of ``num_envs`` envs stepped ``steps`` times under one jit: the median of ``repeats`` timed
+    calls after the compiling one (single calls on a shared 2-core CPU vary by 20%)."""
     state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), num_envs))
     action = jnp.zeros((num_envs, env.action_size))
 
@@ -67,9 +68,12 @@ def env_steps_per_s(env: FlatEnv, num_envs: int, steps: int) -> float:
         return jax.lax.scan(lambda s, _: (jax.vmap(env.step)(s, action), ()), s, None, length=steps)[0]
 
     jax.block_until_ready(run(state))
-    t0 = time.perf_counter()
-    jax.block_until_ready(run(state))
-    return num_envs * steps / (time.perf_counter() - t0)
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(run(state))
+        rates.append(num_envs * steps / (time.perf_counter() - t0))
+    return float(np.median(rates))
 
 
 def main(argv=None) -> int:
