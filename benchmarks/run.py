@@ -4,6 +4,7 @@
     python -m benchmarks.run --envs gap --num_envs 4096 --steps 200 --no_ppo --out results/bench
     python -m benchmarks.run --timestep 0.002 --substeps 5      # coarser physics, same 100 Hz policy
     python -m benchmarks.run --integrator implicitfast --jacobian sparse   # other MuJoCo options
+    XLA_FLAGS=--xla_gpu_triton_gemm_any=true python -m benchmarks.run      # XLA options (recorded in the table)
 
 For each env (``flat``, ``gap``) and num_envs, one row:
 
@@ -34,6 +35,7 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import pathlib
 import shlex
 import sys
@@ -208,7 +210,8 @@ def write_results(out: pathlib.Path, header: dict[str, Any], rows: list, ppo_row
         physics += (f", {opts['solver']} {opts['iterations']}/{opts['ls_iterations']}, {opts['integrator']}, "
                     f"{opts['jacobian']} Jacobian")
     lines = [f"## Env throughput on {header['device']} ({header['robot']}, {physics}, {header['steps']} policy "
-             f"steps per timed run; jax {header['jax']}, mujoco {header['mujoco']})", "",
+             f"steps per timed run; jax {header['jax']}, mujoco {header['mujoco']}"
+             f"{'; XLA_FLAGS=' + header['xla_flags'] if header.get('xla_flags') else ''})", "",
              *markdown_table(rows, ENV_COLUMNS)]
     if ppo_rows:
         lines += ["", f"## PPO training throughput on {header['device']} (isaacgym preset scaled to num_envs, "
@@ -259,7 +262,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     header = {"device": device.device_kind, "platform": device.platform, "jax": jax.__version__,
               "mujoco": mujoco.__version__, "command": shlex.join(["python", "-m", "benchmarks.run", *argv]),
               "robot": args.robot, "physics": dataclasses.asdict(physics), "timestep": args.timestep,
-              "substeps": args.substeps, "steps": args.steps,
+              "substeps": args.substeps, "steps": args.steps, "xla_flags": os.environ.get("XLA_FLAGS", ""),
               "peak_memory_note": "peak device memory of the process so far (cumulative over rows)"}
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -19,6 +19,17 @@ def test_fmt_and_error_column():
     assert lines[0] == "| env | num_envs | error |" and lines[2] == "| flat | 4 | OOM / x |"
 
 
+def test_markdown_names_the_physics_options_and_xla_flags(tmp_path):
+    header = {"device": "cpu", "robot": "go1", "timestep": 0.001, "substeps": 10, "steps": 2, "jax": "x",
+              "mujoco": "y", "physics": {"solver": "cg", "iterations": 2, "ls_iterations": 3,
+                                         "integrator": "euler", "jacobian": "sparse"},
+              "xla_flags": "--xla_gpu_triton_gemm_any=true"}
+    text = run.write_results(tmp_path, header, [{"env": "flat", "num_envs": 4}], [])
+    assert "cg 2/3, euler, sparse Jacobian" in text and "XLA_FLAGS=--xla_gpu_triton_gemm_any=true" in text
+    assert json.loads((tmp_path / "bench.json").read_text())["xla_flags"] == "--xla_gpu_triton_gemm_any=true"
+    assert "XLA_FLAGS" not in run.write_results(tmp_path, {**header, "xla_flags": ""}, [], [])
+
+
 def test_ppo_row_records_errors():
     row = run.ppo_row("flat", None, 3, 2)  # 3 envs do not split into the preset's 4 minibatches
     assert row["env"] == "flat" and "ValueError" in row["error"]
