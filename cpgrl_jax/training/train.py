@@ -307,7 +307,7 @@ class _Session:
         self.action_size, self.keep = action_size, keep
         self.t0 = time.monotonic()
         self.time_limit_s, self.last_params_time = time_limit_s, self.t0
-        self.stop_params: ckpt.Params | None = None
+        self.stop_params: ckpt.Params | None = None  # set when the time limit ends this call
         self.last_step = start.step
         self.last_report: tuple[int, float] | None = None
         self.csv = _MetricsCsv(run_dir / METRICS_FILE, keep_rows_before)
@@ -338,7 +338,9 @@ class _Session:
             _LOG.info("time limit: another interval (~%.0f s) would end after %.0f s; stopping "
                       "at step %d (resume to go on)", interval, self.time_limit_s, self.last_step)
             self.stop_params = params
-            raise _TimeLimitReached
+            if self.cfg.num_evals < 1:  # brax reports progress only with num_evals > 0
+                raise _TimeLimitReached
+            # Otherwise stop in on_progress, right after this interval's metrics row is written.
 
     def on_progress(self, step: int, metrics: Mapping[str, Any]) -> None:
         """brax `progress_fn`: one metrics row and a progress update."""
@@ -355,6 +357,8 @@ class _Session:
                     if k not in _DROPPED_METRICS})
         self.csv.append(row)
         self.progress.update(step, rate, row.get(_REWARD_KEY, math.nan))
+        if self.stop_params is not None:
+            raise _TimeLimitReached
 
 
 def _check_devices(cfg: PPOConfig) -> None:
