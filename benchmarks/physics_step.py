@@ -5,8 +5,8 @@
 
 For each setting (the default 1 ms Newton 1/5 with Euler integration and MJX's automatic, here
 dense, Jacobian; a 2 ms step with 5 substeps per 100 Hz policy step, CPG and PD at 500 Hz; CG
-1/1; implicitfast integration; a sparse Jacobian; the reference) one Go1 flat-env rollout with the mid-range
-action (zero policy output) from the same start: the largest base-position difference to the
+1/1; implicitfast integration; a sparse Jacobian; the reference) one Go1 flat-env rollout with
+the mid-range action (zero policy output) from the same start: the largest base-position difference to the
 reference over the rollout (x, y, z, m), and the env steps/s of a jitted batch of ``--num_envs``
 envs on the default device. The 1 ms default stays the faithful setting (CPG.md); the rows
 show what a coarser step would cost and buy. Output: Markdown (stdout and physics_step.md) and

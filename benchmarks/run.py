@@ -204,11 +204,9 @@ def markdown_table(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> li
 def write_results(out: pathlib.Path, header: dict[str, Any], rows: list, ppo_rows: list) -> str:
     """Writes bench.json and bench.md into ``out``; returns the Markdown."""
     (out / "bench.json").write_text(json.dumps({**header, "rows": rows, "ppo_rows": ppo_rows}, indent=2) + "\n")
-    opts = header.get("physics", {})
-    physics = f"{header['timestep'] * 1e3:g} ms physics x {header['substeps']} substeps"
-    if opts:
-        physics += (f", {opts['solver']} {opts['iterations']}/{opts['ls_iterations']}, {opts['integrator']}, "
-                    f"{opts['jacobian']} Jacobian")
+    opts = header["physics"]
+    physics = (f"{opts['timestep'] * 1e3:g} ms physics x {opts['substeps']} substeps, {opts['solver']} "
+               f"{opts['iterations']}/{opts['ls_iterations']}, {opts['integrator']}, {opts['jacobian']} Jacobian")
     lines = [f"## Env throughput on {header['device']} ({header['robot']}, {physics}, {header['steps']} policy "
              f"steps per timed run; jax {header['jax']}, mujoco {header['mujoco']}"
              f"{'; XLA_FLAGS=' + header['xla_flags'] if header.get('xla_flags') else ''})", "",
@@ -233,9 +231,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="default: GPU 1024 4096 8192 16384, CPU 16 64")
     parser.add_argument("--steps", type=int, default=100, help="policy steps per timed run")
     parser.add_argument("--robot", default="go1")
-    parser.add_argument("--timestep", type=float, default=0.001, help="physics timestep (s)")
-    parser.add_argument("--substeps", type=int, default=10, help="physics steps per policy step")
     defaults = scene.PhysicsConfig()
+    parser.add_argument("--timestep", type=float, default=defaults.timestep, help="physics timestep (s)")
+    parser.add_argument("--substeps", type=int, default=defaults.substeps, help="physics steps per policy step")
     parser.add_argument("--solver", default=defaults.solver, help="newton or cg")
     parser.add_argument("--iterations", type=int, default=defaults.iterations, help="solver iterations")
     parser.add_argument("--ls_iterations", type=int, default=defaults.ls_iterations, help="line-search iterations")

@@ -275,7 +275,6 @@ def test_reaching_the_finish_line_ends_the_episode_without_a_fall(gap_env):
 # ----------------------------------------------------------------------------- command lines
 
 
-@pytest.mark.slow
 def test_train_gap_arguments_select_the_env():
     from experiments import train_gap
 
@@ -292,6 +291,7 @@ def test_train_gap_arguments_select_the_env():
     assert default.curriculum.enabled
 
 
+@pytest.mark.slow
 @pytest.mark.xdist_group("gap_ppo")
 def test_train_gap_and_eval_gap_cli(tmp_path):
     from experiments import eval_gap, train_gap

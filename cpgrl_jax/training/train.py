@@ -337,10 +337,7 @@ class _Session:
                 and now - self.t0 + 1.1 * interval > self.time_limit_s):
             _LOG.info("time limit: another interval (~%.0f s) would end after %.0f s; stopping "
                       "at step %d (resume to go on)", interval, self.time_limit_s, self.last_step)
-            self.stop_params = params
-            if self.cfg.num_evals < 1:  # brax reports progress only with num_evals > 0
-                raise _TimeLimitReached
-            # Otherwise stop in on_progress, right after this interval's metrics row is written.
+            self.stop_params = params  # on_progress, which brax calls next, stops after writing the row
 
     def on_progress(self, step: int, metrics: Mapping[str, Any]) -> None:
         """brax `progress_fn`: one metrics row and a progress update."""
