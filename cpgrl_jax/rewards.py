@@ -111,6 +111,11 @@ class GapRewardWeights:
       progress_overshoot: extra penalty per m beyond d_max (0 = as printed; the authors' code uses one).
       power_mode: one of POWER_MODES ("mechanical" by default).
       penalize_yaw: include yaw in the orientation deviation (the authors' gap code does).
+      only_positive: clip r2 at 0 from below (legged_gym's ``only_positive_rewards``), so that
+        ending an episode never pays. Every term but progress is a penalty: unclipped, PPO learns
+        to fall within half a second (A1 heightmap, 4096 envs, 1e7 samples: episode length 152 ->
+        58 steps, every eval episode a fall; benchmarks/NOTES.md 9). The metrics report each term
+        unclipped. With viability "zero" (no progress term) the clipped reward is always 0.
     """
 
     progress: float = 8.0
@@ -121,6 +126,7 @@ class GapRewardWeights:
     progress_overshoot: float = 0.0
     power_mode: str = "mechanical"
     penalize_yaw: bool = True
+    only_positive: bool = True
 
     def __post_init__(self):
         if self.power_mode not in POWER_MODES:
@@ -157,6 +163,12 @@ def gap_reward_weights(viability: str = "high", force: str = "low", power: str =
     return GapRewardWeights(progress=GAP_LEVEL_WEIGHTS["viability"][viability],
                             force=GAP_LEVEL_WEIGHTS["force"][force],
                             power=GAP_LEVEL_WEIGHTS["power"][power], **overrides)
+
+
+def gap_reward(weights: GapRewardWeights, terms: dict[str, jax.Array]) -> jax.Array:
+    """r2: the sum of ``gap_reward_terms``, clipped at 0 from below if ``weights.only_positive``."""
+    total = sum(terms.values())
+    return jnp.maximum(total, 0.0) if weights.only_positive else total
 
 
 def gap_reward_terms(weights: GapRewardWeights, dx: jax.Array, d_max: jax.Array, foot_forces: jax.Array,

@@ -33,11 +33,15 @@ def setup(cache_dir: str | None = None) -> None:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
-def add_training_args(parser: argparse.ArgumentParser, default_preset: str) -> None:
-    """Arguments common to train_flat and train_gap."""
+def add_training_args(parser: argparse.ArgumentParser, default_preset: str,
+                      default_distribution: str | None = None) -> None:
+    """Arguments common to train_flat and train_gap (``default_distribution`` None: the preset's)."""
     parser.add_argument("--robot", default="go1", help="go1 or a1")
     parser.add_argument("--preset", default=default_preset, choices=sorted(presets.PRESETS),
                         help="PPO hyperparameters: Supplementary Table 2 (pybullet) or 3 (isaacgym)")
+    parser.add_argument("--distribution", default=default_distribution, choices=presets.DISTRIBUTIONS,
+                        help="policy distribution (default: " + (default_distribution or "the preset's, tanh_normal")
+                             + "; see PPOConfig.distribution)")
     parser.add_argument("--num_envs", type=int, default=None, help="parallel environments (default: the preset's)")
     parser.add_argument("--num_timesteps", type=float, default=None, help="training samples (default: the preset's)")
     parser.add_argument("--num_evals", type=int, default=None, help="checkpoints/progress reports (default: preset's)")
@@ -88,8 +92,10 @@ def is_main_process() -> bool:
 
 
 def ppo_config_from_args(args: argparse.Namespace) -> presets.PPOConfig:
-    """The preset with --num_envs/--num_timesteps/--num_evals/--seed applied (batches rescaled)."""
+    """The preset with --num_envs/--num_timesteps/--num_evals/--distribution/--seed applied (batches rescaled)."""
     overrides: dict[str, Any] = {"seed": args.seed, "episode_length": args.episode_length}
+    if args.distribution is not None:
+        overrides["distribution"] = args.distribution
     if args.num_timesteps is not None:
         overrides["num_timesteps"] = int(args.num_timesteps)
     if args.num_evals is not None:

@@ -24,13 +24,21 @@ from experiments import common
 DEFAULT_OBS = "heightmap"
 """Exteroception of a default run."""
 
+DEFAULT_DISTRIBUTION = "normal"
+"""Policy distribution of gap runs: with brax's tanh Gaussian the adaptive learning rate collapsed
+(A1 heightmap, H200, 1e7 samples: KL 1.97 per minibatch, learning rate down to 1.8e-5, every eval
+episode a fall); with the Gaussian of rsl_rl it stays near the target (benchmarks/NOTES.md 9)."""
+
 DEFAULT_LEVELS: dict[str, str] = {"viability": "high", "force": "low", "power": "low"}
 """r2 weight levels (Supplementary Table 4) of a default run."""
 
 
 def add_env_args(parser: argparse.ArgumentParser) -> None:
-    """Gap env arguments besides --obs and the weight levels: --power_mode, --speed, --widths, --no_curriculum."""
+    """Gap env arguments besides --obs and the weight levels: --power_mode, --signed_reward, --speed, --widths,
+    --no_curriculum."""
     parser.add_argument("--power_mode", default="mechanical", choices=rewards.POWER_MODES)
+    parser.add_argument("--signed_reward", action="store_true",
+                        help="do not clip r2 at 0 from below (GapRewardWeights.only_positive)")
     parser.add_argument("--speed", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
                         help="v_max range of the progress cap, m/s (default 1.0 1.3)")
     parser.add_argument("--widths", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
@@ -40,7 +48,7 @@ def add_env_args(parser: argparse.ArgumentParser) -> None:
 
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    common.add_training_args(parser, default_preset="isaacgym")
+    common.add_training_args(parser, default_preset="isaacgym", default_distribution=DEFAULT_DISTRIBUTION)
     parser.add_argument("--obs", default=DEFAULT_OBS, choices=OBSERVATIONS, help="exteroceptive observation")
     for term, default in DEFAULT_LEVELS.items():
         parser.add_argument(f"--{term}", default=default, choices=rewards.WEIGHT_LEVELS,
@@ -57,7 +65,8 @@ def env_config_from_args(args: argparse.Namespace) -> GapEnvConfig:
     """The env of --robot, --obs, --episode_length, the weight levels and ``add_env_args``'s arguments."""
     cfg = GapEnvConfig(robot=args.robot, observation=args.obs, episode_length=args.episode_length,
                        rewards=rewards.gap_reward_weights(args.viability, args.force, args.power,
-                                                          power_mode=args.power_mode),
+                                                          power_mode=args.power_mode,
+                                                          only_positive=not args.signed_reward),
                        curriculum=GapCurriculumConfig(enabled=not args.no_curriculum))
     if args.speed:
         cfg = dataclasses.replace(cfg, speed_range=tuple(args.speed))

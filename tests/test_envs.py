@@ -7,8 +7,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from mujoco import mjx
+
 from cpgrl_jax import rewards
-from cpgrl_jax.envs.flat import FlatEnvConfig
+from cpgrl_jax.envs.base import TerminationConfig
+from cpgrl_jax.envs.flat import FlatEnv, FlatEnvConfig
 
 pytestmark = pytest.mark.slow
 
@@ -93,3 +96,30 @@ def test_config_validation():
     with pytest.raises(ValueError, match="cpg.dt"):
         cfg = FlatEnvConfig()
         dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, timestep=0.002))
+    with pytest.raises(ValueError, match="trunk_contact"):
+        TerminationConfig(trunk_contact="sometimes")
+    assert TerminationConfig(trunk_contact=True).trunk_contact == "mjx"  # configs saved before the modes
+    assert TerminationConfig(trunk_contact=False).trunk_contact == "off"
+
+
+def test_trunk_contact_from_the_terrain_matches_mjx_contacts(flat_env):
+    """The default test (trunk box corners vs the plane, no trunk pairs) agrees with MJX's own trunk contacts."""
+    env, _, _ = flat_env
+    assert env.config.termination.trunk_contact == "terrain" and env.index.trunk_contacts.size == 0
+    assert env.mj_model.npair == 4  # the feet only
+    mjx_env = FlatEnv(dataclasses.replace(env.config, termination=TerminationConfig(trunk_contact="mjx")))
+    assert mjx_env.mj_model.npair == 5 and mjx_env.index.trunk_contacts.size > 0
+    state = jax.jit(env.reset)(jax.random.PRNGKey(6))
+    i = env.index.root_qpos
+    half_height = float(env.mj_model.geom_size[env.index.trunk_geom][2])
+    # Base heights (m) and pitches (rad): trunk clear of the plane, sunk 1 cm, standing, pitched clear, pitched in.
+    poses = [(half_height + 0.02, 0.0), (half_height - 0.01, 0.0), (0.25, 0.0), (0.12, 0.3), (0.03, 0.3)]
+    seen = []
+    for z, pitch in poses:
+        qpos = state.pipeline_state.qpos.at[i + 2].set(z).at[i + 3:i + 7].set(
+            jnp.array([np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0]))
+        ours, theirs = (float(jax.jit(e._fall_metrics)(jax.jit(mjx.forward)(e.mjx_model, state.pipeline_state.replace(
+            qpos=qpos)), state.info)["fall/trunk_contact"]) for e in (env, mjx_env))
+        assert ours == theirs, (z, pitch, ours, theirs)
+        seen.append(ours)
+    assert seen[0] == 0.0 and seen[1] == 1.0 and set(seen) == {0.0, 1.0}

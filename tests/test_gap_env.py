@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from cpgrl_jax import rewards
+from cpgrl_jax.envs import scene
 from cpgrl_jax.envs.base import foot_forces
 from cpgrl_jax.envs.gap import (MIN_WINDOW_BOXES, OBSERVATIONS, GapCurriculumConfig, GapEnvConfig, exteroception, exteroception_size,
                                 finish_x, gap_action_ranges, gap_features, next_width_scale, width_range)
@@ -107,6 +108,11 @@ def test_gap_reward_terms_by_hand():
                                       forces, jnp.array(50.0), rpy)
     assert float(no_yaw["reward/orientation"]) == pytest.approx(-0.25 * 0.3)
     assert float(no_yaw["reward/progress"]) == pytest.approx(8.0 * 0.005)
+    total = 8.0 * 0.013 - 0.005 * 90.0 - 0.0001 * 50.0 - 0.25 * 0.5  # < 0: clipped by default
+    assert float(rewards.gap_reward(w, terms)) == 0.0
+    assert float(rewards.gap_reward(dataclasses.replace(w, only_positive=False), terms)) == pytest.approx(total)
+    calm = rewards.gap_reward_terms(w, jnp.array(0.01), jnp.array(0.013), jnp.zeros(4), jnp.array(50.0), rpy * 0.1)
+    assert float(rewards.gap_reward(w, calm)) == pytest.approx(8.0 * 0.01 - 0.0001 * 50.0 - 0.25 * 0.05)
 
 
 def test_curriculum_rule_and_width_range():
@@ -195,7 +201,7 @@ def test_step_obs_reward_and_metrics_on_a_known_layout(gap_env):
     np.testing.assert_allclose(state.obs[:, -15:], expected, atol=1e-5)
     np.testing.assert_allclose(state.obs[:, -16], state.info["command"], atol=1e-6)
     terms = sum(v for k, v in state.metrics.items() if k.startswith("reward/"))
-    np.testing.assert_allclose(state.reward, terms, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(state.reward, np.maximum(terms, 0.0), rtol=1e-5, atol=1e-7)  # only_positive
     for name in ("reward/progress", "reward/force", "reward/power", "reward/orientation", "gaps_crossed",
                  "forward_speed", "peak_foot_force", "width_scale", "finished"):
         assert state.metrics[name].shape == (N,)
@@ -216,13 +222,14 @@ def test_window_follows_the_robot_and_carries_it(gap_env):
     np.testing.assert_allclose(window_xy[:, :4], data.geom_xpos[:, env.index.foot_geoms, :2], atol=1e-6)
     np.testing.assert_allclose(window_xy[:, 4], data.qpos[:, env.index.root_qpos:env.index.root_qpos + 2], atol=1e-6)
     model = jax.vmap(env._physics_model)(state.info)  # the model the next step simulates
-    k = env.config.window_boxes
-    centers, halves = jax.vmap(jax.vmap(lambda wx: platform_window(layout, wx, k)))(window_xy[..., 0])
+    k, rows = env.config.window_boxes, len(scene.window_bodies(env.config.termination.trunk_pairs))
+    assert rows == 4  # feet only: the trunk has no MJX pairs by default
+    centers, halves = jax.vmap(jax.vmap(lambda wx: platform_window(layout, wx, k)))(window_xy[:, :rows, 0])
     np.testing.assert_allclose(model.geom_pos[:, env.box_geoms, 0], centers.reshape(N, -1), atol=1e-5)
     np.testing.assert_allclose(model.geom_size[:, env.box_geoms, 0], halves.reshape(N, -1), atol=1e-5)
     np.testing.assert_allclose(model.geom_pos[:, env.box_geoms, 2] + model.geom_size[:, env.box_geoms, 2], 0.0,
                                atol=1e-6)  # box tops at z = 0
-    for row in range(5):  # each body's own boxes: the platform under it (distance <= 0) among them
+    for row in range(rows):  # each body's own boxes: the platform under it (distance <= 0) among them
         gaps_to_boxes = np.abs(np.asarray(centers[:, row]) - np.asarray(window_xy[:, row, :1])) - np.asarray(
             halves[:, row])
         assert np.all(np.min(gaps_to_boxes, axis=1) <= 0.0) and np.all(gaps_to_boxes < 1.0)
@@ -276,7 +283,7 @@ def test_reaching_the_finish_line_ends_the_episode_without_a_fall(gap_env):
 
 
 def test_train_gap_arguments_select_the_env():
-    from experiments import train_gap
+    from experiments import common, train_gap
 
     args = train_gap.parse_args(["--robot", "a1", "--obs", "features", "--viability", "medium", "--force", "high",
                                  "--power", "zero", "--speed", "0.8", "1.1", "--widths", "0.2", "0.3",
@@ -285,7 +292,12 @@ def test_train_gap_arguments_select_the_env():
     assert (cfg.robot, cfg.observation, cfg.episode_length) == ("a1", "features", 300)
     assert cfg.rewards == rewards.gap_reward_weights("medium", "high", "zero")
     assert cfg.speed_range == (0.8, 1.1) and cfg.course.gap_width_range == (0.2, 0.3)
-    assert not cfg.curriculum.enabled
+    assert not cfg.curriculum.enabled and cfg.rewards.only_positive
+    signed = train_gap.env_config_from_args(train_gap.parse_args(["--signed_reward"]))
+    assert not signed.rewards.only_positive
+    assert common.ppo_config_from_args(args).distribution == "normal"  # gap runs: rsl_rl's Gaussian
+    tanh = train_gap.parse_args(["--distribution", "tanh_normal"])
+    assert common.ppo_config_from_args(tanh).distribution == "tanh_normal"
     default = train_gap.env_config_from_args(train_gap.parse_args([]))
     assert default.observation == "heightmap" and default.rewards == rewards.gap_reward_weights("high", "low", "low")
     assert default.curriculum.enabled

@@ -35,3 +35,20 @@ def test_alternative_physics_options_in_the_model():
 def test_bad_physics_options_are_named(field, value, message):
     with pytest.raises(ValueError, match=message):
         scene.PhysicsConfig(**{field: value})
+
+
+def _pair_names(model):
+    return {model.pair(i).name for i in range(model.npair)}
+
+
+def test_only_the_feet_collide_unless_the_trunk_asks_for_pairs():
+    robot, physics = get_robot("go1"), scene.PhysicsConfig()
+    assert _pair_names(scene.flat_scene(robot, physics)) == {f"{leg}_floor" for leg in ("FL", "FR", "HL", "HR")}
+    assert "trunk_floor" in _pair_names(scene.flat_scene(robot, physics, trunk_pairs=True))
+    per_body = scene.gap_scene(robot, physics, num_boxes=2)
+    assert per_body.npair == 8 and not any(n.startswith("trunk") for n in _pair_names(per_body))
+    assert scene.gap_scene(robot, physics, num_boxes=2, trunk_pairs=True).npair == 10
+    assert scene.gap_scene(robot, physics, num_boxes=5, per_body=False).npair == 20
+    assert scene.gap_scene(robot, physics, num_boxes=5, per_body=False, trunk_pairs=True).npair == 25
+    assert scene.platform_geom_names(2, per_body=True) == tuple(
+        f"platform_{leg}_{i}" for leg in ("FL", "FR", "HL", "HR") for i in range(2))

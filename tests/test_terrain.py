@@ -15,7 +15,9 @@ from cpgrl_jax.terrain import (
     HeightmapConfig,
     LidarConfig,
     PARK_DISTANCE,
+    box_corners,
     box_pos_size,
+    box_touches_course,
     fixed_layout,
     gaps_crossed,
     grid_points,
@@ -403,3 +405,49 @@ def test_configs_are_frozen_hashable_tuples():
     with pytest.raises(TypeError):
         GapCourseConfig(8)  # keyword-only
     assert hash(HeightmapConfig.centered()) and hash(LidarConfig())
+
+
+# ----------------------------------------------------------------------------- trunk box vs the course
+
+
+def _rot_y(pitch):
+    c, s = np.cos(pitch), np.sin(pitch)
+    return jnp.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]], jnp.float32)
+
+
+def test_box_corners_by_hand():
+    half = jnp.array([0.2, 0.1, 0.05])
+    corners = np.asarray(box_corners(jnp.array([1.0, 2.0, 3.0]), jnp.eye(3), half))
+    assert corners.shape == (8, 3)
+    np.testing.assert_allclose(corners.min(axis=0), [0.8, 1.9, 2.95], atol=1e-6)
+    np.testing.assert_allclose(corners.max(axis=0), [1.2, 2.1, 3.05], atol=1e-6)
+    yaw90 = jnp.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # box x axis -> world y
+    turned = np.asarray(box_corners(jnp.zeros(3), yaw90, half))
+    np.testing.assert_allclose(turned.max(axis=0), [0.1, 0.2, 0.05], atol=1e-6)
+    pitched = np.asarray(box_corners(jnp.zeros(3), _rot_y(0.5), half))  # lowest corner by hand
+    assert pitched[:, 2].min() == pytest.approx(-(0.2 * np.sin(0.5) + 0.05 * np.cos(0.5)), abs=1e-6)
+
+
+def test_box_touches_course_by_hand():
+    """TWO_GAPS: gaps (1.0, 1.25) and (1.4, 1.75), platform tops at z = 0."""
+    half = jnp.array([0.2, 0.1, 0.05])  # 0.4 m long, 0.1 m high
+
+    def touches(x, z, pitch=0.0, half=half):
+        return bool(box_touches_course(TWO_GAPS, jnp.array([x, 0.0, z]), _rot_y(pitch), half))
+
+    assert not touches(0.5, 0.06)  # 1 cm above the run-up
+    assert touches(0.5, 0.04)  # bottom 1 cm into it
+    assert not touches(0.5, 0.30, 0.6)  # pitched, high above the run-up
+    assert touches(1.125, -0.02)  # low over gap 0 (0.25 m), longer than it: both ends in the platforms
+    assert not touches(1.575, -0.1, half=jnp.array([0.1, 0.1, 0.05]))  # a 0.2 m box fits inside gap 1 (0.35 m)
+    # Nose-down across gap 0's near edge: the corners over the run-up are above its top, the others
+    # over the gap, but the edge (x = 1.0, z = 0) pokes into the bottom face: the edge test's case.
+    center, rotation = jnp.array([1.04, 0.0, -0.02]), _rot_y(0.6)
+    corners = np.asarray(box_corners(center, rotation, half))
+    over_runup = corners[:, 0] <= 1.0
+    assert np.all(corners[over_runup, 2] >= 0.0) and np.all(corners[~over_runup, 0] < 1.25)
+    assert bool(box_touches_course(TWO_GAPS, center, rotation, half))
+    # Batched over envs (vmap), as the env uses it.
+    centers = jnp.array([[0.5, 0.0, 0.06], [0.5, 0.0, 0.04]])
+    out = jax.vmap(lambda c: box_touches_course(TWO_GAPS, c, jnp.eye(3), half))(centers)
+    np.testing.assert_array_equal(np.asarray(out), [False, True])

@@ -89,6 +89,8 @@ def test_bad_preset_and_fields_raise():
         presets.make_ppo_config("pybullet", activation="gelu")
     with pytest.raises(ValueError, match="learning_rate_schedule"):
         presets.make_ppo_config("pybullet", learning_rate_schedule="cosine")
+    with pytest.raises(ValueError, match="distribution"):
+        presets.make_ppo_config("isaacgym", distribution="beta")
 
 
 def test_num_envs_scaling_keeps_divisibility():
@@ -257,6 +259,22 @@ def test_killed_run_resumes_from_last_checkpoint(trained, tmp_path):
     assert ckpt.load_checkpoint(result.policy_path)[1].step == 1280
     again = train(PointMass(), cfg, run_dir, resume=True, progress=False)
     assert again.num_samples == 1280 and again.start_step == 1280  # done: no-op
+
+
+def test_gaussian_policy_trains_and_reloads(tmp_path):
+    """distribution="normal": one learned std per action (rsl_rl's policy), saved and reloaded with it."""
+    cfg = dataclasses.replace(TINY, distribution="normal")
+    result = train(PointMass(), cfg, tmp_path / "run", progress=False, env_name="point_mass")
+    policy_params = result.params[1]
+    stds = [v for k, v in jax.tree_util.tree_flatten_with_path(policy_params)[0] if "std_param" in jax.tree_util.keystr(k)]
+    assert len(stds) == 1 and stds[0].shape == (PointMass().action_size,) and np.all(np.isfinite(stds[0]))
+    obs = jax.random.normal(jax.random.PRNGKey(5), (3, 4))
+    expected, _ = result.make_policy(result.params, True)(obs, jax.random.PRNGKey(6))
+    inference_fn, meta = load_policy(result.policy_path, deterministic=True)
+    np.testing.assert_allclose(inference_fn(obs, jax.random.PRNGKey(6)), expected, atol=1e-6)
+    assert presets.PPOConfig.from_dict(meta.ppo_config).distribution == "normal"
+    sampled, _ = result.make_policy(result.params, False)(jnp.zeros((256, 4)), jax.random.PRNGKey(7))
+    assert np.abs(np.asarray(sampled)).max() > 1.0  # unsquashed samples: the env clips them
 
 
 def test_time_limit_stops_at_a_checkpoint_and_resume_finishes(tmp_path):

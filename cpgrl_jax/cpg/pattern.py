@@ -86,7 +86,8 @@ def split_action(action: jax.Array, ranges: ActionRanges):
     """Splits a policy action into physical CPG inputs.
 
     Args:
-      action: (8,) [mu (4), omega (4)] or (12,) [mu, omega, x_off] in [-1, 1].
+      action: (8,) [mu (4), omega (4)] or (12,) [mu, omega, x_off] in [-1, 1]; values outside
+        (samples of a Gaussian policy) are clipped to it (``rescale``).
       ranges: the physical ranges.
 
     Returns:

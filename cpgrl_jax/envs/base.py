@@ -30,6 +30,11 @@ from cpgrl_jax.observations import PROPRIO_SIZE, add_noise, proprioception
 from cpgrl_jax.robots import get_robot
 from cpgrl_jax.robots.spec import (LEG_NAMES, TRUNK_BODY, TRUNK_COLLISION_GEOM, RobotSpec, foot_geom_name,
                                    joint_names)
+from cpgrl_jax.terrain import gaps
+
+
+TRUNK_CONTACT_MODES: tuple[str, ...] = ("terrain", "mjx", "off")
+"""How a trunk-terrain contact (a fall) is detected, see ``TerminationConfig.trunk_contact``."""
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -40,17 +45,33 @@ class TerminationConfig:
       min_base_height: base height above the ground under it below which the robot has fallen (m).
       max_roll: |roll| above which the robot has fallen (rad).
       max_pitch: |pitch| above which the robot has fallen (rad).
-      trunk_contact: end the episode when the trunk touches the terrain.
+      trunk_contact: the trunk touching the terrain ends the episode; one of TRUNK_CONTACT_MODES:
+        "terrain" (default): tested once per policy step against the terrain geometry (trunk
+        collision box vs the plane or the gap course, ``_trunk_touches_terrain``), and the trunk has
+        no MJX contact pairs, which makes the physics 1.4x (flat) to 1.7x (gap) faster on the CPU
+        (``benchmarks/NOTES.md`` 10). Between the touch and the episode's end (< 10 ms) the trunk
+        may sink into the terrain; the episode is over either way. "mjx": trunk-terrain contact
+        pairs in MJX, fall on a penetrating trunk contact (the design before; a saved policy's
+        config with ``trunk_contact: true`` loads as this). "off": the trunk never ends an episode.
     """
 
     min_base_height: float = 0.15
     max_roll: float = 0.8
     max_pitch: float = 0.8
-    trunk_contact: bool = True
+    trunk_contact: str = "terrain"
 
     def __post_init__(self):
+        if isinstance(self.trunk_contact, bool):  # configs saved before TRUNK_CONTACT_MODES
+            object.__setattr__(self, "trunk_contact", "mjx" if self.trunk_contact else "off")
+        if self.trunk_contact not in TRUNK_CONTACT_MODES:
+            raise ValueError(f"trunk_contact must be one of {TRUNK_CONTACT_MODES}, got {self.trunk_contact!r}")
         if self.min_base_height < 0.0 or self.max_roll <= 0.0 or self.max_pitch <= 0.0:
             raise ValueError("TerminationConfig: heights must be >= 0 and angle limits positive")
+
+    @property
+    def trunk_pairs(self) -> bool:
+        """Whether the trunk needs MJX contact pairs with the terrain."""
+        return self.trunk_contact == "mjx"
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -106,9 +127,10 @@ class ModelIndex:
       root_qpos: first qpos address of the free joint (position 3, quaternion 4).
       root_dof: first qvel address of the free joint (linear 3 world, angular 3 local).
       trunk_body: body id of the trunk.
+      trunk_geom: geom id of the trunk's collision box.
       foot_geoms: (4,) geom ids of the feet.
       foot_contacts: (4, K) contact slots of each foot (one per terrain geom).
-      trunk_contacts: (M,) contact slots of the trunk.
+      trunk_contacts: (M,) contact slots of the trunk (none without trunk pairs).
       contact_efc: (ncon,) first constraint row of each contact slot.
       contact_rows: constraint rows per contact (pyramidal cone: 2 * (condim - 1)).
     """
@@ -118,6 +140,7 @@ class ModelIndex:
     root_qpos: int
     root_dof: int
     trunk_body: int
+    trunk_geom: int
     foot_geoms: np.ndarray
     foot_contacts: np.ndarray
     trunk_contacts: np.ndarray
@@ -149,6 +172,7 @@ def build_index(mj_model: mujoco.MjModel, mjx_model: mjx.Model, qpos0: np.ndarra
         root_qpos=int(mj_model.jnt_qposadr[root.id]),
         root_dof=int(mj_model.jnt_dofadr[root.id]),
         trunk_body=mj_model.body(TRUNK_BODY).id,
+        trunk_geom=int(trunk_geom),
         foot_geoms=foot_geoms,
         foot_contacts=foot_contacts,
         trunk_contacts=np.flatnonzero((geom == trunk_geom).any(axis=1)),
@@ -185,7 +209,8 @@ class CpgEnv(Env):
 
     Subclasses implement ``_build_model``, ``_task_reset``, ``_task_obs`` (size
     ``_task_obs_size``) and ``_task_reward``, and may override ``_physics_model`` (per-env
-    terrain) and ``_ground_height``.
+    terrain), ``_ground_height`` and ``_trunk_touches_terrain``; they build their scene with
+    ``trunk_pairs=self.config.termination.trunk_pairs``.
     """
 
     _task_obs_size: int = 0
@@ -202,6 +227,7 @@ class CpgEnv(Env):
         self.index = build_index(self.mj_model, self.mjx_model, self._qpos0)
         self._torque_limit = jnp.asarray(self.robot.tiled(self.robot.torque_limit))
         self._mass = float(np.sum(self.mj_model.body_mass))
+        self._trunk_half_size = jnp.asarray(self.mj_model.geom_size[self.index.trunk_geom], jnp.float32)
 
     # ----- hooks for task envs -------------------------------------------------------------
     def _build_model(self) -> mujoco.MjModel:
@@ -225,6 +251,24 @@ class CpgEnv(Env):
     def _ground_height(self, info: dict[str, Any], xy: jax.Array) -> jax.Array:
         """Terrain height (m) under the points xy (..., 2)."""
         return jnp.zeros(xy.shape[:-1])
+
+    def _trunk_touches_terrain(self, info: dict[str, Any], center: jax.Array, rotation: jax.Array) -> jax.Array:
+        """Whether the trunk collision box (center (3,) m, box-to-world rotation (3, 3)) touches the terrain.
+
+        Flat ground: a corner below z = 0.
+        """
+        corners = gaps.box_corners(center, rotation, self._trunk_half_size)
+        return jnp.any(corners[:, 2] < 0.0)
+
+    def _trunk_touching(self, data: mjx.Data, info: dict[str, Any]) -> jax.Array:
+        """() bool: the trunk touches the terrain, detected as ``termination.trunk_contact`` says."""
+        mode = self.config.termination.trunk_contact
+        if mode == "mjx":
+            return trunk_touching(data, self.index)
+        if mode == "terrain":
+            g = self.index.trunk_geom
+            return self._trunk_touches_terrain(info, data.geom_xpos[g], data.geom_xmat[g])
+        return jnp.zeros((), bool)
 
     # ----- Brax Env API ----------------------------------------------------------------------
     @property
@@ -366,7 +410,7 @@ class CpgEnv(Env):
         rpy = self.roll_pitch_yaw(data)
         low = pos[2] - self._ground_height(info, pos[:2]) < term.min_base_height
         tilted = (jnp.abs(rpy[0]) > term.max_roll) | (jnp.abs(rpy[1]) > term.max_pitch)
-        trunk = trunk_touching(data, self.index) & term.trunk_contact
+        trunk = self._trunk_touching(data, info)
         fall = low | tilted | trunk
         return {"fall": fall.astype(jnp.float32), "fall/low_base": low.astype(jnp.float32),
                 "fall/tilt": tilted.astype(jnp.float32), "fall/trunk_contact": trunk.astype(jnp.float32)}

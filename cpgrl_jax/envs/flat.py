@@ -43,7 +43,7 @@ class FlatEnv(CpgEnv):
         super().__init__(config or FlatEnvConfig())
 
     def _build_model(self) -> mujoco.MjModel:
-        return scene.flat_scene(self.robot, self.config.physics)
+        return scene.flat_scene(self.robot, self.config.physics, self.config.termination.trunk_pairs)
 
     def _task_reset(self, key: jax.Array) -> dict[str, Any]:
         lo, hi = self.config.command_range

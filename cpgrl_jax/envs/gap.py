@@ -3,10 +3,12 @@
 Terrain. Every env runs its own course (``terrain.gaps``: a run-up, G = 8 gaps with widths and
 landing lengths drawn uniformly from ``course.gap_width_range`` / ``landing_length_range``, a
 final platform; gaps 0.7 m deep). The layout lives in ``State.info["layout"]`` and is redrawn at
-every reset. MJX collides only the 4 foot spheres and the trunk box with platform boxes near
-them (``scene.gap_scene``). Default ``collision_window="per_body"``: each of the five bodies has
-its own K = 2 boxes, the two platforms nearest to it (distance 0 for the platform under it), so
-10 contact pairs. Once per 100 Hz policy step the env reads the feet's and the base's xy at the
+every reset. MJX collides only the 4 foot spheres with platform boxes near them
+(``scene.gap_scene``); the trunk touching a platform is a fall, tested against the layout once per
+policy step (``terrain.gaps.box_touches_course``; ``termination.trunk_contact="mjx"`` gives the
+trunk MJX contact pairs instead, with windows of its own). Default ``collision_window="per_body"``:
+each foot has its own K = 2 boxes, the two platforms nearest to it (distance 0 for the platform
+under it), so 8 contact pairs. Once per 100 Hz policy step the env reads the feet's and the base's xy at the
 end of the previous step (``info["window_xy"]``, (5, 2), rows ``scene.WINDOW_BODIES``), picks
 each body's platforms and writes them into the model it steps (``_physics_model``, via
 ``model.replace(geom_pos/geom_size)``), so the 1 kHz loop never recomputes the window. Why 2
@@ -16,14 +18,15 @@ a few cm, less than the narrowest gap (0.10 m) minus the foot radius, so it can 
 The trunk's two platforms cover it too (it is 0.38 m long at most; on shorter stretches a
 trunk low enough to touch a third platform has also dropped below the base-height limit).
 ``collision_window="shared"`` is the earlier design, kept for comparison
-(``benchmarks/NOTES.md``): K = 5 boxes around the base, each colliding with every foot and the
-trunk (25 pairs). 5 and not 4 because a foot reaches about 0.45 m from the base (Go1 hip 0.19 m
+(``benchmarks/NOTES.md``): K = 5 boxes around the base, each colliding with every foot (20
+pairs; 25 with the trunk). 5 and not 4 because a foot reaches about 0.45 m from the base (Go1 hip 0.19 m
 + amplitude 0.18 m + x_off 0.07 m): on a stretch of the shortest landings (0.15 m) and gaps (0.10
 m) the 5 nearest platforms always cover +-0.45 m around the base, while with 4 and the base over
 a gap the second platform ahead and the second behind tie for the last slot and one of them,
 possibly under a front foot, is left out. The gap bottoms have no contact: a robot
 whose base sinks ``gap_fall_margin`` below the platform tops while over a gap (or off the
-course) has fallen (``_ground_height``), as has one whose trunk touches a platform.
+course) has fallen (``_ground_height``), as has one whose trunk touches a platform (its collision
+box has a corner below the terrain or a platform edge inside it).
 
 Episode end. Falls (base low, tilt, trunk contact) end the episode; so does reaching the finish
 line ``finish_distance`` past the last gap's far edge (metric ``finished``, a success, not a fall).
@@ -77,7 +80,9 @@ progress alpha1 * min(f_x, d_max), d_max = v_max * 0.01 s with v_max drawn per e
 ``speed_range`` (default 1.0-1.3 m/s, the study's gap speeds; the policy observes it, so
 ``eval_gap --speeds`` can set it); peak contact force alpha2 * sum_i max(0, F_i - 180 N) with F_i
 the peak foot normal force over the step's 10 substeps; power alpha3 (mechanical sum |tau dq| by
-default, or the printed form); orientation alpha4 = -0.25 on ||(roll, pitch, yaw)||.
+default, or the printed form); orientation alpha4 = -0.25 on ||(roll, pitch, yaw)||. The sum is
+clipped at 0 from below (``GapRewardWeights.only_positive``, on by default: otherwise falling
+early pays, since every term but progress is a penalty).
 
 Metrics (per step; brax's ``eval/episode_<name>`` sums them over an episode): each
 ``reward/<term>``; ``gaps_crossed``, the gaps the base crossed during the step (so its episode sum
@@ -173,8 +178,9 @@ class GapEnvConfig(CpgEnvConfig):
       speed_range: (low, high) v_max of the progress cap, drawn per episode (m/s).
       rewards: r2 weights.
       curriculum: width curriculum.
-      collision_window: "per_body" (each foot and the trunk collide with their own K nearest
-        platforms) or "shared" (K platforms around the base collide with all five), see above.
+      collision_window: "per_body" (each foot, and with MJX trunk pairs the trunk, collides with
+        its own K nearest platforms) or "shared" (K platforms around the base collide with all
+        colliding bodies), see above.
       window_boxes: K, boxes per body ("per_body", >= 2) or in total ("shared", >= 5).
       box_half_width: half-width of the platform boxes along y (m).
       gap_fall_margin: over a gap, the robot has fallen once its base is this far below the
@@ -329,7 +335,7 @@ class GapEnv(CpgEnv):
         config = config or GapEnvConfig()
         self._task_obs_size = 1 + exteroception_size(config)
         super().__init__(config)
-        names = scene.platform_geom_names(config.window_boxes, self._per_body)
+        names = scene.platform_geom_names(config.window_boxes, self._per_body, config.termination.trunk_pairs)
         self.box_geoms = np.array([self.mj_model.geom(n).id for n in names])
         i = self.index.root_qpos
         self._start_xy = jnp.asarray(self._qpos0[i:i + 2], jnp.float32)
@@ -342,17 +348,20 @@ class GapEnv(CpgEnv):
     def _build_model(self) -> mujoco.MjModel:
         cfg = self.config
         return scene.gap_scene(self.robot, cfg.physics, cfg.window_boxes, cfg.course.gap_depth, cfg.box_half_width,
-                               per_body=cfg.collision_window == "per_body")
+                               per_body=self._per_body, trunk_pairs=cfg.termination.trunk_pairs)
 
     # ----- terrain ---------------------------------------------------------------------------
     def box_window(self, info: dict[str, Any]) -> tuple[jax.Array, jax.Array]:
         """(B, 3) positions and (B, 3) half-sizes (m) of the B window boxes, in ``box_geoms`` order.
 
-        Per body: the K platforms nearest to each row of ``info["window_xy"]`` (feet, then base),
-        B = 5 K. Shared: the K platforms nearest to the base, B = K.
+        Per body: the K platforms nearest to each colliding body's row of ``info["window_xy"]``
+        (feet, then the base for the trunk if it has contact pairs), B = 4 K (5 K). Shared: the K
+        platforms nearest to the base, B = K.
         """
         layout, xy, k = info["layout"], info["window_xy"], self.config.window_boxes
-        if not self._per_body:
+        if self._per_body:
+            xy = xy[:len(scene.window_bodies(self.config.termination.trunk_pairs))]
+        else:
             xy = xy[-1:]  # the base row
         centers, halves = jax.vmap(lambda x: mjcf_boxes.platform_window(layout, x, k))(xy[:, 0])
         y = jnp.repeat(xy[:, 1], k)
@@ -368,6 +377,9 @@ class GapEnv(CpgEnv):
     def _ground_height(self, info: dict[str, Any], xy: jax.Array) -> jax.Array:
         floor = -(self.config.gap_fall_margin + self.config.termination.min_base_height)
         return jnp.maximum(gaps.terrain_height(info["layout"], xy), floor)
+
+    def _trunk_touches_terrain(self, info: dict[str, Any], center: jax.Array, rotation: jax.Array) -> jax.Array:
+        return gaps.box_touches_course(info["layout"], center, rotation, self._trunk_half_size)
 
     # ----- task hooks ------------------------------------------------------------------------
     def _task_reset(self, key: jax.Array) -> dict[str, Any]:
@@ -406,7 +418,7 @@ class GapEnv(CpgEnv):
             "width_scale": info["width_scale"],
             "finished": (x >= finish_x(layout, self.config.finish_distance)).astype(jnp.float32),
         }
-        return sum(terms.values()), terms, extras
+        return rewards.gap_reward(w, terms), terms, extras
 
     # ----- step: finish line, window and curriculum ----------------------------------------------
     def step(self, state: State, action: jax.Array) -> State:

@@ -1,8 +1,12 @@
 """Scene assembly: robot MJCF + terrain geoms + the only contact pairs that matter.
 
-Collisions are limited to explicit ``<pair>``s: each foot sphere and the trunk box against
-the terrain geoms near it (the plane on flat ground; its own window of platform boxes on gaps). Legs never touch each other or the trunk (no self-collision), which keeps
-MJX's contact count, and so its cost, minimal.
+Collisions are limited to explicit ``<pair>``s: each foot sphere against the terrain geoms near
+it (the plane on flat ground; its own window of platform boxes on gaps) and, only with
+``trunk_pairs=True``, the trunk box too. Legs never touch each other or the trunk (no
+self-collision), which keeps MJX's contact count, and so its cost, minimal. The trunk touching the
+terrain ends an episode, so the envs detect it from the terrain geometry by default
+(``TerminationConfig.trunk_contact``) and leave its pairs out: a box pair adds 4 contact slots (16
+constraint rows) and, against a box, MJX's costliest collision test (``benchmarks/NOTES.md`` 10).
 """
 
 from __future__ import annotations
@@ -82,18 +86,29 @@ def robot_spec(robot: RobotSpec, physics: PhysicsConfig) -> mujoco.MjSpec:
     return spec
 
 
+WINDOW_BODIES: tuple[str, ...] = (*LEG_NAMES, "trunk")
+"""Bodies that may collide with the terrain, in this order (rows of the gap env's ``window_xy``)."""
+
+
+def window_bodies(trunk_pairs: bool) -> tuple[str, ...]:
+    """The colliding bodies: the four feet, then the trunk if it has contact pairs."""
+    return WINDOW_BODIES if trunk_pairs else WINDOW_BODIES[:-1]
+
+
+def _body_collision_geom(body: str) -> str:
+    return TRUNK_COLLISION_GEOM if body == "trunk" else foot_geom_name(body)
+
+
 TERRAIN_FRICTION = (0.8, 0.8, 0.02, 0.01, 0.01)
 """Friction of every robot-terrain pair: sliding (x2), torsional, rolling (x2)."""
 
 
-def add_terrain_pairs(spec: mujoco.MjSpec, terrain_geoms: tuple[str, ...]) -> None:
-    """Adds foot-terrain and trunk-terrain contact pairs for every named terrain geom."""
+def add_terrain_pairs(spec: mujoco.MjSpec, terrain_geoms: tuple[str, ...], trunk_pairs: bool = False) -> None:
+    """Adds foot-terrain (and with ``trunk_pairs`` trunk-terrain) contact pairs for every named terrain geom."""
     for terrain in terrain_geoms:
-        for leg in LEG_NAMES:
-            spec.add_pair(name=f"{leg}_{terrain}", geomname1=foot_geom_name(leg), geomname2=terrain, condim=3,
-                          friction=list(TERRAIN_FRICTION))
-        spec.add_pair(name=f"trunk_{terrain}", geomname1=TRUNK_COLLISION_GEOM, geomname2=terrain, condim=3,
-                      friction=list(TERRAIN_FRICTION))
+        for body in window_bodies(trunk_pairs):
+            spec.add_pair(name=f"{body}_{terrain}", geomname1=_body_collision_geom(body), geomname2=terrain,
+                          condim=3, friction=list(TERRAIN_FRICTION))
 
 
 def add_lighting(spec: mujoco.MjSpec) -> None:
@@ -101,12 +116,12 @@ def add_lighting(spec: mujoco.MjSpec) -> None:
     spec.worldbody.add_light(pos=[0, 0, 3], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
 
 
-def flat_scene(robot: RobotSpec, physics: PhysicsConfig) -> mujoco.MjModel:
-    """Robot on an infinite ground plane named FLOOR_GEOM."""
+def flat_scene(robot: RobotSpec, physics: PhysicsConfig, trunk_pairs: bool = False) -> mujoco.MjModel:
+    """Robot on an infinite ground plane named FLOOR_GEOM (feet, and with ``trunk_pairs`` the trunk, collide)."""
     spec = robot_spec(robot, physics)
     spec.worldbody.add_geom(name=FLOOR_GEOM, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
                             rgba=[0.5, 0.6, 0.7, 1.0], contype=0, conaffinity=0)
-    add_terrain_pairs(spec, (FLOOR_GEOM,))
+    add_terrain_pairs(spec, (FLOOR_GEOM,), trunk_pairs)
     add_lighting(spec)
     return spec.compile()
 
@@ -126,32 +141,25 @@ def standing_qpos(model: mujoco.MjModel, robot: RobotSpec, joint_qpos_index: np.
 PLATFORM_PREFIX = "platform"
 """Window boxes of the gap scene: ``platform_<i>`` (shared window) or ``platform_<body>_<i>`` (per body)."""
 
-WINDOW_BODIES: tuple[str, ...] = (*LEG_NAMES, "trunk")
-"""Bodies with their own window boxes in a per-body gap scene, in this order (rows of ``window_xy``)."""
-
-
-def _body_collision_geom(body: str) -> str:
-    return TRUNK_COLLISION_GEOM if body == "trunk" else foot_geom_name(body)
-
-
-def platform_geom_names(num_boxes: int, per_body: bool = False) -> tuple[str, ...]:
-    """Names of the window boxes of ``gap_scene``: K shared, or K for each of WINDOW_BODIES (body-major)."""
+def platform_geom_names(num_boxes: int, per_body: bool = False, trunk_pairs: bool = False) -> tuple[str, ...]:
+    """Names of the window boxes of ``gap_scene``: K shared, or K for each ``window_bodies`` (body-major)."""
     if not per_body:
         return tuple(f"{PLATFORM_PREFIX}_{i}" for i in range(num_boxes))
-    return tuple(f"{PLATFORM_PREFIX}_{body}_{i}" for body in WINDOW_BODIES for i in range(num_boxes))
+    return tuple(f"{PLATFORM_PREFIX}_{body}_{i}" for body in window_bodies(trunk_pairs) for i in range(num_boxes))
 
 
 def gap_scene(robot: RobotSpec, physics: PhysicsConfig, num_boxes: int = 2, depth: float = 0.7,
-              half_width: float = 5.0, per_body: bool = True) -> mujoco.MjModel:
+              half_width: float = 5.0, per_body: bool = True, trunk_pairs: bool = False) -> mujoco.MjModel:
     """Robot above a window of platform boxes (gap course terrain, see ``terrain.mjcf_boxes``).
 
     The boxes start parked far away and are placed per env and per policy step by the gap env
     (``model.replace(geom_pos=..., geom_size=...)``). Contacts, nothing else:
 
-    * ``per_body`` (default): each foot sphere and the trunk box has K boxes of its own, the K
-      platforms nearest to it, and collides with those only: 5 K pairs (10 for K = 2).
-    * shared: K boxes around the base, each colliding with every foot and the trunk: 5 K pairs
-      (25 for the K = 5 that the feet's reach needs).
+    * ``per_body`` (default): each foot sphere (and with ``trunk_pairs`` the trunk box) has K
+      boxes of its own, the K platforms nearest to it, and collides with those only: 4 K pairs
+      (8 for K = 2; 5 K with the trunk).
+    * shared: K boxes around the base, each colliding with every foot (and the trunk): 4 K pairs
+      (20 for the K = 5 that the feet's reach needs; 5 K with the trunk).
 
     A plane at z = -depth (the gap bottoms) is drawn but has no contact pair: a robot that drops
     into a gap counts as fallen long before reaching it.
@@ -163,6 +171,7 @@ def gap_scene(robot: RobotSpec, physics: PhysicsConfig, num_boxes: int = 2, dept
       depth: gap depth (m); boxes span z in [-depth, 0].
       half_width: half-width of the boxes along y (m).
       per_body: per-body windows (True) or one shared window (False).
+      trunk_pairs: give the trunk box contact pairs with the terrain too.
 
     Returns:
       The compiled MjModel.
@@ -175,7 +184,7 @@ def gap_scene(robot: RobotSpec, physics: PhysicsConfig, num_boxes: int = 2, dept
     if depth <= 0.0 or half_width <= 0.0:
         raise ValueError(f"depth and half_width must be > 0 m, got {depth}, {half_width}")
     spec = robot_spec(robot, physics)
-    names = platform_geom_names(num_boxes, per_body)
+    names = platform_geom_names(num_boxes, per_body, trunk_pairs)
     for i, name in enumerate(names):
         spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=[100.0 + 10.0 * i, 0.0, -0.5 * depth],
                                 size=[0.5, half_width, 0.5 * depth], rgba=[0.5, 0.6, 0.7, 1.0], contype=0,
@@ -183,11 +192,11 @@ def gap_scene(robot: RobotSpec, physics: PhysicsConfig, num_boxes: int = 2, dept
     spec.worldbody.add_geom(name=FLOOR_GEOM, type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[0.0, 0.0, -depth],
                             size=[0, 0, 0.05], rgba=[0.3, 0.3, 0.35, 1.0], contype=0, conaffinity=0)
     if per_body:
-        for b, body in enumerate(WINDOW_BODIES):
+        for b, body in enumerate(window_bodies(trunk_pairs)):
             for name in names[b * num_boxes:(b + 1) * num_boxes]:
                 spec.add_pair(name=f"{body}_{name}", geomname1=_body_collision_geom(body), geomname2=name,
                               condim=3, friction=list(TERRAIN_FRICTION))
     else:
-        add_terrain_pairs(spec, names)
+        add_terrain_pairs(spec, names, trunk_pairs)
     add_lighting(spec)
     return spec.compile()

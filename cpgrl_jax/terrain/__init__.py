@@ -3,6 +3,8 @@
 from cpgrl_jax.terrain.gaps import (
     GapCourseConfig,
     GapLayout,
+    box_corners,
+    box_touches_course,
     fixed_layout,
     gaps_crossed,
     in_gap,
@@ -34,7 +36,9 @@ __all__ = [
     "HeightmapConfig",
     "LidarConfig",
     "PARK_DISTANCE",
+    "box_corners",
     "box_pos_size",
+    "box_touches_course",
     "fixed_layout",
     "gaps_crossed",
     "grid_points",

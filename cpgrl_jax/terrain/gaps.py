@@ -256,6 +256,41 @@ def terrain_height(layout: GapLayout, xy: jax.Array) -> jax.Array:
     return jnp.where(on_platform(layout, x), 0.0, -layout.gap_depth)
 
 
+def box_corners(center: jax.Array, rotation: jax.Array, half_sizes: jax.Array) -> jax.Array:
+    """(8, 3) world corners (m) of a box: center (3,) m, rotation (3, 3) body-to-world, half_sizes (3,) m."""
+    signs = jnp.array([[sx, sy, sz] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0) for sz in (-1.0, 1.0)])
+    return center + (signs * half_sizes) @ rotation.T
+
+
+def box_touches_course(layout: GapLayout, center: jax.Array, rotation: jax.Array,
+                       half_sizes: jax.Array) -> jax.Array:
+    """Whether a box (e.g. the trunk) touches or penetrates the course's platforms.
+
+    The course is uniform in y, so this is exact up to its two tests: a box corner below the
+    terrain under it (``terrain_height``), or a platform's top edge (x of a gap edge, the run-up
+    start or the course end, z = 0, at the box centre's y) inside the box; the second catches an
+    edge that pokes into a face between the corners. Platforms are boxes of depth
+    ``layout.gap_depth``, so the only other way to intersect, a box passing through a platform's
+    side far below its top, needs the box deeper than any fall limit.
+
+    Args:
+      layout: one course.
+      center: (3,) m box centre (world).
+      rotation: (3, 3) box-to-world rotation.
+      half_sizes: (3,) m half-sizes along the box axes.
+
+    Returns:
+      () bool.
+    """
+    corners = box_corners(center, rotation, half_sizes)
+    below = jnp.any(corners[:, 2] < terrain_height(layout, corners[:, :2]))
+    edges_x = jnp.concatenate([layout.gap_start, layout.gap_end, layout.runup_start[None], layout.course_end[None]])
+    edges = jnp.stack([edges_x, jnp.full_like(edges_x, center[1]), jnp.zeros_like(edges_x)], axis=-1)
+    local = (edges - center) @ rotation  # world -> box frame
+    inside = jnp.any(jnp.all(jnp.abs(local) < half_sizes, axis=-1))
+    return below | inside
+
+
 def gaps_crossed(layout: GapLayout, x: jax.Array) -> jax.Array:
     """Number of gaps whose far edge is at or behind x.
 

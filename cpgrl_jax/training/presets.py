@@ -96,6 +96,8 @@ from brax.training import networks as brax_networks
 from brax.training.agents.ppo import networks as ppo_networks
 
 LR_SCHEDULES = (None, "ADAPTIVE_KL")
+DISTRIBUTIONS = ("tanh_normal", "normal")
+"""Policy distributions (brax ``make_ppo_networks``'s ``distribution_type``), see PPOConfig.distribution."""
 ACTIVATIONS = ("tanh", "elu", "relu", "swish")
 
 _LOG = logging.getLogger(__name__)
@@ -130,6 +132,13 @@ class PPOConfig:
       policy_hidden_layer_sizes: hidden widths of the policy MLP.
       value_hidden_layer_sizes: hidden widths of the value MLP.
       activation: 'tanh', 'elu', 'relu' or 'swish'.
+      distribution: policy distribution, one of DISTRIBUTIONS. "tanh_normal" (brax's default):
+        tanh-squashed Gaussian whose std the policy MLP outputs per state. "normal": Gaussian with
+        one learned std per action (initially 1), actions clipped to [-1, 1] by the env, as
+        rsl_rl (the authors' Isaac Gym trainer) does. brax's KL (for the adaptive learning rate)
+        is that of the Gaussians before the tanh, so a tanh policy that saturates an action with a
+        small std reports a large KL for a loc change that changes no action
+        (``benchmarks/NOTES.md`` 9).
       policy_obs_key: observation entry the policy reads if obs is a dict.
       value_obs_key: observation entry the critic reads if obs is a dict (e.g.
         'privileged_state').
@@ -160,6 +169,7 @@ class PPOConfig:
     policy_hidden_layer_sizes: tuple[int, ...] = (256, 256)
     value_hidden_layer_sizes: tuple[int, ...] = (256, 256)
     activation: str = "tanh"
+    distribution: str = "tanh_normal"
     policy_obs_key: str = "state"
     value_obs_key: str = "state"
     num_evals: int = 21
@@ -188,6 +198,7 @@ class PPOConfig:
             policy_hidden_layer_sizes=self.policy_hidden_layer_sizes,
             value_hidden_layer_sizes=self.value_hidden_layer_sizes,
             activation=brax_networks.ACTIVATION[self.activation],
+            distribution_type=self.distribution,
             policy_obs_key=self.policy_obs_key,
             value_obs_key=self.value_obs_key,
         )
@@ -253,6 +264,8 @@ def _validate(cfg: PPOConfig) -> None:
            f"learning_rate_schedule must be one of {LR_SCHEDULES}, got "
            f"{cfg.learning_rate_schedule!r}")
     _check(cfg.desired_kl > 0, f"desired_kl must be > 0, got {cfg.desired_kl}")
+    _check(cfg.distribution in DISTRIBUTIONS,
+           f"distribution must be one of {DISTRIBUTIONS}, got {cfg.distribution!r}")
     _check(cfg.entropy_cost >= 0, f"entropy_cost must be >= 0, got "
            f"{cfg.entropy_cost}")
     _check(0 < cfg.discounting <= 1, f"discounting must be in (0, 1], got "
