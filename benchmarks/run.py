@@ -4,6 +4,7 @@
     python -m benchmarks.run --envs gap --num_envs 4096 --steps 200 --no_ppo --out results/bench
     python -m benchmarks.run --timestep 0.002 --substeps 5      # coarser physics, same 100 Hz policy
     python -m benchmarks.run --integrator implicitfast --jacobian sparse   # other MuJoCo options
+    python -m benchmarks.run --trunk_contact mjx   # trunk-terrain contact pairs in MJX (the design before)
     XLA_FLAGS=--xla_gpu_triton_gemm_any=true python -m benchmarks.run      # XLA options (recorded in the table)
 
 For each env (``flat``, ``gap``) and num_envs, one row:
@@ -49,7 +50,7 @@ import mujoco
 from mujoco import mjx
 
 from cpgrl_jax.envs import scene
-from cpgrl_jax.envs.base import CpgEnv
+from cpgrl_jax.envs.base import TRUNK_CONTACT_MODES, CpgEnv
 
 ENVS = ("flat", "gap")
 ENV_COLUMNS = ("env", "num_envs", "env_steps_per_s", "physics_steps_per_s", "bare_physics_steps_per_s",
@@ -60,15 +61,17 @@ _HOLD_TORQUE = (0.0, 3.0, -6.0)
 """Per-leg constant torques of the bare baseline (N m), roughly those of standing."""
 
 
-def make_env(name: str, robot: str, physics: scene.PhysicsConfig) -> CpgEnv:
-    """The default flat or gap env with ``physics`` (the CPG integrates at the physics timestep)."""
+def make_env(name: str, robot: str, physics: scene.PhysicsConfig, trunk_contact: str = "terrain") -> CpgEnv:
+    """The default flat or gap env with ``physics`` (the CPG integrates at the physics timestep) and
+    ``trunk_contact`` (``TerminationConfig``: "mjx" gives the trunk MJX contact pairs)."""
     if name == "flat":
         from cpgrl_jax.envs.flat import FlatEnv as env_cls, FlatEnvConfig as cfg_cls
     else:
         from cpgrl_jax.envs.gap import GapEnv as env_cls, GapEnvConfig as cfg_cls
     cfg = cfg_cls(robot=robot)
     cpg = dataclasses.replace(cfg.cpg, dt=physics.timestep)
-    return env_cls(dataclasses.replace(cfg, physics=physics, cpg=cpg))
+    termination = dataclasses.replace(cfg.termination, trunk_contact=trunk_contact)
+    return env_cls(dataclasses.replace(cfg, physics=physics, cpg=cpg, termination=termination))
 
 
 def _timed(fn: Callable, *args) -> tuple[Any, float]:
@@ -206,7 +209,8 @@ def write_results(out: pathlib.Path, header: dict[str, Any], rows: list, ppo_row
     (out / "bench.json").write_text(json.dumps({**header, "rows": rows, "ppo_rows": ppo_rows}, indent=2) + "\n")
     opts = header["physics"]
     physics = (f"{opts['timestep'] * 1e3:g} ms physics x {opts['substeps']} substeps, {opts['solver']} "
-               f"{opts['iterations']}/{opts['ls_iterations']}, {opts['integrator']}, {opts['jacobian']} Jacobian")
+               f"{opts['iterations']}/{opts['ls_iterations']}, {opts['integrator']}, {opts['jacobian']} Jacobian, "
+               f"trunk contact: {header.get('trunk_contact', 'terrain')}")
     lines = [f"## Env throughput on {header['device']} ({header['robot']}, {physics}, {header['steps']} policy "
              f"steps per timed run; jax {header['jax']}, mujoco {header['mujoco']}"
              f"{'; XLA_FLAGS=' + header['xla_flags'] if header.get('xla_flags') else ''})", "",
@@ -239,6 +243,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--ls_iterations", type=int, default=defaults.ls_iterations, help="line-search iterations")
     parser.add_argument("--integrator", default=defaults.integrator, help="euler or implicitfast")
     parser.add_argument("--jacobian", default=defaults.jacobian, help="auto, dense or sparse")
+    parser.add_argument("--trunk_contact", default="terrain", choices=TRUNK_CONTACT_MODES,
+                        help="trunk-terrain fall test; mjx: trunk contact pairs in MJX (TerminationConfig)")
     parser.add_argument("--ppo_envs", type=int, nargs="+", default=None, help="default: GPU 4096 8192, CPU 16")
     parser.add_argument("--ppo_iterations", type=int, default=5, help="PPO updates per PPO row (>= 2)")
     parser.add_argument("--no_ppo", action="store_true", help="skip the PPO table")
@@ -260,13 +266,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     header = {"device": device.device_kind, "platform": device.platform, "jax": jax.__version__,
               "mujoco": mujoco.__version__, "command": shlex.join(["python", "-m", "benchmarks.run", *argv]),
               "robot": args.robot, "physics": dataclasses.asdict(physics), "timestep": args.timestep,
-              "substeps": args.substeps, "steps": args.steps, "xla_flags": os.environ.get("XLA_FLAGS", ""),
+              "substeps": args.substeps, "steps": args.steps, "trunk_contact": args.trunk_contact, "xla_flags": os.environ.get("XLA_FLAGS", ""),
               "peak_memory_note": "peak device memory of the process so far (cumulative over rows)"}
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
     ppo_rows: list[dict[str, Any]] = []
-    envs = {name: make_env(name, args.robot, physics) for name in args.envs}
+    envs = {name: make_env(name, args.robot, physics, args.trunk_contact) for name in args.envs}
     for name, env in envs.items():
         for n in sizes:
             _log(f"{name} env loop + bare mjx, {n} envs ...")

@@ -63,14 +63,15 @@ def test_ppo_row_measures_training_throughput():
 
 @pytest.mark.slow
 def test_bench_cpu_tiny(tmp_path):
-    argv = ["--num_envs", "4", "--steps", "2", "--no_ppo", "--integrator", "implicitfast", "--out", str(tmp_path)]
+    argv = ["--num_envs", "4", "--steps", "2", "--no_ppo", "--integrator", "implicitfast", "--trunk_contact", "mjx",
+            "--out", str(tmp_path)]
     assert run.main(argv) == 0
     data = json.loads((tmp_path / "bench.json").read_text())
     assert data["device"] and data["command"].endswith(" ".join(argv[:-1]) + f" {tmp_path}")
     assert (data["timestep"], data["substeps"]) == (0.001, 10)
     assert data["physics"]["integrator"] == "implicitfast" and data["physics"]["solver"] == "newton"
     assert [(r["env"], r["num_envs"]) for r in data["rows"]] == [("flat", 4), ("gap", 4)]
-    assert data["ppo_rows"] == []
+    assert data["ppo_rows"] == [] and data["trunk_contact"] == "mjx"
     for row in data["rows"]:
         assert "error" not in row, row
         assert all(math.isfinite(row[k]) and row[k] > 0 for k in _POSITIVE), row
@@ -78,6 +79,7 @@ def test_bench_cpu_tiny(tmp_path):
         assert row["peak_memory_gb"] is None or row["peak_memory_gb"] > 0
     md = (tmp_path / "bench.md").read_text()
     assert "## Env throughput" in md and "implicitfast" in md and "## PPO training throughput" not in md
+    assert "trunk contact: mjx" in md
     assert md.count("| flat | 4 |") == 1 and md.count("| gap | 4 |") == 1
 
 
