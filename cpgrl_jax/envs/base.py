@@ -48,8 +48,8 @@ class TerminationConfig:
       trunk_contact: the trunk touching the terrain ends the episode; one of TRUNK_CONTACT_MODES:
         "terrain" (default): tested once per policy step against the terrain geometry (trunk
         collision box vs the plane or the gap course, ``_trunk_touches_terrain``), and the trunk has
-        no MJX contact pairs, which makes the physics 1.4x (flat) to 1.7x (gap) faster on the CPU
-        (``benchmarks/NOTES.md`` 10). Between the touch and the episode's end (< 10 ms) the trunk
+        no MJX contact pairs, which makes bare MJX physics 1.2x (flat) to 1.5x-1.6x (gap) faster on
+        the CPU (``benchmarks/NOTES.md`` 10). Between the touch and the episode's end (< 10 ms) the trunk
         may sink into the terrain; the episode is over either way. "mjx": trunk-terrain contact
         pairs in MJX, fall on a penetrating trunk contact (the design before; a saved policy's
         config with ``trunk_contact: true`` loads as this). "off": the trunk never ends an episode.
