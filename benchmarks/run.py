@@ -210,7 +210,7 @@ def write_results(out: pathlib.Path, header: dict[str, Any], rows: list, ppo_row
     opts = header["physics"]
     physics = (f"{opts['timestep'] * 1e3:g} ms physics x {opts['substeps']} substeps, {opts['solver']} "
                f"{opts['iterations']}/{opts['ls_iterations']}, {opts['integrator']}, {opts['jacobian']} Jacobian, "
-               f"trunk contact: {header.get('trunk_contact', 'terrain')}")
+               f"trunk contact: {header['trunk_contact']}")
     lines = [f"## Env throughput on {header['device']} ({header['robot']}, {physics}, {header['steps']} policy "
              f"steps per timed run; jax {header['jax']}, mujoco {header['mujoco']}"
              f"{'; XLA_FLAGS=' + header['xla_flags'] if header.get('xla_flags') else ''})", "",
@@ -266,7 +266,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     header = {"device": device.device_kind, "platform": device.platform, "jax": jax.__version__,
               "mujoco": mujoco.__version__, "command": shlex.join(["python", "-m", "benchmarks.run", *argv]),
               "robot": args.robot, "physics": dataclasses.asdict(physics), "timestep": args.timestep,
-              "substeps": args.substeps, "steps": args.steps, "trunk_contact": args.trunk_contact, "xla_flags": os.environ.get("XLA_FLAGS", ""),
+              "substeps": args.substeps, "steps": args.steps, "trunk_contact": args.trunk_contact,
+              "xla_flags": os.environ.get("XLA_FLAGS", ""),
               "peak_memory_note": "peak device memory of the process so far (cumulative over rows)"}
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -23,7 +23,7 @@ def test_markdown_names_the_physics_options_and_xla_flags(tmp_path):
     header = {"device": "cpu", "robot": "go1", "timestep": 0.001, "substeps": 10, "steps": 2, "jax": "x",
               "mujoco": "y", "physics": {"timestep": 0.001, "substeps": 10, "solver": "cg", "iterations": 2,
                                          "ls_iterations": 3, "integrator": "euler", "jacobian": "sparse"},
-              "xla_flags": "--xla_gpu_triton_gemm_any=true"}
+              "trunk_contact": "terrain", "xla_flags": "--xla_gpu_triton_gemm_any=true"}
     text = run.write_results(tmp_path, header, [{"env": "flat", "num_envs": 4}], [])
     assert "cg 2/3, euler, sparse Jacobian" in text and "XLA_FLAGS=--xla_gpu_triton_gemm_any=true" in text
     assert json.loads((tmp_path / "bench.json").read_text())["xla_flags"] == "--xla_gpu_triton_gemm_any=true"
