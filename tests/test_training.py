@@ -211,6 +211,30 @@ def test_compat_device_put_replicated(num_devices):
     assert f"devices {num_devices}" in out.stdout
 
 
+def test_placed_evaluator_compiles_once_and_matches_brax():
+    """compat.PlacedEvaluator: one compiled eval unroll across evaluations, brax's numbers."""
+    from cpgrl_jax.training import compat
+
+    compat.install()
+    env = wrap_for_training(PointMass(), episode_length=20)
+    params = compat.device_put_replicated({"w": 0.3 * jnp.ones((4, 2))}, jax.local_devices()[:1])
+    params = jax.tree.map(lambda x: x[0], params)  # brax's _unpmap: what its evaluator is handed
+
+    def policy_fn(p):
+        return lambda obs, key: (jnp.tanh(obs @ p["w"]), {})
+
+    def evaluator(cls):
+        return cls(env, policy_fn, num_eval_envs=8, episode_length=20, action_repeat=1,
+                   key=jax.random.PRNGKey(3))
+
+    placed, plain = evaluator(compat.PlacedEvaluator), evaluator(compat.PlacedEvaluator.__mro__[1])
+    for _ in range(3):
+        got, want = placed.run_evaluation(params, {}), plain.run_evaluation(params, {})
+        for name in ("eval/episode_reward", "eval/episode_distance", "eval/avg_episode_length"):
+            np.testing.assert_allclose(got[name], want[name], rtol=1e-6)
+    assert placed._generate_eval_unroll._cache_size() == 1
+
+
 # ---------------------------------------------------------------- training
 
 

@@ -17,6 +17,13 @@ call of the pmapped training epoch (fed by `device_put_replicated`) and the late
 ones (fed by its own outputs) hit the same compiled executable. With any other
 placement the training step compiles twice.
 
+brax's `acting.Evaluator` makes its first (donated) eval state with a plain
+`jax.jit(reset)`, so it lives on one device without a mesh, while every later
+one is the evaluator's own output, placed on the parameters' mesh: the eval
+unroll compiled twice (about 37 s more on an H100 per process, NOTES.md).
+`install()` swaps in `PlacedEvaluator`, which moves that first state onto the
+parameters' sharding before the first evaluation, so it compiles once.
+
 Multi-host: the mesh is built over the *local* devices handed in (brax passes
 `jax.local_devices()[:n]`), which is the host-local sharding that `jax.pmap`
 expects from each process and rewraps into its global mesh without a copy
@@ -32,6 +39,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
+from brax.training import acting
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 PMAP_AXIS_NAME = "i"
@@ -75,10 +83,8 @@ def device_put_replicated(x: Any, devices: Sequence[jax.Device]) -> Any:
     stripped, so the arrays and their per-device shards (which brax's `_unpmap`
     hands to the evaluator) are typed exactly like `jax.pmap` outputs: the
     pmapped training epoch compiles once, and the evaluator sees the same
-    parameter types at every call. (brax's evaluator still compiles a second time
-    on one device under jax >= 0.10: its first donated env state comes from an
-    unsharded reset, later ones from its mesh-typed output; nothing here can
-    change that.)
+    parameter types at every call (`PlacedEvaluator` does the same for the
+    evaluator's env state).
 
     Args:
       x: a pytree of arrays or scalars, each of shape `s`.
@@ -98,14 +104,39 @@ def device_put_replicated(x: Any, devices: Sequence[jax.Device]) -> Any:
     return _replicator(devices)(x)
 
 
-def install() -> bool:
-    """Provides `jax.device_put_replicated` when this jax lacks it.
+class PlacedEvaluator(acting.Evaluator):
+    """brax's `Evaluator`, with its first eval state placed like the later ones.
 
-    Idempotent; does nothing on a jax that still has the function.
+    The eval unroll's output (the next call's donated state) takes the sharding
+    of the policy parameters; the first state, from a plain jitted reset, has
+    none. When the parameters are fully replicated (one device, or copies on
+    every device of their mesh), the first state is put on their sharding before
+    the first evaluation, so every evaluation hits one compiled unroll.
+    """
+
+    _placed = False
+
+    def run_evaluation(self, policy_params, training_metrics, aggregate_episodes=True):
+        if not self._placed:
+            self._placed = True
+            leaf = jax.tree_util.tree_leaves(policy_params)[0]
+            sharding = getattr(leaf, "sharding", None)
+            if sharding is not None and sharding.is_fully_replicated:
+                self._eval_state_to_donate = jax.device_put(self._eval_state_to_donate, sharding)
+        return super().run_evaluation(policy_params, training_metrics, aggregate_episodes)
+
+
+def install() -> bool:
+    """Provides `jax.device_put_replicated` when this jax lacks it; one-compile evals.
+
+    Also makes brax's trainers build `PlacedEvaluator`s (`acting.Evaluator`,
+    which `ppo.train` looks up at call time). Idempotent; leaves
+    `jax.device_put_replicated` alone on a jax that still has it.
 
     Returns:
       True if the replacement was installed by this call or an earlier one.
     """
+    acting.Evaluator = PlacedEvaluator
     if getattr(jax, "device_put_replicated", None) is None:
         jax.device_put_replicated = device_put_replicated
     return jax.device_put_replicated is device_put_replicated
