@@ -37,10 +37,9 @@ episode ends (fall, finish or time limit) s grows by ``step_up`` if the base cro
 and shrinks by ``step_down`` otherwise, and the next course is drawn with the new s (in the
 terminal step, so it is in the terminal ``info``). ``GapEnv.persistent_info_keys`` names the
 entries ("layout", "width_scale") that an auto-reset carries into the next episode
-(``cpgrl_jax.training.train.RedrawAutoResetWrapper`` does), so the curriculum starts at
-``initial_scale = 0`` (every gap at the narrowest width) and widens as success grows. (The
-first observation of the next episode still comes from the fresh reset, whose course is another
-draw: one observation per episode shows the wrong course.)
+(``cpgrl_jax.training.autoreset.RedrawAutoResetWrapper`` does, passing them to ``reset`` as
+overrides, so the next episode's first observation already shows its course), so the curriculum
+starts at ``initial_scale = 0`` (every gap at the narrowest width) and widens as success grows.
 
 Actions. a = [a_osc (8), a_off (4)] in [-1, 1]^12 (``foot_offsets=True``), independent
 oscillators (``CPGParams(gait="none")``, Supplementary Table 1). Ranges (``gap_action_ranges``):

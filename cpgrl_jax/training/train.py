@@ -3,9 +3,10 @@
 `train` runs `brax.training.agents.ppo.train.train` unchanged, plugged in
 through its callbacks:
 
-* `wrap_env_fn=wrap_for_training`: brax's training wrappers, but the auto-reset
-  calls the env's own `reset` with a fresh key, so per-episode randomisation
-  (commands, CPG initial states, terrain) is redrawn every episode;
+* `wrap_env_fn=wrap_for_training` (`autoreset.py`): brax's training wrappers, but
+  the auto-reset calls the env's own `reset` with a fresh key, so per-episode
+  randomisation (commands, CPG initial states, terrain) is redrawn every episode,
+  and resets only the envs that are done;
 * `policy_params_fn`: a checkpoint `<run_dir>/checkpoints/<step>/` after every
   training interval (`ppo_cfg.num_evals - 1` intervals);
 * `progress_fn`: a row of `<run_dir>/metrics.csv` and the progress line after
@@ -36,138 +37,26 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 import jax
-import jax.numpy as jnp
 import numpy as np
-from brax import envs as brax_envs
-from brax.envs.base import Env, State, Wrapper
+from brax.envs.base import Env
 from brax.training.agents.ppo import networks as ppo_networks
 from brax.training.agents.ppo import train as ppo_train
 from jax.experimental import multihost_utils
 
 from cpgrl_jax.training import checkpoint as ckpt
 from cpgrl_jax.training import compat
+from cpgrl_jax.training.autoreset import RESET_RNG_KEY, wrap_for_training
 from cpgrl_jax.training import policy as policy_lib
 from cpgrl_jax.training.presets import PPOConfig
-
-RESET_RNG_KEY = "autoreset_rng"
-"""`state.info` key (added by `wrap_for_training`) with one PRNG key per env,
-shape (num_envs, 2); hidden from the env's own reset/step."""
-
-TRANSITION_INFO_KEYS = ("steps", "truncation", "episode_done",
-                        "episode_metrics", "time_out")
-"""`state.info` keys that describe the step just taken and therefore keep the
-stepped value when an env is reset (brax's bookkeeping and 'time_out'). Every
-other info key is per-episode state, replaced by the fresh reset's value."""
 
 METRICS_FILE = "metrics.csv"
 POLICY_DIR = "policy"
 _REWARD_KEY = "eval/episode_reward"
 _DROPPED_METRICS = ("training/sps",)  # brax's value is off by num_resets_per_eval.
 _FIRST_COLUMNS = ("step", "wall_time_s", "steps_per_s")
-_RNG_SALT = 0x5EED
 
 _LOG = logging.getLogger(__name__)
-
-
-# --------------------------------------------------------------------------
-# Auto-reset that redraws episodes.
-# --------------------------------------------------------------------------
-
-
-def _where_done(done: jax.Array, fresh: Any, stepped: Any, name: str) -> Any:
-    """Per env: `fresh` where `done` (shape (n,)), else `stepped`, leaf-wise."""
-    def pick(new, old):
-        if old.ndim == 0 or old.shape[0] != done.shape[0]:
-            return old
-        mask = jnp.reshape(done, done.shape + (1,) * (old.ndim - 1))
-        return jnp.where(mask, new, old).astype(old.dtype)
-
-    try:
-        return jax.tree.map(pick, fresh, stepped)
-    except ValueError as err:
-        raise ValueError(f"env.reset and env.step return different structures for "
-                         f"{name}; they must match to auto-reset: {err}") from err
-
-
-def _merge_reset(done: jax.Array, fresh: State, stepped: State, keep: tuple[str, ...] = ()) -> State:
-    """`stepped` with obs, pipeline_state and per-episode info of `fresh`, except the `keep` keys."""
-    info = dict(stepped.info)
-    for key in stepped.info:
-        if key in fresh.info and key not in TRANSITION_INFO_KEYS and key not in keep:
-            info[key] = _where_done(done, fresh.info[key], stepped.info[key],
-                                    f"info[{key!r}]")
-    return stepped.replace(
-        obs=_where_done(done, fresh.obs, stepped.obs, "obs"),
-        pipeline_state=_where_done(done, fresh.pipeline_state,
-                                   stepped.pipeline_state, "pipeline_state"),
-        info=info)
-
-
-class RedrawAutoResetWrapper(Wrapper):
-    """Resets done envs by calling `env.reset` with a fresh key per episode.
-
-    brax's `AutoResetWrapper` copies the state of the first reset back in, so an
-    env's per-episode draws are never redrawn. Here a done env gets the obs,
-    pipeline_state and per-episode info of a new `reset(key)`, while reward,
-    done, metrics and the `TRANSITION_INFO_KEYS` stay those of the terminal step,
-    exactly as brax's wrapper leaves them (so brax's episode metrics, truncation
-    and evaluator work unchanged). The reset is skipped (`lax.cond`) when no env
-    is done.
-
-    Wraps a batched env (brax's Vmap + Episode wrappers); `reset` takes keys of
-    shape (num_envs, 2). Info keys that the env lists in `persistent_info_keys`
-    (e.g. a curriculum level and the course drawn at the terminal step) carry over
-    from the terminal step instead of the fresh reset.
-    """
-
-    def reset(self, rng: jax.Array) -> State:
-        state = self.env.reset(rng)
-        salt = jax.vmap(jax.random.fold_in, in_axes=(0, None))(rng, _RNG_SALT)
-        return state.replace(info={**state.info, RESET_RNG_KEY: salt})
-
-    def step(self, state: State, action: jax.Array) -> State:
-        info = dict(state.info)
-        rng = info.pop(RESET_RNG_KEY)
-        if "steps" in info:
-            info["steps"] = jnp.where(state.done, jnp.zeros_like(info["steps"]),
-                                      info["steps"])
-        state = state.replace(done=jnp.zeros_like(state.done), info=info)
-        stepped = self.env.step(state, action)
-        keys = jax.vmap(jax.random.split)(rng)
-        done = stepped.done.astype(bool)
-        keep = tuple(getattr(self.env, "persistent_info_keys", ()))  # brax Wrapper delegates attributes
-        out = jax.lax.cond(
-            jnp.any(done),
-            lambda: _merge_reset(done, self.env.reset(keys[:, 1]), stepped, keep),
-            lambda: stepped)
-        return out.replace(info={**out.info, RESET_RNG_KEY: keys[:, 0]})
-
-
-def wrap_for_training(env: Env, episode_length: int = 1000,
-                      action_repeat: int = 1,
-                      randomization_fn: Callable[..., Any] | None = None
-                      ) -> Wrapper:
-    """brax's `envs.training.wrap` with `RedrawAutoResetWrapper` outermost.
-
-    Pass as `wrap_env_fn` to brax's `ppo.train` (which `train` does).
-
-    Args:
-      env: unbatched brax env.
-      episode_length: policy steps before truncation.
-      action_repeat: env steps per action.
-      randomization_fn: brax domain-randomisation function (already vmapped by
-        brax over the envs), or None.
-
-    Returns:
-      The batched, episodic, auto-resetting env.
-    """
-    wrapped = brax_envs.training.wrap(
-        env, episode_length=episode_length, action_repeat=action_repeat,
-        randomization_fn=randomization_fn)
-    if not isinstance(wrapped, brax_envs.training.AutoResetWrapper):
-        raise TypeError(f"brax.envs.training.wrap returned {type(wrapped)}; "
-                        "expected an AutoResetWrapper outermost")
-    return RedrawAutoResetWrapper(wrapped.env)
+__all__ = ["RESET_RNG_KEY", "TrainResult", "brax_kwargs", "train", "wrap_for_training"]
 
 
 # --------------------------------------------------------------------------
