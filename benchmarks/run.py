@@ -22,7 +22,7 @@ For each env (``flat``, ``gap``) and num_envs, one row:
   no memory stats, e.g. CPU).
 
 PPO table (``--ppo_envs``, skip with ``--no_ppo``): brax PPO through ``training.train.brax_kwargs``
-(``wrap_for_training``, the ``isaacgym`` preset scaled to num_envs) for ``--ppo_iterations`` updates,
+(``wrap_for_training`` with ``--reset_capacity``, the ``isaacgym`` preset scaled to num_envs) for ``--ppo_iterations`` updates,
 no evaluations: seconds from launch to the first update done (compile included) and steady
 samples/s between the first and the last update.
 
@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -51,6 +52,7 @@ from mujoco import mjx
 
 from cpgrl_jax.envs import scene
 from cpgrl_jax.envs.base import TRUNK_CONTACT_MODES, CpgEnv
+from cpgrl_jax.training.autoreset import DEFAULT_RESET_CAPACITY, wrap_for_training
 
 ENVS = ("flat", "gap")
 ENV_COLUMNS = ("env", "num_envs", "env_steps_per_s", "physics_steps_per_s", "bare_physics_steps_per_s",
@@ -152,8 +154,11 @@ def env_row(name: str, env: CpgEnv, num_envs: int, steps: int) -> dict[str, Any]
     return row
 
 
-def bench_ppo(env: CpgEnv, num_envs: int, iterations: int) -> dict[str, Any]:
+def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
+              reset_capacity: float = DEFAULT_RESET_CAPACITY) -> dict[str, Any]:
     """Brax PPO, ``isaacgym`` preset scaled to ``num_envs``, ``iterations`` updates, no evaluations.
+
+    ``reset_capacity``: the auto-reset's gathered share of the batch (``training.autoreset``).
 
     Returns s_to_first_iteration (launch to the first progress_fn call: setup, compile and one
     update) and samples_per_s = (step_K - step_1) / (t_K - t_1) over the progress_fn calls.
@@ -169,18 +174,21 @@ def bench_ppo(env: CpgEnv, num_envs: int, iterations: int) -> dict[str, Any]:
                                     num_evals=iterations + 1)
     marks: list[tuple[int, float]] = []
     t0 = time.monotonic()
+    wrap = functools.partial(wrap_for_training, reset_capacity=reset_capacity)
     ppo_train.train(environment=env, **brax_kwargs(
-        cfg, run_evals=False, progress_fn=lambda step, _: marks.append((int(step), time.monotonic()))))
+        cfg, run_evals=False, wrap_env_fn=wrap,
+        progress_fn=lambda step, _: marks.append((int(step), time.monotonic()))))
     (step_1, t_1), (step_k, t_k) = marks[0], marks[-1]
     return {"samples_per_s": (step_k - step_1) / (t_k - t_1), "s_to_first_iteration": t_1 - t0,
             "iterations": len(marks), "samples_per_update": cfg.samples_per_update}
 
 
-def ppo_row(name: str, env: CpgEnv, num_envs: int, iterations: int) -> dict[str, Any]:
+def ppo_row(name: str, env: CpgEnv, num_envs: int, iterations: int,
+            reset_capacity: float = DEFAULT_RESET_CAPACITY) -> dict[str, Any]:
     """One PPO row; a failure records ``error``."""
     row: dict[str, Any] = {"env": name, "num_envs": num_envs}
     try:
-        row.update(bench_ppo(env, num_envs, iterations))
+        row.update(bench_ppo(env, num_envs, iterations, reset_capacity))
     except Exception as err:  # pylint: disable=broad-except
         row["error"] = _error(err)
     return row
@@ -217,7 +225,8 @@ def write_results(out: pathlib.Path, header: dict[str, Any], rows: list, ppo_row
              *markdown_table(rows, ENV_COLUMNS)]
     if ppo_rows:
         lines += ["", f"## PPO training throughput on {header['device']} (isaacgym preset scaled to num_envs, "
-                  "no evaluations)", "", *markdown_table(ppo_rows, PPO_COLUMNS)]
+                  f"no evaluations, auto-reset capacity {header.get('reset_capacity', DEFAULT_RESET_CAPACITY):g})", "",
+                  *markdown_table(ppo_rows, PPO_COLUMNS)]
     text = "\n".join(lines) + "\n"
     (out / "bench.md").write_text(text)
     return text
@@ -247,11 +256,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="trunk-terrain fall test; mjx: trunk contact pairs in MJX (TerminationConfig)")
     parser.add_argument("--ppo_envs", type=int, nargs="+", default=None, help="default: GPU 4096 8192, CPU 16")
     parser.add_argument("--ppo_iterations", type=int, default=5, help="PPO updates per PPO row (>= 2)")
+    parser.add_argument("--reset_capacity", type=float, default=DEFAULT_RESET_CAPACITY,
+                        help="auto-reset's gathered share of the batch in the PPO rows (1: whole-batch resets)")
     parser.add_argument("--no_ppo", action="store_true", help="skip the PPO table")
     parser.add_argument("--out", default="results/bench")
     args = parser.parse_args(argv)
     if args.ppo_iterations < 2:
         parser.error("--ppo_iterations must be >= 2 (the steady rate spans the first to the last update)")
+    if not 0.0 < args.reset_capacity <= 1.0:
+        parser.error(f"--reset_capacity must be in (0, 1], got {args.reset_capacity}")
 
     device = jax.devices()[0]
     gpu = device.platform == "gpu"
@@ -267,6 +280,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               "mujoco": mujoco.__version__, "command": shlex.join(["python", "-m", "benchmarks.run", *argv]),
               "robot": args.robot, "physics": dataclasses.asdict(physics), "timestep": args.timestep,
               "substeps": args.substeps, "steps": args.steps, "trunk_contact": args.trunk_contact,
+              "reset_capacity": args.reset_capacity,
               "xla_flags": os.environ.get("XLA_FLAGS", ""),
               "peak_memory_note": "peak device memory of the process so far (cumulative over rows)"}
     out = pathlib.Path(args.out)
@@ -283,7 +297,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name, env in envs.items():
         for n in ppo_sizes:
             _log(f"{name} PPO, {n} envs, {args.ppo_iterations} updates ...")
-            ppo_rows.append(ppo_row(name, env, n, args.ppo_iterations))
+            ppo_rows.append(ppo_row(name, env, n, args.ppo_iterations, args.reset_capacity))
             _log(json.dumps(ppo_rows[-1]))
             write_results(out, header, rows, ppo_rows)
     print(write_results(out, header, rows, ppo_rows), flush=True)

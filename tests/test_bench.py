@@ -28,6 +28,8 @@ def test_markdown_names_the_physics_options_and_xla_flags(tmp_path):
     assert "cg 2/3, euler, sparse Jacobian" in text and "XLA_FLAGS=--xla_gpu_triton_gemm_any=true" in text
     assert json.loads((tmp_path / "bench.json").read_text())["xla_flags"] == "--xla_gpu_triton_gemm_any=true"
     assert "XLA_FLAGS" not in run.write_results(tmp_path, {**header, "xla_flags": ""}, [], [])
+    ppo = run.write_results(tmp_path, {**header, "reset_capacity": 0.5}, [], [{"env": "gap", "num_envs": 8}])
+    assert "auto-reset capacity 0.5)" in ppo and "| gap | 8 |" in ppo
 
 
 def test_ppo_row_records_errors():
@@ -55,7 +57,7 @@ def test_ppo_row_measures_training_throughput():
 
     # The same brax PPO path as the MJX envs (brax_kwargs, isaacgym preset scaled to num_envs), on the
     # point-mass toy env so that the test compiles in seconds; the CLI test below covers the env rows.
-    row = run.ppo_row("toy", PointMass(), 8, 3)
+    row = run.ppo_row("toy", PointMass(), 8, 3, reset_capacity=0.25)
     assert "error" not in row, row
     assert math.isfinite(row["samples_per_s"]) and row["samples_per_s"] > 0
     assert row["s_to_first_iteration"] > 0 and row["iterations"] == 3 and row["samples_per_update"] > 0
@@ -87,6 +89,12 @@ def test_bad_physics_option_is_a_usage_error(capsys):
     with pytest.raises(SystemExit) as exit_info:
         run.main(["--jacobian", "banded"])
     assert exit_info.value.code == 2 and "jacobian" in capsys.readouterr().err
+
+
+def test_bad_reset_capacity_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        run.main(["--reset_capacity", "1.5"])
+    assert exit_info.value.code == 2 and "reset_capacity" in capsys.readouterr().err
 
 
 def test_physics_step_settings_keep_the_policy_rate():
