@@ -72,6 +72,8 @@ def _run_push(capacity, pushed, steps=80, num_envs=8):
 def test_partial_reset_matches_whole_batch_reset(pushed):
     """capacity 2 of 8 envs: 1 or 2 done envs take the gathered path, 4 the whole-batch path."""
     partial, whole = _run_push(0.25, pushed), _run_push(1.0, pushed)
+    peak = max(int(np.asarray(s.done).sum()) for s in partial)
+    assert (peak > 2) == (len(pushed) == 4)  # the path each case is meant to take
     resets = 0
     for a, b in zip(partial, whole):
         resets += int(np.asarray(a.done).sum())

@@ -5,12 +5,12 @@ per-episode draws (commands, CPG initial states, terrain) are never redrawn.
 `RedrawAutoResetWrapper` calls the env's own `reset` with a fresh key per episode instead.
 
 Cost. In a batch of thousands of envs some env ends nearly every policy step, and a reset of
-the whole batch (an `mjx.forward` and an observation per env) is not free: gap env, 64 envs on
-the CPU, 2,068 env steps/s with every env reset every step vs 2,629 with none (`benchmarks/NOTES.md`
-12). So the done envs are gathered (up to
-`reset_capacity` of the batch), only they are reset, and their fresh states are scattered back;
-a step with more done envs than that (e.g. all episodes hitting the time limit together) resets
-the whole batch, and a step with none resets nothing.
+the whole batch (an `mjx.forward` and an observation per env) then runs every step. So the done
+envs are gathered (up to `reset_capacity` of the batch), only they are reset, and their fresh
+states are scattered back; a step with more done envs than that (e.g. all episodes hitting the
+time limit together) resets the whole batch, and a step with none resets nothing. On the 2-core
+CPU the gain is within the noise (`benchmarks/NOTES.md` 12, `python -m benchmarks.autoreset`);
+the GPU effect is not measured yet.
 
 Persistent info. Keys that the env lists in `persistent_info_keys` (a curriculum level, the
 course drawn in the terminal step) carry over from the terminal step into the next episode; an
@@ -127,6 +127,7 @@ class RedrawAutoResetWrapper(Wrapper):
         # The env's own vmapped reset can take the persistent keys; brax's (domain-randomised)
         # vmap wrappers cannot, and a domain-randomised one also fixes the batch size.
         self._own_reset = type(inner) is brax_envs.training.VmapWrapper and inner.batch_size is None
+        self._env_reset = inner.env.reset if self._own_reset else None  # the unbatched env's reset
 
     def reset(self, rng: jax.Array) -> State:
         state = self.env.reset(rng)
@@ -138,11 +139,11 @@ class RedrawAutoResetWrapper(Wrapper):
         if not self._own_reset:
             return self.env.reset(keys)
         if not self._keep:
-            return jax.vmap(self.env.unwrapped.reset)(keys)
+            return jax.vmap(self._env_reset)(keys)
         carried = {k: stepped.info[k] for k in self._keep}
         if index is not None:
             carried = jax.tree.map(lambda x: x[index], carried)
-        return jax.vmap(self.env.unwrapped.reset)(keys, carried)
+        return jax.vmap(self._env_reset)(keys, carried)
 
     def step(self, state: State, action: jax.Array) -> State:
         info = dict(state.info)
