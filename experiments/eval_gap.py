@@ -59,9 +59,10 @@ def main(argv=None) -> int:
     path = common.write_rows(rows, out, "gap_eval",
                              f"{env_cfg.robot} gaps ({env_cfg.observation}): crossing success vs width")
     for r in rows:
-        _LOG.info("width %.2f m, v_max %.2f m/s: success %.1f%%, %.2f gaps, %.2f m/s, peak %.0f N, airborne %.2f",
+        _LOG.info("width %.2f m, v_max %.2f m/s: success %.1f%%, %.2f gaps, %.2f m/s, peak %.0f N, airborne %.2f, "
+                  "falls %.0f%% (%.0f%% of them at a gap)",
                   r["width"], r["speed"], 100 * r["success"], r["gaps_crossed"], r["mean_speed"], r["peak_force"],
-                  r["airborne_near_gaps"])
+                  r["airborne_near_gaps"], 100 * r["fall_rate"], 100 * r["falls_near_gaps"])
     _LOG.info("table at %s", path)
     return 0
 

@@ -346,7 +346,7 @@ def evaluate_setting(sp: SettingPolicy, cfg: StudyConfig) -> tuple[list[dict], l
     head = _head(sp.setting)
     keys = ("width", "speed", "courses", "success", "gaps_crossed", "mean_speed", "peak_force")
     study_rows = [{**head, **{k: r[k] for k in keys}, "cot": float(c), "airborne_near_gaps": r["airborne_near_gaps"],
-                   "fall_rate": r["fall_rate"]} for r, c in zip(rows, cot)]
+                   "falls_near_gaps": r["falls_near_gaps"], "fall_rate": r["fall_rate"]} for r, c in zip(rows, cot)]
     gait_rows, pooled = gait_tables(head, gait, gaps.eval_blocks(eval_cfg))
     summary = summarize(sp.setting, study_rows, pooled, cfg.switch_margin)
     return study_rows, gait_rows, summary

@@ -143,7 +143,7 @@ def test_gap_study_quick_train_writes_everything(tiny_gap_policy_path, tmp_path)
     rows = _rows(tmp_path / "gap_study.csv")
     assert [(r["setting"], float(r["width"])) for r in rows] == [(zero, 0.15), (zero, 0.3), (high, 0.15), (high, 0.3)]
     assert {"viability", "speed", "success", "gaps_crossed", "mean_speed", "peak_force", "cot",
-            "airborne_near_gaps", "fall_rate"} <= set(rows[0])
+            "airborne_near_gaps", "falls_near_gaps", "fall_rate"} <= set(rows[0])
     gait_rows = _rows(tmp_path / "gap_gaits.csv")
     assert [(r["setting"], float(r["width"]), r["where"]) for r in gait_rows] == [
         (s, w, where) for s in (zero, high) for w in (0.15, 0.3) for where in ("near_gaps", "away")]

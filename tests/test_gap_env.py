@@ -3,6 +3,7 @@ that follows the robot, the curriculum, and the train_gap / eval_gap command lin
 
 import csv
 import dataclasses
+import math
 
 import jax
 import jax.numpy as jnp
@@ -326,7 +327,7 @@ def test_train_gap_and_eval_gap_cli(tmp_path):
         rows = list(csv.DictReader(f))
     assert [float(r["width"]) for r in rows] == [0.15, 0.30]
     assert set(rows[0]) == {"width", "speed", "courses", "success", "gaps_crossed", "mean_speed", "peak_force",
-                            "airborne_near_gaps", "fall_rate"}
+                            "airborne_near_gaps", "falls_near_gaps", "fall_rate"}
     assert (tmp_path / "eval" / "gap_eval.md").read_text().startswith("## go1 gaps (heightmap)")
     assert eval_gap.main(["--policy", str(tmp_path / "missing")]) == 2
 
@@ -350,6 +351,7 @@ def test_crossing_table_from_a_hand_made_record():
     fall[4, 3] = True  # episode 3 falls on its last step
     crossed = np.array([[0, 0, 0, 0], [1, 1, 1, 1], [2, 1, 2, 1], [2, 2, 2, 2], [2, 2, 2, 2]])
     base_x = np.where(np.arange(t)[:, None] == 0, 0.95, 5.0) * np.ones((1, n))  # near gap 0 at step 0 only
+    base_x[4, 3] = 0.95  # episode 3 falls at gap 0, episode 1 far from the gaps
     contact = np.ones((t, n, 4), bool)
     contact[0, 0] = False  # episode 0 airborne near the gap
     record = GapRecord(base_x=jnp.asarray(base_x), forward_speed=jnp.full((t, n), 1.2),
@@ -363,6 +365,10 @@ def test_crossing_table_from_a_hand_made_record():
     assert rows[0]["peak_force"] == pytest.approx((16 + 9) / 2)  # episode 1's peak is its last live step
     assert rows[1]["airborne_near_gaps"] == 0.0
     assert rows[0]["airborne_near_gaps"] == pytest.approx(0.5)
+    assert rows[0]["falls_near_gaps"] == 0.0 and rows[1]["falls_near_gaps"] == 1.0
+    live[:] = True
+    no_falls = record.replace(fall=jnp.zeros((t, n), bool), live=jnp.asarray(live))
+    assert all(math.isnan(r["falls_near_gaps"]) for r in crossing_table(no_falls, layouts, cfg, 2, 0.01))
 
 
 def test_two_boxes_per_foot_cover_every_platform_a_foot_reaches_in_one_step():

@@ -13,6 +13,9 @@ override ``command``. One row per (width, speed):
   * ``airborne_near_gaps``: fraction of the live samples with the base within ``near_gap``
     metres of a gap that have all four feet in the air (``gait.all_feet_airborne_fraction``), a
     pronk/flight indicator;
+  * ``falls_near_gaps``: fraction of the block's falls with the base within ``near_gap`` metres of a
+    gap at the step of the fall (``fall_gap_distance``; NaN without falls): falling into or at a gap
+    vs falling on a platform (an unstable gait);
   * ``fall_rate``, ``courses``.
 
 Beyond the table (used by ``experiments.gap_study``): ``block_cost_of_transport`` (CoT of each
@@ -202,6 +205,15 @@ def episode_stats(record: GapRecord, num_gaps: int, dt: float, warmup_s: float) 
             "peak_force": peak}
 
 
+def fall_gap_distance(record: GapRecord, layouts: GapLayout) -> np.ndarray:
+    """(N,) distance (m) from the base to the nearest gap of its course at the step the episode fell;
+    inf for episodes that did not fall."""
+    fell_now = np.asarray(record.fall) & np.asarray(record.live)
+    step = np.argmax(fell_now, axis=0)
+    dist = np.asarray(gap_distance(layouts, record.base_x))[step, np.arange(step.shape[0])]
+    return np.where(fell_now.any(axis=0), dist, np.inf)
+
+
 def airborne_fraction(contact: np.ndarray, mask: np.ndarray) -> float:
     """Fraction of the masked samples (T, N) with all four feet airborne; NaN with < 2 samples."""
     samples = np.asarray(contact)[np.asarray(mask)]
@@ -216,6 +228,7 @@ def crossing_table(record: GapRecord, layouts: GapLayout, cfg: GapEvalConfig, nu
     stats = episode_stats(record, num_gaps, dt, cfg.warmup_s)
     near = near_gaps(layouts, record.base_x, cfg.near_gap) & np.asarray(record.live)
     contact = np.asarray(record.contact)
+    fall_near = fall_gap_distance(record, layouts) <= cfg.near_gap
     rows = []
     for width, speed, sl in eval_blocks(cfg):
         rows.append({
@@ -225,6 +238,8 @@ def crossing_table(record: GapRecord, layouts: GapLayout, cfg: GapEvalConfig, nu
             "mean_speed": float(np.mean(stats["mean_speed"][sl])),
             "peak_force": float(np.mean(stats["peak_force"][sl])),
             "airborne_near_gaps": airborne_fraction(contact[:, sl], near[:, sl]),
+            "falls_near_gaps": (float(np.sum(fall_near[sl]) / np.sum(stats["fell"][sl]))
+                                if np.any(stats["fell"][sl]) else math.nan),
             "fall_rate": float(np.mean(stats["fell"][sl])),
         })
     return rows
