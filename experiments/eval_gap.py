@@ -60,9 +60,10 @@ def main(argv=None) -> int:
                              f"{env_cfg.robot} gaps ({env_cfg.observation}): crossing success vs width")
     for r in rows:
         _LOG.info("width %.2f m, v_max %.2f m/s: success %.1f%%, %.2f gaps, %.2f m/s, peak %.0f N, airborne %.2f, "
-                  "falls %.0f%% (%.0f%% of them at a gap)",
+                  "falls %.0f%% (%.0f%% of them at a gap, %.0f%% of the time there)",
                   r["width"], r["speed"], 100 * r["success"], r["gaps_crossed"], r["mean_speed"], r["peak_force"],
-                  r["airborne_near_gaps"], 100 * r["fall_rate"], 100 * r["falls_near_gaps"])
+                  r["airborne_near_gaps"], 100 * r["fall_rate"], 100 * r["falls_near_gaps"],
+                  100 * r["time_near_gaps"])
     _LOG.info("table at %s", path)
     return 0
 

@@ -346,16 +346,19 @@ def evaluate_setting(sp: SettingPolicy, cfg: StudyConfig) -> tuple[list[dict], l
     head = _head(sp.setting)
     keys = ("width", "speed", "courses", "success", "gaps_crossed", "mean_speed", "peak_force")
     study_rows = [{**head, **{k: r[k] for k in keys}, "cot": float(c), "airborne_near_gaps": r["airborne_near_gaps"],
-                   "falls_near_gaps": r["falls_near_gaps"], "fall_rate": r["fall_rate"]} for r, c in zip(rows, cot)]
+                   "falls_near_gaps": r["falls_near_gaps"],
+                   "time_near_gaps": r["time_near_gaps"], "fall_rate": r["fall_rate"]} for r, c in zip(rows, cot)]
     gait_rows, pooled = gait_tables(head, gait, gaps.eval_blocks(eval_cfg))
     summary = summarize(sp.setting, study_rows, pooled, cfg.switch_margin)
     return study_rows, gait_rows, summary
 
 
 def main_gait(row: dict[str, Any]) -> str | None:
-    """The most frequent gait label other than "other" of a gait row, None if it has no such window."""
-    shares = {g: row[g] for g in GAITS if g != "other" and np.isfinite(row[g]) and row[g] > 0.0}
-    return max(shares, key=shares.get) if shares else None
+    """The most frequent gait label of a gait row; None when "other" (no regular gait) is at least as
+    frequent as every regular gait, or the row has no window."""
+    shares = {g: row[g] for g in GAITS if np.isfinite(row[g]) and row[g] > 0.0}
+    best = max(shares, key=lambda g: (shares[g], g != "other")) if shares else None
+    return None if best == "other" else best
 
 
 def pronk_switch(near: dict[str, Any], away: dict[str, Any], margin: float) -> bool:

@@ -143,7 +143,7 @@ def test_gap_study_quick_train_writes_everything(tiny_gap_policy_path, tmp_path)
     rows = _rows(tmp_path / "gap_study.csv")
     assert [(r["setting"], float(r["width"])) for r in rows] == [(zero, 0.15), (zero, 0.3), (high, 0.15), (high, 0.3)]
     assert {"viability", "speed", "success", "gaps_crossed", "mean_speed", "peak_force", "cot",
-            "airborne_near_gaps", "falls_near_gaps", "fall_rate"} <= set(rows[0])
+            "airborne_near_gaps", "falls_near_gaps", "time_near_gaps", "fall_rate"} <= set(rows[0])
     gait_rows = _rows(tmp_path / "gap_gaits.csv")
     assert [(r["setting"], float(r["width"]), r["where"]) for r in gait_rows] == [
         (s, w, where) for s in (zero, high) for w in (0.15, 0.3) for where in ("near_gaps", "away")]
@@ -239,6 +239,16 @@ def test_gap_gaits_windows_near_and_away_from_gaps():
     summary = gap_study.summarize(gap_study.Setting(), [{"success": 1.0, "gaps_crossed": 2.0, "mean_speed": 1.0,
                                                          "peak_force": 1.0, "cot": 1.0}], pooled, margin=0.1)
     assert summary["trot_to_pronk"] and summary["main_gait_away"] == "trot" and summary["main_gait_near"] == "pronk"
+
+
+def test_main_gait_is_none_when_irregular_windows_dominate():
+    import math
+
+    row = {g: 0.0 for g in gap_study.GAITS}
+    assert gap_study.main_gait({**row, "pace": 0.01, "other": 0.98}) is None  # not "mostly pace"
+    assert gap_study.main_gait({**row, "trot": 0.5, "other": 0.5}) == "trot"
+    assert gap_study.main_gait({**row, "trot": 0.6, "pronk": 0.3, "other": 0.1}) == "trot"
+    assert gap_study.main_gait({**row, "walk": math.nan}) is None
 
 
 def test_block_cost_of_transport_masks_warmup_and_dead_samples():

@@ -327,7 +327,7 @@ def test_train_gap_and_eval_gap_cli(tmp_path):
         rows = list(csv.DictReader(f))
     assert [float(r["width"]) for r in rows] == [0.15, 0.30]
     assert set(rows[0]) == {"width", "speed", "courses", "success", "gaps_crossed", "mean_speed", "peak_force",
-                            "airborne_near_gaps", "falls_near_gaps", "fall_rate"}
+                            "airborne_near_gaps", "falls_near_gaps", "time_near_gaps", "fall_rate"}
     assert (tmp_path / "eval" / "gap_eval.md").read_text().startswith("## go1 gaps (heightmap)")
     assert eval_gap.main(["--policy", str(tmp_path / "missing")]) == 2
 
@@ -366,6 +366,8 @@ def test_crossing_table_from_a_hand_made_record():
     assert rows[1]["airborne_near_gaps"] == 0.0
     assert rows[0]["airborne_near_gaps"] == pytest.approx(0.5)
     assert rows[0]["falls_near_gaps"] == 0.0 and rows[1]["falls_near_gaps"] == 1.0
+    assert rows[0]["time_near_gaps"] == pytest.approx(2 / 8)  # step 0 of each episode; 5 + 3 live samples
+    assert rows[1]["time_near_gaps"] == pytest.approx(3 / 10)  # and episode 3's last step
     live[:] = True
     no_falls = record.replace(fall=jnp.zeros((t, n), bool), live=jnp.asarray(live))
     assert all(math.isnan(r["falls_near_gaps"]) for r in crossing_table(no_falls, layouts, cfg, 2, 0.01))
