@@ -15,7 +15,9 @@ override ``command``. One row per (width, speed):
     pronk/flight indicator;
   * ``falls_near_gaps``: fraction of the block's falls with the base within ``near_gap`` metres of a
     gap at the step of the fall (``fall_gap_distance``; NaN without falls): falling into or at a gap
-    vs falling on a platform (an unstable gait);
+    vs falling on a platform (an unstable gait); compare it with
+  * ``time_near_gaps``: fraction of the live samples with the base within ``near_gap`` of a gap, the
+    share a fall would have if falls were spread evenly along the episodes;
   * ``fall_rate``, ``courses``.
 
 Beyond the table (used by ``experiments.gap_study``): ``block_cost_of_transport`` (CoT of each
@@ -240,6 +242,7 @@ def crossing_table(record: GapRecord, layouts: GapLayout, cfg: GapEvalConfig, nu
             "airborne_near_gaps": airborne_fraction(contact[:, sl], near[:, sl]),
             "falls_near_gaps": (float(np.sum(fall_near[sl]) / np.sum(stats["fell"][sl]))
                                 if np.any(stats["fell"][sl]) else math.nan),
+            "time_near_gaps": float(np.sum(near[:, sl]) / max(np.sum(np.asarray(record.live)[:, sl]), 1)),
             "fall_rate": float(np.mean(stats["fell"][sl])),
         })
     return rows
