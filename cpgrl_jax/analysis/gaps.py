@@ -178,11 +178,6 @@ def gap_distance(layouts: GapLayout, base_x: jax.Array) -> jax.Array:
     return jnp.min(jnp.maximum(outside, 0.0), axis=-1)
 
 
-def near_gaps(layouts: GapLayout, base_x: np.ndarray, distance: float) -> np.ndarray:
-    """(T, N) bool: the base is within ``distance`` m of a gap of its own course (N courses)."""
-    return np.asarray(gap_distance(layouts, base_x) <= distance)
-
-
 def eval_blocks(cfg: GapEvalConfig) -> list[tuple[float, float, slice]]:
     """(width, speed, episode slice) of each block of a record, width-major, then speed-major."""
     pairs = [(float(w), float(v)) for w in cfg.widths for v in cfg.speeds]
@@ -207,13 +202,17 @@ def episode_stats(record: GapRecord, num_gaps: int, dt: float, warmup_s: float) 
             "peak_force": peak}
 
 
+def at_fall(record: GapRecord, values: np.ndarray) -> np.ndarray:
+    """(N,) ``values`` (T, N) at the step each episode fell; inf for episodes that did not fall."""
+    fell_now = np.asarray(record.fall) & np.asarray(record.live)
+    step = np.argmax(fell_now, axis=0)
+    return np.where(fell_now.any(axis=0), np.asarray(values)[step, np.arange(step.shape[0])], np.inf)
+
+
 def fall_gap_distance(record: GapRecord, layouts: GapLayout) -> np.ndarray:
     """(N,) distance (m) from the base to the nearest gap of its course at the step the episode fell;
     inf for episodes that did not fall."""
-    fell_now = np.asarray(record.fall) & np.asarray(record.live)
-    step = np.argmax(fell_now, axis=0)
-    dist = np.asarray(gap_distance(layouts, record.base_x))[step, np.arange(step.shape[0])]
-    return np.where(fell_now.any(axis=0), dist, np.inf)
+    return at_fall(record, gap_distance(layouts, record.base_x))
 
 
 def airborne_fraction(contact: np.ndarray, mask: np.ndarray) -> float:
@@ -228,9 +227,10 @@ def crossing_table(record: GapRecord, layouts: GapLayout, cfg: GapEvalConfig, nu
                    dt: float) -> list[dict]:
     """One row per (width, speed) block of a width-major, then speed-major, record (see module doc)."""
     stats = episode_stats(record, num_gaps, dt, cfg.warmup_s)
-    near = near_gaps(layouts, record.base_x, cfg.near_gap) & np.asarray(record.live)
+    dist = np.asarray(gap_distance(layouts, record.base_x))
+    near = (dist <= cfg.near_gap) & np.asarray(record.live)
     contact = np.asarray(record.contact)
-    fall_near = fall_gap_distance(record, layouts) <= cfg.near_gap
+    fall_near = at_fall(record, dist) <= cfg.near_gap
     rows = []
     for width, speed, sl in eval_blocks(cfg):
         rows.append({
