@@ -24,7 +24,11 @@ For each env (``flat``, ``gap``) and num_envs, one row:
 PPO table (``--ppo_envs``, skip with ``--no_ppo``): brax PPO through ``training.train.brax_kwargs``
 (``wrap_for_training`` with ``--reset_capacity``, the ``isaacgym`` preset scaled to num_envs) for ``--ppo_iterations`` updates,
 no evaluations: seconds from launch to the first update done (compile included) and steady
-samples/s between the first and the last update.
+samples/s between the first and the last update. Where the time goes: rollout_samples_per_s times
+the acting half of an update alone (brax's ``generate_unroll`` of a freshly initialised policy
+through the same wrapper, auto-resets included, ``unroll_length`` steps of every env), and
+rollout_share_pct = samples_per_s / rollout_samples_per_s is the share of training time spent
+acting; the rest is the learner (GAE, the minibatch SGD epochs, the normaliser update).
 
 Rows that fail (e.g. out of memory) keep an ``error`` field; bench.json and bench.md in ``--out``
 are rewritten after every row, so a killed run keeps what it measured.
@@ -52,12 +56,14 @@ from mujoco import mjx
 
 from cpgrl_jax.envs import scene
 from cpgrl_jax.envs.base import TRUNK_CONTACT_MODES, CpgEnv
+from cpgrl_jax.training import compat, presets
 from cpgrl_jax.training.autoreset import DEFAULT_RESET_CAPACITY, wrap_for_training
 
 ENVS = ("flat", "gap")
 ENV_COLUMNS = ("env", "num_envs", "env_steps_per_s", "physics_steps_per_s", "bare_physics_steps_per_s",
                "ours_over_bare", "overhead_pct", "compile_s", "peak_memory_gb")
-PPO_COLUMNS = ("env", "num_envs", "samples_per_s", "s_to_first_iteration", "iterations")
+PPO_COLUMNS = ("env", "num_envs", "samples_per_s", "rollout_samples_per_s", "rollout_share_pct",
+               "s_to_first_iteration", "iterations")
 _LABELS = {"peak_memory_gb": "peak_memory_gb (process so far)"}
 _HOLD_TORQUE = (0.0, 3.0, -6.0)
 """Per-leg constant torques of the bare baseline (N m), roughly those of standing."""
@@ -165,7 +171,6 @@ def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
     """
     from brax.training.agents.ppo import train as ppo_train
 
-    from cpgrl_jax.training import compat, presets
     from cpgrl_jax.training.train import brax_kwargs  # the package's `train` is the function
 
     compat.install()
@@ -183,12 +188,45 @@ def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
             "iterations": len(marks), "samples_per_update": cfg.samples_per_update}
 
 
+def bench_rollout(env: CpgEnv, num_envs: int, reset_capacity: float = DEFAULT_RESET_CAPACITY,
+                  repeats: int = 3) -> float:
+    """Samples/s of the acting half of a PPO update: a fresh ``isaacgym``-sized policy (scaled to
+    ``num_envs``) unrolled ``unroll_length`` steps through ``wrap_for_training``; best of ``repeats``."""
+    from brax.training import acting
+    from brax.training.acme import running_statistics, specs
+    from brax.training.agents.ppo import networks as ppo_networks
+
+    cfg = presets.scale_to_num_envs("isaacgym", num_envs)
+    wrapped = wrap_for_training(env, episode_length=cfg.episode_length, reset_capacity=reset_capacity)
+    nets = cfg.network_factory()(env.observation_size, env.action_size,
+                                 preprocess_observations_fn=running_statistics.normalize)
+    k_policy, k_reset, k_run = jax.random.split(jax.random.PRNGKey(0), 3)
+    params = (running_statistics.init_state(specs.Array((env.observation_size,), jnp.float32)),
+              nets.policy_network.init(k_policy))
+    policy = ppo_networks.make_inference_fn(nets)(params, deterministic=False)
+
+    @jax.jit
+    def unroll(state, key):
+        return acting.generate_unroll(wrapped, state, policy, key, cfg.unroll_length,
+                                      extra_fields=("truncation",))[0]
+
+    state = jax.jit(wrapped.reset)(jax.random.split(k_reset, num_envs))
+    state = jax.block_until_ready(unroll(state, k_run))
+    times = []
+    for key in jax.random.split(k_run, repeats):
+        state, t = _timed(unroll, state, key)
+        times.append(t)
+    return num_envs * cfg.unroll_length / min(times)
+
+
 def ppo_row(name: str, env: CpgEnv, num_envs: int, iterations: int,
             reset_capacity: float = DEFAULT_RESET_CAPACITY) -> dict[str, Any]:
     """One PPO row; a failure records ``error``."""
     row: dict[str, Any] = {"env": name, "num_envs": num_envs}
     try:
         row.update(bench_ppo(env, num_envs, iterations, reset_capacity))
+        row["rollout_samples_per_s"] = bench_rollout(env, num_envs, reset_capacity)
+        row["rollout_share_pct"] = 100.0 * row["samples_per_s"] / row["rollout_samples_per_s"]
     except Exception as err:  # pylint: disable=broad-except
         row["error"] = _error(err)
     return row

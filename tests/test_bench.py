@@ -61,6 +61,8 @@ def test_ppo_row_measures_training_throughput():
     assert "error" not in row, row
     assert math.isfinite(row["samples_per_s"]) and row["samples_per_s"] > 0
     assert row["s_to_first_iteration"] > 0 and row["iterations"] == 3 and row["samples_per_update"] > 0
+    assert math.isfinite(row["rollout_samples_per_s"]) and row["rollout_samples_per_s"] > 0
+    assert row["rollout_share_pct"] == pytest.approx(100 * row["samples_per_s"] / row["rollout_samples_per_s"])
 
 
 @pytest.mark.slow
