@@ -73,6 +73,7 @@ def test_to_brax_kwargs_are_ppo_train_arguments():
     from brax.training.agents.ppo import train as ppo_train  # pylint: disable=import-outside-toplevel
     kwargs = presets.make_ppo_config("isaacgym").to_brax_kwargs()
     assert set(kwargs) <= set(inspect.signature(ppo_train.train).parameters)
+    assert kwargs["deterministic_eval"] is True  # progress evaluations run the policy's mode
     network = kwargs["network_factory"](7, 3)
     params = network.policy_network.init(jax.random.PRNGKey(0))
     widths = [p["kernel"].shape[1] for p in params["params"].values()
@@ -87,6 +88,8 @@ def test_bad_preset_and_fields_raise():
         presets.make_ppo_config("pybullet", num_env=4)
     with pytest.raises(ValueError, match="activation"):
         presets.make_ppo_config("pybullet", activation="gelu")
+    with pytest.raises(ValueError, match="deterministic_eval must be a bool"):
+        presets.make_ppo_config("pybullet", deterministic_eval="yes")
     with pytest.raises(ValueError, match="learning_rate_schedule"):
         presets.make_ppo_config("pybullet", learning_rate_schedule="cosine")
     with pytest.raises(ValueError, match="distribution"):

@@ -146,6 +146,11 @@ class PPOConfig:
         there is a checkpoint and a metrics row after each of the
         `max(num_evals - 1, 1)` equal training intervals.
       num_eval_envs: environments of each evaluation (one episode each).
+      deterministic_eval: evaluate the mode of the policy (what `load_policy` and the evaluation
+        commands run) rather than samples of it (brax's default). With the "normal" distribution
+        the learned std grows past the [-1, 1] action range in gap runs (1.0 -> 1.7 in 1.2e7 CPU
+        samples), and sampled evaluations then measure the exploration noise, not the policy.
+        Runs and checkpoints from before this field evaluated samples.
       seed: PRNG seed of networks, environments and evaluation.
     """
 
@@ -174,6 +179,7 @@ class PPOConfig:
     value_obs_key: str = "state"
     num_evals: int = 21
     num_eval_envs: int = 128
+    deterministic_eval: bool = True
     seed: int = 0
 
     def __post_init__(self):
@@ -215,7 +221,7 @@ class PPOConfig:
                  "learning_rate", "learning_rate_schedule", "desired_kl",
                  "entropy_cost", "discounting", "gae_lambda", "clipping_epsilon",
                  "max_grad_norm", "reward_scaling", "normalize_observations",
-                 "num_evals", "num_eval_envs", "seed")
+                 "num_evals", "num_eval_envs", "deterministic_eval", "seed")
         kwargs = {name: getattr(self, name) for name in names}
         kwargs["network_factory"] = self.network_factory()
         return kwargs
@@ -278,6 +284,8 @@ def _validate(cfg: PPOConfig) -> None:
            f"max_grad_norm must be None or > 0, got {cfg.max_grad_norm}")
     _check(cfg.reward_scaling > 0, f"reward_scaling must be > 0, got "
            f"{cfg.reward_scaling}")
+    _check(isinstance(cfg.deterministic_eval, bool),
+           f"deterministic_eval must be a bool, got {cfg.deterministic_eval!r}")
     _check(cfg.activation in ACTIVATIONS, f"activation must be one of "
            f"{ACTIVATIONS}, got {cfg.activation!r}")
     _check_divisibility(cfg)
