@@ -345,6 +345,23 @@ def test_save_step_keeps_last_k(trained, tmp_path):
         "30", "40"]  # no staging leftovers
 
 
+COMMITTED_POLICIES = sorted(pathlib.Path(__file__).parent.parent.glob("results/*/policy*"))
+
+
+@pytest.mark.parametrize("path", COMMITTED_POLICIES, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_committed_policies_load_with_their_env_config(path):
+    # The policies under results/ are evidence in README; they must stay loadable by the current code.
+    from cpgrl_jax.envs.gap import GapEnv, GapEnvConfig  # pylint: disable=import-outside-toplevel
+
+    policy, meta = load_policy(path)
+    env = GapEnv(GapEnvConfig.from_dict(meta.env_config))
+    obs = jnp.zeros(meta.observation_size)
+    assert meta.env_name == "gap" and obs.shape == (env.observation_size,)
+    assert meta.action_size == env.action_size
+    action = policy(obs, jax.random.PRNGKey(0))
+    assert action.shape == (meta.action_size,) and bool(jnp.all(jnp.isfinite(action)))
+
+
 def test_missing_checkpoint_raises(tmp_path):
     with pytest.raises(FileNotFoundError, match=str(tmp_path / "nope")):
         ckpt.load_checkpoint(tmp_path / "nope")

@@ -15,7 +15,8 @@ from cpgrl_jax.training import presets
 
 InferenceFn = Callable[[jax.Array, jax.Array], jax.Array]
 """(obs, key) -> action: obs `(..., obs_size)` (or a dict), key a PRNG key;
-action `(..., action_size)` in [-1, 1] (brax's tanh-squashed Gaussian)."""
+action `(..., action_size)`: in [-1, 1] for brax's tanh-squashed Gaussian; the Gaussian's mean
+(or a sample) for the "normal" distribution, which the env clips to [-1, 1]."""
 
 
 def make_ppo_network(metadata: ckpt.CheckpointMetadata
