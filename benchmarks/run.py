@@ -198,8 +198,7 @@ def bench_rollout(env: CpgEnv, num_envs: int, reset_capacity: float = DEFAULT_RE
 
     cfg = presets.scale_to_num_envs("isaacgym", num_envs)
     wrapped = wrap_for_training(env, episode_length=cfg.episode_length, reset_capacity=reset_capacity)
-    nets = cfg.network_factory()(env.observation_size, env.action_size,
-                                 preprocess_observations_fn=running_statistics.normalize)
+    nets = cfg.make_networks(env.observation_size, env.action_size)
     k_policy, k_reset, k_run = jax.random.split(jax.random.PRNGKey(0), 3)
     params = (running_statistics.init_state(specs.Array((env.observation_size,), jnp.float32)),
               nets.policy_network.init(k_policy))

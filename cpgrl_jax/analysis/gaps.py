@@ -14,8 +14,8 @@ override ``command``. One row per (width, speed):
     metres of a gap that have all four feet in the air (``gait.all_feet_airborne_fraction``), a
     pronk/flight indicator;
   * ``falls_near_gaps``: fraction of the block's falls with the base within ``near_gap`` metres of a
-    gap at the step of the fall (``fall_gap_distance``; NaN without falls): falling into or at a gap
-    vs falling on a platform (an unstable gait); compare it with
+    gap at the step of the fall (``gap_distance`` at ``at_fall``; NaN without falls): falling into or
+    at a gap vs falling on a platform (an unstable gait); compare it with
   * ``time_near_gaps``: fraction of the live samples with the base within ``near_gap`` of a gap, the
     share a fall would have if falls were spread evenly along the episodes;
   * ``fall_rate``, ``courses``.
@@ -207,12 +207,6 @@ def at_fall(record: GapRecord, values: np.ndarray) -> np.ndarray:
     fell_now = np.asarray(record.fall) & np.asarray(record.live)
     step = np.argmax(fell_now, axis=0)
     return np.where(fell_now.any(axis=0), np.asarray(values)[step, np.arange(step.shape[0])], np.inf)
-
-
-def fall_gap_distance(record: GapRecord, layouts: GapLayout) -> np.ndarray:
-    """(N,) distance (m) from the base to the nearest gap of its course at the step the episode fell;
-    inf for episodes that did not fall."""
-    return at_fall(record, gap_distance(layouts, record.base_x))
 
 
 def airborne_fraction(contact: np.ndarray, mask: np.ndarray) -> float:

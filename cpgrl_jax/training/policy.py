@@ -6,8 +6,6 @@ import os
 from collections.abc import Callable
 
 import jax
-from brax.training import types as brax_types
-from brax.training.acme import running_statistics
 from brax.training.agents.ppo import networks as ppo_networks
 
 from cpgrl_jax.training import checkpoint as ckpt
@@ -31,12 +29,7 @@ def make_ppo_network(metadata: ckpt.CheckpointMetadata
       brax `PPONetworks` matching the saved parameters.
     """
     cfg = presets.PPOConfig.from_dict(metadata.ppo_config)
-    normalize = brax_types.identity_observation_preprocessor
-    if cfg.normalize_observations:
-        normalize = running_statistics.normalize
-    return cfg.network_factory()(
-        metadata.observation_size, metadata.action_size,
-        preprocess_observations_fn=normalize)
+    return cfg.make_networks(metadata.observation_size, metadata.action_size)
 
 
 def load_policy(path: str | os.PathLike, deterministic: bool = True

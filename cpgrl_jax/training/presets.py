@@ -93,6 +93,8 @@ from collections.abc import Mapping
 from typing import Any
 
 from brax.training import networks as brax_networks
+from brax.training import types as brax_types
+from brax.training.acme import running_statistics
 from brax.training.agents.ppo import networks as ppo_networks
 
 LR_SCHEDULES = (None, "ADAPTIVE_KL")
@@ -208,6 +210,13 @@ class PPOConfig:
             policy_obs_key=self.policy_obs_key,
             value_obs_key=self.value_obs_key,
         )
+
+    def make_networks(self, observation_size: Any, action_size: int) -> ppo_networks.PPONetworks:
+        """brax's PPO networks for these sizes (`network_factory`), with brax's running observation
+        normaliser as preprocessor if `normalize_observations`, as brax's `train` builds them."""
+        normalize = (running_statistics.normalize if self.normalize_observations
+                     else brax_types.identity_observation_preprocessor)
+        return self.network_factory()(observation_size, action_size, preprocess_observations_fn=normalize)
 
     def to_brax_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of `brax.training.agents.ppo.train.train`.
