@@ -47,6 +47,9 @@ def add_training_args(parser: argparse.ArgumentParser, default_preset: str,
     parser.add_argument("--num_evals", type=int, default=None, help="checkpoints/progress reports (default: preset's)")
     parser.add_argument("--episode_length", type=int, default=1000, help="policy steps per episode (100 Hz)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--ppo", nargs="+", default=[], metavar="FIELD=VALUE",
+                        help="other PPOConfig fields, e.g. --ppo entropy_cost=0.003 learning_rate=3e-4 "
+                             "(presets.parse_overrides; the fields above have their own flags)")
     parser.add_argument("--out", default=None, help="run directory (default: runs/<task>_<robot>_...)")
     parser.add_argument("--resume", action="store_true", help="continue from the latest checkpoint in --out")
     parser.add_argument("--time_limit", type=float, default=None, metavar="SECONDS",
@@ -91,9 +94,24 @@ def is_main_process() -> bool:
     return not jax.distributed.is_initialized() or jax.process_index() == 0
 
 
+OWN_FLAGS = frozenset({"seed", "episode_length", "distribution", "num_timesteps", "num_evals", "num_envs"})
+"""PPOConfig fields set by their own flags of ``add_training_args``, not through --ppo."""
+
+
+def ppo_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The PPOConfig fields of --ppo (``presets.parse_overrides``); ValueError for a field in OWN_FLAGS."""
+    overrides = presets.parse_overrides(getattr(args, "ppo", []))
+    own_flag = sorted(set(overrides) & OWN_FLAGS)
+    if own_flag:
+        raise ValueError(f"--ppo {', '.join(own_flag)}: use the --{own_flag[0]} flag instead")
+    return overrides
+
+
 def ppo_config_from_args(args: argparse.Namespace) -> presets.PPOConfig:
-    """The preset with --num_envs/--num_timesteps/--num_evals/--distribution/--seed applied (batches rescaled)."""
-    overrides: dict[str, Any] = {"seed": args.seed, "episode_length": args.episode_length}
+    """The preset with --num_envs/--num_timesteps/--num_evals/--distribution/--seed/--ppo applied (batches
+    rescaled to --num_envs unless --ppo sets batch_size)."""
+    overrides = ppo_overrides(args)
+    overrides.update(seed=args.seed, episode_length=args.episode_length)
     if args.distribution is not None:
         overrides["distribution"] = args.distribution
     if args.num_timesteps is not None:

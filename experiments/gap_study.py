@@ -285,7 +285,8 @@ def ppo_config(args: argparse.Namespace) -> presets.PPOConfig:
     if not args.quick:
         return common.ppo_config_from_args(args)
     sizes = dict(study_policies.QUICK_PPO)
-    return presets.scale_to_num_envs(args.preset, sizes.pop("num_envs"), seed=args.seed, **sizes)
+    return presets.scale_to_num_envs(args.preset, sizes.pop("num_envs"), seed=args.seed,
+                                     **{**sizes, **common.ppo_overrides(args)})
 
 
 def train_setting(args: argparse.Namespace, setting: Setting, run_dir: pathlib.Path,

@@ -299,6 +299,11 @@ def test_train_gap_arguments_select_the_env():
     assert common.ppo_config_from_args(args).distribution == "normal"  # gap runs: rsl_rl's Gaussian
     tanh = train_gap.parse_args(["--distribution", "tanh_normal"])
     assert common.ppo_config_from_args(tanh).distribution == "tanh_normal"
+    tuned = common.ppo_config_from_args(train_gap.parse_args(["--num_envs", "64", "--ppo", "entropy_cost=0.001",
+                                                              "batch_size=32", "num_minibatches=2"]))
+    assert (tuned.entropy_cost, tuned.batch_size, tuned.num_minibatches, tuned.num_envs) == (0.001, 32, 2, 64)
+    with pytest.raises(ValueError, match="use the --num_envs flag"):
+        common.ppo_config_from_args(train_gap.parse_args(["--ppo", "num_envs=64"]))
     default = train_gap.env_config_from_args(train_gap.parse_args([]))
     assert default.observation == "heightmap" and default.rewards == rewards.gap_reward_weights("high", "low", "low")
     assert default.curriculum.enabled

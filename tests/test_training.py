@@ -96,6 +96,29 @@ def test_bad_preset_and_fields_raise():
         presets.make_ppo_config("isaacgym", distribution="beta")
 
 
+def test_parse_overrides_types_values_by_field():
+    got = presets.parse_overrides(["entropy_cost=0.003", "max_grad_norm=none", "learning_rate_schedule=None",
+                                   "policy_hidden_layer_sizes=256,128", "normalize_observations=false",
+                                   "num_updates_per_batch=4", "activation=elu"])
+    assert got == {"entropy_cost": 0.003, "max_grad_norm": None, "learning_rate_schedule": None,
+                   "policy_hidden_layer_sizes": (256, 128), "normalize_observations": False,
+                   "num_updates_per_batch": 4, "activation": "elu"}
+    assert isinstance(got["num_updates_per_batch"], int)
+    cfg = presets.make_ppo_config("isaacgym", **got)
+    assert cfg.entropy_cost == 0.003 and cfg.max_grad_norm is None
+    assert presets.parse_overrides([]) == {}
+    for bad, match in [("entropy_cost", "FIELD=VALUE"), ("=3", "FIELD=VALUE"), ("entropy=0.1", "unknown PPOConfig field"),
+                       ("num_updates_per_batch=2.5", "expected int"), ("entropy_cost=none", "expected float"),
+                       ("normalize_observations=maybe", "expected bool"),
+                       ("policy_hidden_layer_sizes=256;128", "comma-separated ints")]:
+        with pytest.raises(ValueError, match=match):
+            presets.parse_overrides([bad])
+    with pytest.raises(ValueError, match="given twice"):
+        presets.parse_overrides(["entropy_cost=0.1", "entropy_cost=0.2"])
+    with pytest.raises(ValueError, match="entropy_cost must be >= 0"):  # ranges: PPOConfig's own checks
+        presets.make_ppo_config("isaacgym", **presets.parse_overrides(["entropy_cost=-1"]))
+
+
 def test_num_envs_scaling_keeps_divisibility():
     cfg = presets.make_ppo_config("isaacgym", num_envs=2048)
     assert cfg.samples_per_update == 98304
@@ -323,6 +346,15 @@ def test_time_limit_stops_at_a_checkpoint_and_resume_finishes(tmp_path):
     assert rest.complete and rest.start_step == 320 and rest.num_samples == 640
     with pytest.raises(ValueError, match="time_limit_s"):
         train(PointMass(), TINY, tmp_path / "bad", progress=False, time_limit_s=0.0)
+
+
+def test_resume_refuses_another_network(trained, tmp_path):
+    run_dir = tmp_path / "run"
+    shutil.copytree(trained.run_dir, run_dir)
+    for field, value in [("distribution", "normal"), ("policy_hidden_layer_sizes", (8,))]:
+        cfg = dataclasses.replace(TINY, num_timesteps=1280, **{field: value})
+        with pytest.raises(ValueError, match=f"cannot resume.*{field}"):
+            train(PointMass(), cfg, run_dir, resume=True, progress=False, env_name="point_mass")
 
 
 def test_fresh_run_refuses_used_run_dir(trained):

@@ -89,7 +89,7 @@ import functools
 import logging
 import math
 import numbers
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from brax.training import networks as brax_networks
@@ -365,6 +365,56 @@ def make_ppo_config(preset: str, **overrides: Any) -> PPOConfig:
         raise ValueError(f"unknown PPOConfig field(s) {unknown}; valid fields: "
                          f"{sorted(known)}")
     return dataclasses.replace(PRESETS[preset], **overrides)
+
+
+_TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
+
+
+def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    """PPOConfig fields from ``FIELD=VALUE`` strings (a command line's ``--ppo``), typed by the field.
+
+    Values: ints, floats, ``true``/``false`` for bools, ``none`` for optional fields, comma-separated
+    widths for the hidden layer sizes, e.g. ``["entropy_cost=0.003", "max_grad_norm=none",
+    "policy_hidden_layer_sizes=256,128"]``. Range checks are PPOConfig's.
+
+    Raises:
+      ValueError: an item without ``=``, an unknown or repeated field, or a value of the wrong type.
+    """
+    types = {f.name: str(f.type) for f in dataclasses.fields(PPOConfig)}
+    out: dict[str, Any] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name, text = name.strip(), text.strip()
+        if not sep or not name:
+            raise ValueError(f"PPO override {item!r} must read FIELD=VALUE")
+        if name not in types:
+            raise ValueError(f"unknown PPOConfig field {name!r} in {item!r}; valid fields: {sorted(types)}")
+        if name in out:
+            raise ValueError(f"PPO override {name!r} given twice")
+        out[name] = _parse_value(name, types[name], text)
+    return out
+
+
+def _parse_value(name: str, type_name: str, text: str) -> Any:
+    optional = type_name.endswith("| None")
+    if optional and text.lower() == "none":
+        return None
+    base = type_name.removesuffix("| None").strip()
+    try:
+        if base == "bool":
+            if text.lower() not in _TRUE + _FALSE:
+                raise ValueError(text)
+            return text.lower() in _TRUE
+        if base == "int":
+            return int(text)
+        if base == "float":
+            return float(text)
+        if base.startswith("tuple"):
+            return tuple(int(w) for w in text.split(","))
+    except ValueError as err:
+        raise ValueError(f"PPO override {name}={text!r}: expected {type_name}"
+                         + (" (comma-separated ints)" if base.startswith("tuple") else "")) from err
+    return text
 
 
 def scale_to_num_envs(preset: str, num_envs: int, **overrides: Any) -> PPOConfig:

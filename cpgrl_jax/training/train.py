@@ -279,8 +279,8 @@ def _check_compatible(meta: ckpt.CheckpointMetadata, cfg: PPOConfig,
     """Raises ValueError if the checkpoint's networks/env differ from the run's."""
     saved = PPOConfig.from_dict(meta.ppo_config)
     fields = ("policy_hidden_layer_sizes", "value_hidden_layer_sizes",
-              "activation", "normalize_observations", "policy_obs_key",
-              "value_obs_key")
+              "activation", "distribution", "normalize_observations",
+              "policy_obs_key", "value_obs_key")
     diffs = [f"{f}: checkpoint {getattr(saved, f)!r} vs run {getattr(cfg, f)!r}"
              for f in fields if getattr(saved, f) != getattr(cfg, f)]
     if meta.action_size != action_size:
