@@ -9,7 +9,7 @@ import logging
 import os
 import pathlib
 import sys
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from cpgrl_jax.training import presets
 
@@ -34,13 +34,21 @@ def setup(cache_dir: str | None = None) -> None:
 
 
 def add_training_args(parser: argparse.ArgumentParser, default_preset: str,
-                      default_distribution: str | None = None) -> None:
-    """Arguments common to train_flat and train_gap (``default_distribution`` None: the preset's)."""
+                      task_defaults: Mapping[str, Any] | None = None) -> None:
+    """Arguments common to train_flat and train_gap.
+
+    ``task_defaults``: PPOConfig fields the task trains with in place of the preset's (train_gap's
+    GAP_PPO_DEFAULTS); --distribution and --ppo override them.
+    """
+    task_defaults = dict(task_defaults or {})
+    parser.set_defaults(ppo_task_defaults=task_defaults)
     parser.add_argument("--robot", default="go1", help="go1 or a1")
     parser.add_argument("--preset", default=default_preset, choices=sorted(presets.PRESETS),
-                        help="PPO hyperparameters: Supplementary Table 2 (pybullet) or 3 (isaacgym)")
-    parser.add_argument("--distribution", default=default_distribution, choices=presets.DISTRIBUTIONS,
-                        help="policy distribution (default: " + (default_distribution or "the preset's, tanh_normal")
+                        help="PPO hyperparameters: Supplementary Table 2 (pybullet) or 3 (isaacgym)"
+                             + (f"; this task changes {task_defaults}" if task_defaults else ""))
+    parser.add_argument("--distribution", default=None, choices=presets.DISTRIBUTIONS,
+                        help="policy distribution (default: "
+                             + task_defaults.get("distribution", "the preset's, tanh_normal")
                              + "; see PPOConfig.distribution)")
     parser.add_argument("--num_envs", type=int, default=None, help="parallel environments (default: the preset's)")
     parser.add_argument("--num_timesteps", type=float, default=None, help="training samples (default: the preset's)")
@@ -99,21 +107,23 @@ OWN_FLAGS = frozenset({"seed", "episode_length", "distribution", "num_timesteps"
 
 
 def ppo_overrides(args: argparse.Namespace) -> dict[str, Any]:
-    """The PPOConfig fields of --ppo (``presets.parse_overrides``); ValueError for a field in OWN_FLAGS."""
-    overrides = presets.parse_overrides(getattr(args, "ppo", []))
-    own_flag = sorted(set(overrides) & OWN_FLAGS)
+    """PPOConfig fields replacing the preset's: the task's defaults, then --distribution and --ppo
+    (``presets.parse_overrides``). ValueError for a --ppo field in OWN_FLAGS."""
+    parsed = presets.parse_overrides(getattr(args, "ppo", []))
+    own_flag = sorted(set(parsed) & OWN_FLAGS)
     if own_flag:
         raise ValueError(f"--ppo {', '.join(own_flag)}: use the --{own_flag[0]} flag instead")
-    return overrides
+    overrides = dict(getattr(args, "ppo_task_defaults", {}))
+    if getattr(args, "distribution", None) is not None:
+        overrides["distribution"] = args.distribution
+    return {**overrides, **parsed}
 
 
 def ppo_config_from_args(args: argparse.Namespace) -> presets.PPOConfig:
-    """The preset with --num_envs/--num_timesteps/--num_evals/--distribution/--seed/--ppo applied (batches
-    rescaled to --num_envs unless --ppo sets batch_size)."""
+    """The preset with ``ppo_overrides`` and --num_envs/--num_timesteps/--num_evals/--seed/--episode_length
+    applied (batches rescaled to --num_envs unless --ppo sets batch_size)."""
     overrides = ppo_overrides(args)
     overrides.update(seed=args.seed, episode_length=args.episode_length)
-    if args.distribution is not None:
-        overrides["distribution"] = args.distribution
     if args.num_timesteps is not None:
         overrides["num_timesteps"] = int(args.num_timesteps)
     if args.num_evals is not None:

@@ -177,7 +177,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--train", action="store_true", help="train every setting without --policy")
     parser.add_argument("--quick", action="store_true",
                         help="tiny sizes everywhere (CPU smoke run of a few minutes; numbers meaningless)")
-    common.add_training_args(parser, default_preset="isaacgym", default_distribution=train_gap.DEFAULT_DISTRIBUTION)
+    common.add_training_args(parser, default_preset="isaacgym", task_defaults=train_gap.GAP_PPO_DEFAULTS)
     train_gap.add_env_args(parser)
     parser.add_argument("--eval_courses", type=int, default=None, help="courses per (width, speed) (default 256)")
     parser.add_argument("--eval_widths", type=float, nargs="+", default=None,

@@ -24,10 +24,11 @@ from experiments import common
 DEFAULT_OBS = "heightmap"
 """Exteroception of a default run."""
 
-DEFAULT_DISTRIBUTION = "normal"
-"""Policy distribution of gap runs: with brax's tanh Gaussian the adaptive learning rate collapsed
-(A1 heightmap, H200, 1e7 samples: KL 1.97 per minibatch, learning rate down to 1.8e-5, every eval
-episode a fall); with the Gaussian of rsl_rl it stays near the target (benchmarks/NOTES.md 9)."""
+GAP_PPO_DEFAULTS: dict[str, object] = {"distribution": "normal"}
+"""PPOConfig fields of gap runs in place of the preset's. distribution "normal": with brax's tanh Gaussian
+the adaptive learning rate collapsed (A1 heightmap, H200, 1e7 samples: KL 1.97 per minibatch, learning
+rate down to 1.8e-5, every eval episode a fall); with the Gaussian of rsl_rl it stays near the target
+(benchmarks/NOTES.md 9)."""
 
 DEFAULT_LEVELS: dict[str, str] = {"viability": "high", "force": "low", "power": "low"}
 """r2 weight levels (Supplementary Table 4) of a default run."""
@@ -48,7 +49,7 @@ def add_env_args(parser: argparse.ArgumentParser) -> None:
 
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    common.add_training_args(parser, default_preset="isaacgym", default_distribution=DEFAULT_DISTRIBUTION)
+    common.add_training_args(parser, default_preset="isaacgym", task_defaults=GAP_PPO_DEFAULTS)
     parser.add_argument("--obs", default=DEFAULT_OBS, choices=OBSERVATIONS, help="exteroceptive observation")
     for term, default in DEFAULT_LEVELS.items():
         parser.add_argument(f"--{term}", default=default, choices=rewards.WEIGHT_LEVELS,
