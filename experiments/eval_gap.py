@@ -33,6 +33,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--seconds", type=float, default=12.0, help="episode duration, s")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help="output directory (default: the policy's run directory)")
+    parser.add_argument("--sampled", action="store_true",
+                        help="act with samples of the policy distribution (its training-time behaviour) instead of "
+                             "its mode; the table is then gap_eval_sampled.csv/.md")
     return parser.parse_args(argv)
 
 
@@ -45,7 +48,7 @@ def main(argv=None) -> int:
 
     policy_path = pathlib.Path(args.policy)
     try:
-        policy, meta = load_policy(policy_path)
+        policy, meta = load_policy(policy_path, deterministic=not args.sampled)
         env_cfg = GapEnvConfig.from_dict(dict(meta.env_config))
         env_cfg = dataclasses.replace(env_cfg, curriculum=GapCurriculumConfig(enabled=False))
         speeds = tuple(args.speeds) if args.speeds else (env_cfg.speed_range[1],)
@@ -56,8 +59,9 @@ def main(argv=None) -> int:
         return 2
     rows, _ = evaluate_gap_crossing(GapEnv(env_cfg), policy, cfg)
     out = pathlib.Path(args.out) if args.out else policy_path.resolve().parent
-    path = common.write_rows(rows, out, "gap_eval",
-                             f"{env_cfg.robot} gaps ({env_cfg.observation}): crossing success vs width")
+    actions = "sampled actions" if args.sampled else "the policy's mode"
+    path = common.write_rows(rows, out, "gap_eval_sampled" if args.sampled else "gap_eval",
+                             f"{env_cfg.robot} gaps ({env_cfg.observation}, {actions}): crossing success vs width")
     for r in rows:
         _LOG.info("width %.2f m, v_max %.2f m/s: success %.1f%%, %.2f gaps, %.2f m/s, peak %.0f N, airborne %.2f, "
                   "falls %.0f%% (%.0f%% of them at a gap, %.0f%% of the time there)",

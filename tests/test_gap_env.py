@@ -333,7 +333,11 @@ def test_train_gap_and_eval_gap_cli(tmp_path):
     assert [float(r["width"]) for r in rows] == [0.15, 0.30]
     assert set(rows[0]) == {"width", "speed", "courses", "success", "gaps_crossed", "mean_speed", "peak_force",
                             "airborne_near_gaps", "falls_near_gaps", "time_near_gaps", "fall_rate"}
-    assert (tmp_path / "eval" / "gap_eval.md").read_text().startswith("## go1 gaps (heightmap)")
+    assert (tmp_path / "eval" / "gap_eval.md").read_text().startswith("## go1 gaps (heightmap, the policy's mode)")
+    rc = eval_gap.main(["--policy", str(out / "policy"), "--widths", "0.15", "--courses", "2", "--seconds", "0.3",
+                        "--out", str(tmp_path / "eval"), "--sampled"])
+    assert rc == 0 and (tmp_path / "eval" / "gap_eval.csv").is_file()  # the mode's table is kept
+    assert (tmp_path / "eval" / "gap_eval_sampled.md").read_text().startswith("## go1 gaps (heightmap, sampled actions)")
     assert eval_gap.main(["--policy", str(tmp_path / "missing")]) == 2
 
 
