@@ -89,3 +89,29 @@ def test_cot(tmp_path):
     assert fig.axes[0].get_ylabel() == "cost of transport (-)"
     with pytest.raises(ValueError, match="cot_by_gait"):
         P.plot_cot(speeds, {}, tmp_path / "bad.png")
+
+
+def test_training_curves_and_plot_runs_cli(tmp_path):
+    from experiments import plot_runs
+
+    for name, slope in (("a", 0.1), ("b", -0.1)):
+        run = tmp_path / name
+        run.mkdir()
+        rows = ["step,eval/episode_fall,training/policy_dist_mean_std", "0,1.0,"]
+        rows += [f"{k * 1000},{1 - 0.1 * k},{1 + slope * k}" for k in range(1, 6)]
+        (run / "metrics.csv").write_text("\n".join(rows) + "\n")
+    columns = plot_runs.read_metrics(tmp_path / "a")
+    assert columns["step"][-1] == 5000.0 and np.isnan(columns["training/policy_dist_mean_std"][0])
+    fig = P.plot_training_curves({"a": columns}, ["eval/episode_fall", "training/policy_dist_mean_std"],
+                                 tmp_path / "a.png")
+    assert_png(tmp_path / "a.png")
+    std_line = fig.axes[1].lines[0]
+    assert len(std_line.get_xdata()) == 5 and std_line.get_xdata()[0] == pytest.approx(0.001)  # NaN left out, x in 1e6
+    assert plot_runs.main([str(tmp_path / "a"), str(tmp_path / "b"), "--metrics", "eval/episode_fall",
+                           "training/policy_dist_mean_std", "--out", str(tmp_path / "ab.png")]) == 0
+    assert_png(tmp_path / "ab.png")
+    with pytest.raises(ValueError, match="no column"):
+        P.plot_training_curves({"a": columns}, ["eval/gaps"], tmp_path / "x.png")
+    assert plot_runs.main([str(tmp_path / "missing"), "--out", str(tmp_path / "y.png")]) == 2
+    assert plot_runs.main([str(tmp_path / "a"), str(tmp_path / "b"), "--labels", "x", "--out",
+                           str(tmp_path / "z.png")]) == 2

@@ -360,6 +360,45 @@ def plot_gait_shares(settings, gaits, near, away, airborne_near, airborne_away, 
     return _save(fig, path)
 
 
+def plot_training_curves(runs: Mapping[str, Mapping[str, object]], metrics, path) -> Figure:
+    """Training metrics against samples, one panel per metric and one curve per run.
+
+    Args:
+      runs: run label -> column name -> (R,) values, with a "step" column (samples); NaN values
+        (e.g. training metrics missing from the row of step 0) are left out of the curve.
+      metrics: M column names, each present in every run.
+      path: output PNG path.
+
+    Returns:
+      The figure (already written to ``path``); axes in the order of ``metrics``.
+    """
+    metrics = list(metrics)
+    if not runs or not metrics:
+        raise ValueError(f"need at least one run and one metric, got {len(runs)} runs, {len(metrics)} metrics")
+    for label, columns in runs.items():
+        missing = [name for name in ["step", *metrics] if name not in columns]
+        if missing:
+            raise ValueError(f"run {label!r} has no column(s) {missing}; it has {sorted(columns)}")
+    ncols = min(3, len(metrics))
+    nrows = -(-len(metrics) // ncols)
+    fig = Figure(figsize=(4.2 * ncols, 3.2 * nrows), layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
+    for ax, name in zip(axes, metrics):
+        for label, columns in runs.items():
+            steps, values = np.asarray(columns["step"], dtype=float), np.asarray(columns[name], dtype=float)
+            if steps.shape != values.shape or steps.ndim != 1:
+                raise ValueError(f"run {label!r}: step and {name!r} must be equal-length 1-D arrays, got "
+                                 f"{steps.shape}, {values.shape}")
+            keep = np.isfinite(values)
+            ax.plot(steps[keep] / 1e6, values[keep], ".-", label=label)
+        ax.set_xlabel("samples (millions)")
+        ax.set_title(name, fontsize="small")
+    axes[0].legend(fontsize="small")
+    for ax in axes[len(metrics):]:
+        ax.set_visible(False)
+    return _save(fig, path)
+
+
 def _mark_missing(ax, x: np.ndarray, missing: np.ndarray) -> None:
     """Writes "none" at the foot of the bars at ``x`` that have no data."""
     for xi in x[np.asarray(missing, dtype=bool)]:

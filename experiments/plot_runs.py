@@ -1,0 +1,73 @@
+"""Plot training metrics of several runs against samples, from their metrics.csv files.
+
+Examples:
+  python -m experiments.plot_runs runs/gap_a runs/gap_b --out runs/compare.png
+  python -m experiments.plot_runs runs/a runs/b --labels "entropy 0.01" "entropy 0.001" \\
+      --metrics training/policy_dist_mean_std eval/episode_gaps_crossed eval/episode_fall --out fig.png
+
+Each run directory is one written by train_flat / train_gap / gap_study (its ``metrics.csv``: a row per
+report). Empty cells (training metrics of the row at step 0) are left out of the curves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import pathlib
+import sys
+
+DEFAULT_METRICS = ("eval/episode_reward", "eval/avg_episode_length", "eval/episode_fall",
+                   "training/policy_dist_mean_std", "training/kl_mean", "training/learning_rate")
+"""Columns plotted without --metrics (every training run writes them)."""
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("runs", nargs="+", help="run directories (each with a metrics.csv)")
+    parser.add_argument("--labels", nargs="+", default=None, help="legend labels, one per run (default: run names)")
+    parser.add_argument("--metrics", nargs="+", default=list(DEFAULT_METRICS), help="metrics.csv columns")
+    parser.add_argument("--out", required=True, help="output PNG path")
+    return parser.parse_args(argv)
+
+
+def read_metrics(run_dir: pathlib.Path) -> dict[str, list[float]]:
+    """Column name -> values of ``run_dir/metrics.csv`` (empty cells as NaN).
+
+    Raises:
+      FileNotFoundError: no metrics.csv. ValueError: an empty file or a non-numeric cell.
+    """
+    path = pathlib.Path(run_dir) / "metrics.csv"
+    if not path.is_file():
+        raise FileNotFoundError(f"no metrics.csv in {run_dir}")
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise ValueError(f"{path} has no rows")
+    try:
+        return {name: [float(r[name]) if r[name] not in ("", None) else math.nan for r in rows] for name in rows[0]}
+    except ValueError as err:
+        raise ValueError(f"{path}: {err}") from err
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    from cpgrl_jax.viz.plots import plot_training_curves
+
+    labels = args.labels or [pathlib.Path(r).name for r in args.runs]
+    try:
+        if len(labels) != len(args.runs):
+            raise ValueError(f"--labels gives {len(labels)} labels for {len(args.runs)} runs")
+        if len(set(labels)) != len(labels):
+            raise ValueError(f"labels must differ, got {labels} (pass --labels)")
+        runs = {label: read_metrics(pathlib.Path(run)) for label, run in zip(labels, args.runs)}
+        plot_training_curves(runs, args.metrics, args.out)
+    except (FileNotFoundError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
