@@ -377,7 +377,7 @@ def test_save_step_keeps_last_k(trained, tmp_path):
         "30", "40"]  # no staging leftovers
 
 
-COMMITTED_POLICIES = sorted(pathlib.Path(__file__).parent.parent.glob("results/*/policy*"))
+COMMITTED_POLICIES = sorted(p for p in pathlib.Path(__file__).parent.parent.glob("results/**/policy*") if p.is_dir())
 
 
 @pytest.mark.parametrize("path", COMMITTED_POLICIES, ids=lambda p: f"{p.parent.name}/{p.name}")
