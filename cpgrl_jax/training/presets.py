@@ -124,7 +124,8 @@ class PPOConfig:
       learning_rate: Adam step size (initial value if the schedule is adaptive).
       learning_rate_schedule: None (fixed) or 'ADAPTIVE_KL'.
       desired_kl: target KL divergence per minibatch of the adaptive schedule.
-      entropy_cost: entropy bonus coefficient.
+      entropy_cost: entropy bonus coefficient. With the "normal" distribution it sets where the std
+        drifts: up with Table 3's 0.01, down with 0.001 in CPU gap runs (``benchmarks/NOTES.md`` 13).
       discounting: discount factor gamma per policy step, in (0, 1].
       gae_lambda: GAE lambda, in [0, 1].
       clipping_epsilon: PPO ratio clip range.
