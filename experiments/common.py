@@ -109,12 +109,12 @@ OWN_FLAGS = frozenset({"seed", "episode_length", "distribution", "num_timesteps"
 def ppo_overrides(args: argparse.Namespace) -> dict[str, Any]:
     """PPOConfig fields replacing the preset's: the task's defaults, then --distribution and --ppo
     (``presets.parse_overrides``). ValueError for a --ppo field in OWN_FLAGS."""
-    parsed = presets.parse_overrides(getattr(args, "ppo", []))
+    parsed = presets.parse_overrides(args.ppo)
     own_flag = sorted(set(parsed) & OWN_FLAGS)
     if own_flag:
         raise ValueError(f"--ppo {', '.join(own_flag)}: use the --{own_flag[0]} flag instead")
-    overrides = dict(getattr(args, "ppo_task_defaults", {}))
-    if getattr(args, "distribution", None) is not None:
+    overrides = dict(args.ppo_task_defaults)
+    if args.distribution is not None:
         overrides["distribution"] = args.distribution
     return {**overrides, **parsed}
 

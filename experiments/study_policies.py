@@ -61,8 +61,8 @@ class GaitPolicy:
 def _ppo_config(args: argparse.Namespace) -> presets.PPOConfig:
     if args.quick:
         return presets.scale_to_num_envs(args.preset, QUICK_PPO["num_envs"], seed=args.seed,
-                                         **{**{k: v for k, v in QUICK_PPO.items() if k != "num_envs"},
-                                            **common.ppo_overrides(args)})
+                                         **({k: v for k, v in QUICK_PPO.items() if k != "num_envs"}
+                                            | common.ppo_overrides(args)))
     return common.ppo_config_from_args(args)
 
 
