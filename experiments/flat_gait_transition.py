@@ -31,6 +31,7 @@ import numpy as np
 from cpgrl_jax.analysis import cot as cot_lib
 from cpgrl_jax.analysis import dcm, gait, push
 from cpgrl_jax.analysis.rollout import Trajectory, episode_summary
+from cpgrl_jax.robots.spec import LEG_NAMES
 from cpgrl_jax.viz import plots
 from experiments import common, study_policies
 
@@ -148,12 +149,24 @@ def cost_of_transport(traj: Trajectory, warmup_s: float, min_speed: float = 0.05
     return np.where(np.asarray(traj.alive[-1]) & (vx.mean(axis=0) >= min_speed), values, np.nan)
 
 
-def observed_gaits(traj: Trajectory, warmup_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """(N,) gait class index (``gait.GAITS``) and (N,) mean duty factor after the warm-up."""
+def observed_gaits(traj: Trajectory, warmup_s: float) -> tuple[np.ndarray, gait.GaitFeatures]:
+    """(N,) gait class index (``gait.GAITS``) and the N episodes' footfall features after the warm-up."""
     contacts = np.asarray(traj.contact)[_after(traj, warmup_s)[:, 0]].swapaxes(0, 1)
     classes = jax.vmap(functools.partial(gait.classify_gait, dt=traj.dt))(contacts)
-    duty = jax.vmap(lambda c: gait.duty_factor(gait.debounce_contacts(c)))(contacts).mean(axis=-1)
-    return np.asarray(classes), np.asarray(duty)
+    features = jax.vmap(functools.partial(gait.gait_features, dt=traj.dt))(contacts)
+    return np.asarray(classes), jax.tree.map(np.asarray, features)
+
+
+def touchdown_columns(features: gait.GaitFeatures) -> dict[str, float]:
+    """Table columns of a group of episodes: ``phase_<leg>``, each leg's touchdown phase relative to
+    FL (cycles; circular mean of the episodes' own means, episodes without a touchdown of that leg
+    left out), and ``phase_coherence``, the mean over episodes of the least mean resultant length
+    over those legs (1: every stride alike; a gait label needs >= 0.8)."""
+    mean, _ = gait.circular_mean(features.phase, features.coherence > 0, axis=0)
+    others = [i for i, leg in enumerate(LEG_NAMES) if leg != "FL"]
+    columns = {f"phase_{LEG_NAMES[i]}": float(mean[i]) for i in others}
+    columns["phase_coherence"] = float(np.mean(np.min(features.coherence[:, others], axis=-1)))
+    return columns
 
 
 def _nanmean(x) -> float:
@@ -179,7 +192,7 @@ def speed_rows(gait_name: str, traj: Trajectory, sweep: push.PushSweepResult, cf
     summary = jax.tree.map(np.asarray, episode_summary(traj, cfg.warmup_s))
     offsets, flight = dcm_offsets(traj, cfg.warmup_s)
     cot = cost_of_transport(traj, cfg.warmup_s)
-    classes, duty = observed_gaits(traj, cfg.warmup_s)
+    classes, features = observed_gaits(traj, cfg.warmup_s)
     rows = []
     for i, speed in enumerate(cfg.speeds):
         sl = slice(i * cfg.episodes, (i + 1) * cfg.episodes)
@@ -192,7 +205,8 @@ def speed_rows(gait_name: str, traj: Trajectory, sweep: push.PushSweepResult, cf
             "dcm_longitudinal_m": _nanmean(np.where(standing, offsets.longitudinal[sl], np.nan)),
             "flight_fraction": float(np.mean(flight[sl])),
             "max_push_N": float(sweep.max_force[i]), "observed_gait": _majority(classes[sl]),
-            "duty_factor": float(np.mean(duty[sl])), "episodes": cfg.episodes,
+            "duty_factor": float(np.mean(features.duty_factor[sl])),
+            **touchdown_columns(jax.tree.map(lambda x: x[sl], features)), "episodes": cfg.episodes,
         })
     return rows
 
@@ -279,6 +293,9 @@ def write_report(out: pathlib.Path, rows: list[dict], comparison: dict, cfg: Stu
              "## Where trot pays off (computed from the data)", ""]
     lines += [f"- **{c['name']}** ({'lower' if c['lower_is_better'] else 'higher'} is better): {_sentence(c)}."
               for c in comparison.values()]
+    walk = ", ".join(f"{leg} {phase:g}" for leg, phase in zip(LEG_NAMES, gait.WALK_PHASES) if leg != "FL")
+    lines += ["", f"Touchdown phases (`phase_<leg>`) are in cycles after FL's: a walk has {walk}, a trot FR 0.5, "
+              "HL 0.5, HR 0; `phase_coherence` below 0.8 means the footfalls do not repeat stride to stride."]
     lines += ["", "Figures: `dcm_and_push.png`, `cot.png`, `gait_<gait>_<speed>.png`; tables: `per_speed.md`, "
               "`push_survival.md`.", ""]
     lines.append((out / "per_speed.md").read_text())

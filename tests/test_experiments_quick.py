@@ -37,7 +37,11 @@ def test_flat_gait_transition_quick_writes_everything(tiny_policy_path, tmp_path
     rows = _rows(tmp_path / "per_speed.csv")
     assert [(r["gait"], float(r["speed"])) for r in rows] == [("walk", 0.5), ("walk", 1.0), ("trot", 0.5),
                                                              ("trot", 1.0)]
-    assert {"cot", "dcm_lateral_m", "max_push_N", "observed_gait", "fall_rate"} <= set(rows[0])
+    assert {"cot", "dcm_lateral_m", "max_push_N", "observed_gait", "fall_rate", "phase_FR", "phase_HL", "phase_HR",
+            "phase_coherence"} <= set(rows[0])
+    for r in rows:
+        assert all(0.0 <= float(r[k]) < 1.0 for k in ("phase_FR", "phase_HL", "phase_HR"))
+        assert 0.0 <= float(r["phase_coherence"]) <= 1.0
     assert len(_rows(tmp_path / "push_survival.csv")) == 2 * 2 * 2  # gaits x speeds x forces
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert set(summary["comparison"]) == {"cot", "dcm_lateral_m", "max_push_N"}

@@ -201,3 +201,20 @@ def test_bad_arguments_raise():
         G.transitions(np.zeros((3, 2), int))
     with pytest.raises(ValueError, match="debounce"):
         G.classify_gait(np.zeros((100, 4), bool), DT, debounce=-1)
+
+
+def test_circular_mean_by_hand():
+    # 0.9 and 0.1 cycles average to 0 across the wrap, resultant cos(0.1 * 2 pi).
+    mean, r = G.circular_mean(jnp.array([0.9, 0.1]))
+    assert float(mean) == pytest.approx(0.0, abs=1e-6) or float(mean) == pytest.approx(1.0, abs=1e-6)
+    assert float(r) == pytest.approx(np.cos(0.2 * np.pi), abs=1e-6)
+    # Opposite phases cancel; weights pick one of them; a zero weight sum gives 0, 0.
+    assert float(G.circular_mean(jnp.array([0.25, 0.75]))[1]) == pytest.approx(0.0, abs=1e-6)
+    mean, r = G.circular_mean(jnp.array([0.25, 0.75]), jnp.array([False, True]))
+    assert (float(mean), float(r)) == pytest.approx((0.75, 1.0), abs=1e-6)
+    assert [float(x) for x in G.circular_mean(jnp.array([0.3]), jnp.array([0.0]))] == [0.0, 0.0]
+    # Over an axis, with integer phase offsets (whole cycles) making no difference.
+    phases = jnp.array([[0.2, 0.5], [1.2, -0.5], [2.2, 0.5]])
+    mean, r = G.circular_mean(phases, axis=0)
+    np.testing.assert_allclose(np.asarray(mean), [0.2, 0.5], atol=1e-5)
+    np.testing.assert_allclose(np.asarray(r), [1.0, 1.0], atol=1e-5)

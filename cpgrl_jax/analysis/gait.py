@@ -205,17 +205,35 @@ def touchdown_phases(contacts):
     """
     td = touchdown_mask(contacts)
     stride_phase, valid = _fl_stride_phase(td[:, _FL])
-    weight = (td & valid[:, None]).astype(jnp.float32)
-    count = jnp.sum(weight, axis=0)
-    angle = 2.0 * jnp.pi * stride_phase[:, None]
-    safe = jnp.maximum(count, 1.0)
-    c = jnp.sum(weight * jnp.cos(angle), axis=0) / safe
-    s = jnp.sum(weight * jnp.sin(angle), axis=0) / safe
-    coherence = jnp.sqrt(c**2 + s**2)
-    phase = jnp.mod(jnp.arctan2(s, c) / (2.0 * jnp.pi), 1.0)
-    phase = jnp.where(phase >= 1.0, phase - 1.0, phase)
-    has = count > 0
-    return jnp.where(has, phase, 0.0), jnp.where(has, coherence, 0.0)
+    weight = td & valid[:, None]
+    return circular_mean(jnp.broadcast_to(stride_phase[:, None], weight.shape), weight, axis=0)
+
+
+def circular_mean(phases, weights=None, axis: int = 0):
+    """Weighted circular mean of phases in cycles, and the length of the mean resultant.
+
+    Args:
+      phases: (..., N, ...) phases in cycles (any real numbers; 1 cycle = 2 pi).
+      weights: same shape (or broadcastable) non-negative weights or bool mask; None: all 1.
+      axis: the axis averaged over (static).
+
+    Returns:
+      mean: phases' shape without ``axis``, in [0, 1) cycles; 0 where the weights sum to 0.
+      resultant: same shape, in [0, 1] (1: all phases equal, ~0: spread evenly); 0 where the
+        weights sum to 0.
+    """
+    phases = jnp.asarray(phases, jnp.float32)
+    weights = jnp.ones_like(phases) if weights is None else jnp.broadcast_to(
+        jnp.asarray(weights, jnp.float32), phases.shape)
+    total = jnp.sum(weights, axis=axis)
+    safe = jnp.maximum(total, jnp.finfo(jnp.float32).tiny)
+    angle = 2.0 * jnp.pi * phases
+    c = jnp.sum(weights * jnp.cos(angle), axis=axis) / safe
+    s = jnp.sum(weights * jnp.sin(angle), axis=axis) / safe
+    mean = jnp.mod(jnp.arctan2(s, c) / (2.0 * jnp.pi), 1.0)
+    mean = jnp.where(mean >= 1.0, mean - 1.0, mean)
+    has = total > 0
+    return jnp.where(has, mean, 0.0), jnp.where(has, jnp.sqrt(c**2 + s**2), 0.0)
 
 
 def gait_features(contacts, dt: float, debounce: int = DEBOUNCE) -> GaitFeatures:
