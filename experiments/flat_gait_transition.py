@@ -10,6 +10,7 @@ Examples:
       --trot_policy runs/flat_go1_trot/policy --out runs/gait_transition
   python -m experiments.flat_gait_transition --train --num_envs 4096 --out runs/gait_transition
   python -m experiments.flat_gait_transition --quick --walk_policy P --trot_policy P --out /tmp/q
+  python -m experiments.flat_gait_transition --gaits walk --walk_policy P   # one gait, no comparison
 
 Writes into --out: per_speed.csv/.md (one row per gait and speed), push_survival.csv/.md,
 dcm_and_push.png, cot.png, gait_<gait>_<speed>.png, report.md and summary.json.
@@ -77,6 +78,8 @@ QUICK = StudyConfig(speeds=(0.5, 1.0), episodes=4, warmup_s=0.5, diagram_speeds=
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     study_policies.add_policy_args(parser, GAITS)
+    parser.add_argument("--gaits", nargs="+", choices=GAITS, default=list(GAITS),
+                        help="gaits to study (default both; with one, its rows and figures without the comparison)")
     parser.add_argument("--speeds", type=float, nargs="+", default=None, help="commanded speeds, m/s")
     parser.add_argument("--episodes", type=int, default=None, help="unpushed runs per speed and gait (default 50)")
     parser.add_argument("--trials", type=int, default=None, help="pushed runs per speed and force (default 50)")
@@ -284,7 +287,7 @@ def _sentence(c: dict) -> str:
 
 def write_report(out: pathlib.Path, rows: list[dict], comparison: dict, cfg: StudyConfig, policies: dict) -> None:
     lines = ["# Walk vs trot on flat ground", "",
-             f"Policies: walk `{policies['walk']}`, trot `{policies['trot']}`.",
+             "Policies: " + ", ".join(f"{g} `{path}`" for g, path in policies.items()) + ".",
              f"Unpushed runs: {cfg.episodes} per speed and gait, {cfg.push.seconds:g} s each, first "
              f"{cfg.warmup_s:g} s left out. Push test: {cfg.push.duration_s:g} s lateral push (±y, random) at a "
              f"random moment, forces {cfg.push.forces[0]:g}-{cfg.push.forces[-1]:g} N in {len(cfg.push.forces)} "
@@ -292,7 +295,7 @@ def write_report(out: pathlib.Path, rows: list[dict], comparison: dict, cfg: Stu
              f"largest level survived by >= {cfg.push.survival_threshold:.0%} of the runs.", "",
              "## Where trot pays off (computed from the data)", ""]
     lines += [f"- **{c['name']}** ({'lower' if c['lower_is_better'] else 'higher'} is better): {_sentence(c)}."
-              for c in comparison.values()]
+              for c in comparison.values()] or [f"Only {', '.join(policies)} studied (`--gaits`): no comparison."]
     walk = ", ".join(f"{leg} {phase:g}" for leg, phase in zip(LEG_NAMES, gait.WALK_PHASES) if leg != "FL")
     lines += ["", f"Touchdown phases (`phase_<leg>`) are in cycles after FL's: a walk has {walk}, a trot FR 0.5, "
               "HL 0.5, HR 0; `phase_coherence` below 0.8 means the footfalls do not repeat stride to stride."]
@@ -303,8 +306,10 @@ def write_report(out: pathlib.Path, rows: list[dict], comparison: dict, cfg: Stu
 
 
 def plot_all(out: pathlib.Path, rows: list[dict], speeds: tuple[float, ...]) -> None:
+    gaits = [g for g in GAITS if any(r["gait"] == g for r in rows)]
+
     def series(key):
-        return {g: [r[key] for r in rows if r["gait"] == g] for g in GAITS}
+        return {g: [r[key] for r in rows if r["gait"] == g] for g in gaits}
 
     plots.plot_dcm_and_push(speeds, series("dcm_lateral_m"), series("max_push_N"), out / "dcm_and_push.png")
     plots.plot_cot(speeds, series("cot"), out / "cot.png")
@@ -317,7 +322,10 @@ def run(args: argparse.Namespace) -> dict:
     speed = tuple(args.train_speed) if args.train_speed else (min(cfg.speeds), max(cfg.speeds))
     key = jax.random.PRNGKey(args.seed)
     rows, survival, policies = [], [], {}
+    gaits = [g for g in GAITS if g in args.gaits]
     for gait_name, k in zip(GAITS, jax.random.split(key, len(GAITS))):
+        if gait_name not in gaits:
+            continue
         gp = study_policies.gait_policy(args, gait_name, out, speed)
         policies[gait_name] = str(gp.path)
         gait_rows, gait_survival = study_gait(gp, cfg, k, out)
@@ -326,7 +334,7 @@ def run(args: argparse.Namespace) -> dict:
     common.write_rows(rows, out, "per_speed", "Walk and trot policies per commanded speed")
     common.write_rows(survival, out, "push_survival", "Lateral push survival rate per speed and force")
     plot_all(out, rows, cfg.speeds)
-    comparison = compare(rows, cfg.speeds)
+    comparison = compare(rows, cfg.speeds) if len(gaits) == len(GAITS) else {}
     write_report(out, rows, comparison, cfg, policies)
     summary = {"policies": policies, "comparison": comparison, "config": dataclasses.asdict(cfg)}
     common.write_json(summary, out / "summary.json")

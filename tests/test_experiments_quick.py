@@ -50,6 +50,16 @@ def test_flat_gait_transition_quick_writes_everything(tiny_policy_path, tmp_path
 
 
 @pytest.mark.slow
+def test_flat_gait_transition_one_gait(tiny_policy_path, tmp_path):
+    argv = ["--quick", "--gaits", "walk", "--walk_policy", str(tiny_policy_path), "--out", str(tmp_path)]
+    assert flat_gait_transition.main(argv) == 0
+    assert {r["gait"] for r in _rows(tmp_path / "per_speed.csv")} == {"walk"}
+    assert json.loads((tmp_path / "summary.json").read_text())["comparison"] == {}
+    assert "no comparison" in (tmp_path / "report.md").read_text()
+    assert (tmp_path / "cot.png").stat().st_size > 0 and not (tmp_path / "gait_trot_0.5.png").exists()
+
+
+@pytest.mark.slow
 def test_fixed_cpg_quick_writes_everything(tiny_policy_path, tmp_path):
     assert fixed_cpg.main(["--quick", "--trot_policy", str(tiny_policy_path), "--out", str(tmp_path)]) == 0
     names = ["ablation.csv", "ablation.md", "base_x.png", "report.md", "summary.json"]
