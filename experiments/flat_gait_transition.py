@@ -323,7 +323,7 @@ def run(args: argparse.Namespace) -> dict:
     key = jax.random.PRNGKey(args.seed)
     rows, survival, policies = [], [], {}
     gaits = [g for g in GAITS if g in args.gaits]
-    for gait_name, k in zip(GAITS, jax.random.split(key, len(GAITS))):
+    for gait_name, k in zip(GAITS, jax.random.split(key, len(GAITS))):  # a gait's key whatever --gaits
         if gait_name not in gaits:
             continue
         gp = study_policies.gait_policy(args, gait_name, out, speed)
