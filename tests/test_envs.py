@@ -102,6 +102,19 @@ def test_config_validation():
     assert TerminationConfig(trunk_contact=False).trunk_contact == "off"
 
 
+def test_config_round_trips_through_its_dict_form():
+    from cpgrl_jax.cpg import CPGParams  # pylint: disable=import-outside-toplevel
+
+    cfg = FlatEnvConfig(robot="a1", cpg=CPGParams(gait="walk", coupling_strength=5.0), command_range=(0.3, 1.0))
+    data = dataclasses.asdict(cfg)
+    assert FlatEnvConfig.from_dict(data) == cfg
+    # JSON form (lists for tuples) and unknown keys from other versions load too.
+    data["command_range"] = [0.3, 1.0]
+    assert FlatEnvConfig.from_dict({**data, "no_such_field": 1}) == cfg
+    with pytest.raises(ValueError, match="command_range"):
+        FlatEnvConfig.from_dict({**data, "command_range": [1.0, 0.3]})
+
+
 def test_trunk_contact_from_the_terrain_matches_mjx_contacts(flat_env):
     """The default test (trunk box corners vs the plane, no trunk pairs) agrees with MJX's own trunk contacts."""
     env, _, _ = flat_env

@@ -383,12 +383,14 @@ COMMITTED_POLICIES = sorted(p for p in pathlib.Path(__file__).parent.parent.glob
 @pytest.mark.parametrize("path", COMMITTED_POLICIES, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_committed_policies_load_with_their_env_config(path):
     # The policies under results/ are evidence in README; they must stay loadable by the current code.
+    from cpgrl_jax.envs.flat import FlatEnv, FlatEnvConfig  # pylint: disable=import-outside-toplevel
     from cpgrl_jax.envs.gap import GapEnv, GapEnvConfig  # pylint: disable=import-outside-toplevel
 
     policy, meta = load_policy(path)
-    env = GapEnv(GapEnvConfig.from_dict(meta.env_config))
+    env_cls, cfg_cls = {"flat": (FlatEnv, FlatEnvConfig), "gap": (GapEnv, GapEnvConfig)}[meta.env_name]
+    env = env_cls(cfg_cls.from_dict(meta.env_config))
     obs = jnp.zeros(meta.observation_size)
-    assert meta.env_name == "gap" and obs.shape == (env.observation_size,)
+    assert obs.shape == (env.observation_size,)
     assert meta.action_size == env.action_size
     action = policy(obs, jax.random.PRNGKey(0))
     assert action.shape == (meta.action_size,) and bool(jnp.all(jnp.isfinite(action)))

@@ -116,6 +116,32 @@ class CpgEnvConfig:
             raise ValueError(f"cpg.dt ({self.cpg.dt}) must equal physics.timestep ({self.physics.timestep}): "
                              "the CPG is integrated inside the physics loop")
 
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]):
+        """Rebuilds a config of this class from ``dataclasses.asdict`` / JSON form (e.g. checkpoint
+        metadata); keys it does not know are left out, so older metadata still loads."""
+        return _dataclass_from_dict(cls, data)
+
+
+def _dataclass_from_dict(cls, data: dict[str, Any]):
+    """cls(**data) with nested dataclass fields rebuilt from dicts and lists turned into tuples."""
+    kwargs = {}
+    for field in dataclasses.fields(cls):
+        if field.name not in data:
+            continue
+        value = data[field.name]
+        default = field.default_factory() if field.default_factory is not dataclasses.MISSING else field.default
+        if dataclasses.is_dataclass(default) and isinstance(value, dict):
+            value = _dataclass_from_dict(type(default), value)
+        kwargs[field.name] = _tuples(value)
+    return cls(**kwargs)
+
+
+def _tuples(value):
+    if isinstance(value, list):
+        return tuple(_tuples(v) for v in value)
+    return value
+
 
 @dataclasses.dataclass(frozen=True)
 class ModelIndex:

@@ -232,31 +232,6 @@ class GapEnvConfig(CpgEnvConfig):
         """The grid of the chosen height-map variant."""
         return self.heightmap_centered if self.observation == "heightmap_centered" else self.heightmap
 
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "GapEnvConfig":
-        """Rebuilds a config from ``dataclasses.asdict`` / JSON form (e.g. checkpoint metadata)."""
-        return _dataclass_from_dict(cls, data)
-
-
-def _dataclass_from_dict(cls, data: dict[str, Any]):
-    """cls(**data) with nested dataclass fields rebuilt from dicts and lists turned into tuples."""
-    kwargs = {}
-    for field in dataclasses.fields(cls):
-        if field.name not in data:
-            continue
-        value = data[field.name]
-        default = field.default_factory() if field.default_factory is not dataclasses.MISSING else field.default
-        if dataclasses.is_dataclass(default) and isinstance(value, dict):
-            value = _dataclass_from_dict(type(default), value)
-        kwargs[field.name] = _tuples(value)
-    return cls(**kwargs)
-
-
-def _tuples(value):
-    if isinstance(value, list):
-        return tuple(_tuples(v) for v in value)
-    return value
-
 
 # ----- exteroception (pure functions of one layout) --------------------------------------------
 def exteroception_size(cfg: GapEnvConfig) -> int:
