@@ -63,7 +63,8 @@ def case_name(c: int) -> str:
 
 
 def plot_cases(result: ablation.AblationResult, out: pathlib.Path) -> None:
-    """CPG states and policy outputs of the first episode of every case, the freeze moment dashed."""
+    """CPG states and policy outputs of the first episode of every case: the freeze moment dashed red,
+    the fall (if that episode fell) dotted black; the rollout goes on after a fall, so is drawn on."""
     for c, label in enumerate(result.labels):
         traj = result.case(c)
         t = np.arange(traj.cpg_r.shape[0]) * traj.dt
@@ -74,17 +75,26 @@ def plot_cases(result: ablation.AblationResult, out: pathlib.Path) -> None:
             f"cpg_inputs_{name}.png": plots.plot_cpg_commands(t, np.asarray(traj.omega) / (2 * np.pi), traj.mu, None,
                                                               out / f"cpg_inputs_{name}.png"),
         }
+        marks, notes = [], []
         if result.freeze_step[c] < ablation.NEVER:
+            marks.append((result.freeze_step[c] * traj.dt, dict(color="tab:red", ls="--")))
+            notes.append("dashed: freeze")
+        if result.fell[c, 0]:
+            marks.append((float(result.fall_time_s[c, 0]), dict(color="black", ls=":")))
+            notes.append("dotted: fall")
+        if marks:
             for file_name, fig in figures.items():
-                _mark_time(fig, result.freeze_step[c] * traj.dt, f"{label}", out / file_name)
+                _mark_times(fig, marks, f"{label} ({', '.join(notes)})", out / file_name)
     plot_base_x(result, out / "base_x.png")
 
 
-def _mark_time(fig: Figure, t: float, label: str, path: pathlib.Path) -> None:
-    """Draws a dashed line at time t (s) on every axis of ``fig`` and writes it again."""
+def _mark_times(fig: Figure, marks: list[tuple[float, dict]], title: str, path: pathlib.Path) -> None:
+    """Draws a vertical line at each time (s, with its line style) on every axis of ``fig``, titles it
+    and writes it again."""
     for ax in fig.axes:
-        ax.axvline(t, color="tab:red", ls="--", lw=1.0)
-    fig.suptitle(f"{label} (dashed line)")
+        for t, style in marks:
+            ax.axvline(t, lw=1.0, **style)
+    fig.suptitle(title)
     fig.savefig(path, dpi=120, format="png")
 
 
