@@ -263,25 +263,31 @@ MEASURES = (("cot", True, "cost of transport"), ("dcm_lateral_m", True, "lateral
 
 
 def compare(rows: list[dict], speeds: tuple[float, ...]) -> dict[str, dict]:
-    """For each measure: speeds where trot beats walk, and the transition speed."""
+    """For each measure: the speeds where trot beats walk, those where walk beats trot (ties in neither),
+    and the transition speed."""
     by = {g: {r["speed"]: r for r in rows if r["gait"] == g} for g in GAITS}
     result = {}
     for key, lower, name in MEASURES:
         walk = [by["walk"][float(v)][key] for v in speeds]
         trot = [by["trot"][float(v)][key] for v in speeds]
         better = trot_better(walk, trot, lower)
-        result[key] = {"name": name, "lower_is_better": lower, "trot_better_at": [float(v) for v, b in
-                                                                                    zip(speeds, better) if b],
-                       "trot_better_from": transition_speed(speeds, better)}
+        worse = trot_better(trot, walk, lower)  # the same rule with the gaits swapped: walk better
+        result[key] = {"name": name, "lower_is_better": lower,
+                       "trot_better_at": [float(v) for v, b in zip(speeds, better) if b],
+                       "walk_better_at": [float(v) for v, w in zip(speeds, worse) if w],
+                       "trot_better_from": transition_speed(speeds, better), "speeds": [float(v) for v in speeds]}
     return result
 
 
 def _sentence(c: dict) -> str:
+    walk_too = f"; walk better at {c['walk_better_at']} m/s" if c["walk_better_at"] else ""
     if c["trot_better_from"] is not None:
-        return (f"trot beats walk from {c['trot_better_from']:.1f} m/s on (and at every faster speed tested); "
-                f"trot better at {c['trot_better_at']} m/s")
+        if c["trot_better_from"] == c["speeds"][0]:
+            return "trot beats walk at every speed tested"
+        return (f"trot beats walk from {c['trot_better_from']:.1f} m/s on (and at every faster speed tested)"
+                f"{walk_too}")
     if c["trot_better_at"]:
-        return f"no consistent crossover; trot better only at {c['trot_better_at']} m/s"
+        return f"no single crossover: trot better at {c['trot_better_at']} m/s{walk_too}"
     return "trot never beats walk over the tested speeds"
 
 

@@ -82,6 +82,23 @@ def test_flat_gait_transition_trend_logic():
     assert flat_gait_transition.trot_better([10.0], [float("nan")], False).tolist() == [False]
 
 
+def test_flat_gait_transition_compare_names_each_gaits_speeds():
+    speeds = (0.3, 0.5, 1.0)
+    measures = {"walk": ([1.8, 1.2, 1.1], [0.06, 0.08, 0.10], [25.0, 25.0, 20.0]),
+                "trot": ([1.0, 1.0, 1.2], [0.01, 0.02, 0.03], [30.0, 25.0, 40.0])}
+    rows = [{"gait": g, "speed": v, "cot": cot[i], "dcm_lateral_m": dcm[i], "max_push_N": push[i]}
+            for g, (cot, dcm, push) in measures.items() for i, v in enumerate(speeds)]
+    c = flat_gait_transition.compare(rows, speeds)
+    assert (c["cot"]["trot_better_at"], c["cot"]["walk_better_at"]) == ([0.3, 0.5], [1.0])
+    assert c["cot"]["trot_better_from"] is None
+    assert flat_gait_transition._sentence(c["cot"]) == ("no single crossover: trot better at [0.3, 0.5] m/s; "
+                                                        "walk better at [1.0] m/s")
+    assert flat_gait_transition._sentence(c["dcm_lateral_m"]) == "trot beats walk at every speed tested"
+    # The 25 N tie at 0.5 m/s is neither gait's; trot wins from 1.0 m/s on.
+    assert (c["max_push_N"]["trot_better_at"], c["max_push_N"]["walk_better_at"]) == ([0.3, 1.0], [])
+    assert flat_gait_transition._sentence(c["max_push_N"]).startswith("trot beats walk from 1.0 m/s on")
+
+
 def test_missing_policy_without_train_is_a_usage_error(tmp_path, capsys):
     assert fixed_cpg.main(["--quick", "--out", str(tmp_path)]) == 2
     assert "--trot_policy" in capsys.readouterr().err
