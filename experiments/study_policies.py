@@ -1,8 +1,9 @@
 """Policies for the study scripts: load ``--<gait>_policy PATH``, or train it with ``--train``.
 
 Shared by ``flat_gait_transition`` and ``fixed_cpg``. Training uses the flat env (reward r1,
-Supplementary Method 2) with the gait's CPG coupling and ``cpgrl_jax.training.train``, into
-``<out>/train_<gait>/`` (``--resume`` continues an interrupted run there).
+Supplementary Method 2) with the gait's CPG coupling (strength ``--train_coupling_strength``) and
+``cpgrl_jax.training.train``, into ``<out>/train_<gait>/`` (``--resume`` continues an interrupted run
+there).
 """
 
 from __future__ import annotations
@@ -21,6 +22,10 @@ from experiments import common
 
 _LOG = logging.getLogger("study_policies")
 
+TRAIN_COUPLING_STRENGTH = 5.0
+"""Coupling strength that --train gives every gait: strong enough to hold the walk's phase offsets against
+the per-leg frequencies the policy sets (README, 'Walk vs trot'); CPG.md's default is 1."""
+
 QUICK_PPO = {"num_envs": 8, "num_timesteps": 400, "num_evals": 2, "num_eval_envs": 8, "episode_length": 100}
 """A tiny PPO run (one update, compiled on CPU in about two minutes): --quick --train."""
 
@@ -34,6 +39,9 @@ def add_policy_args(parser: argparse.ArgumentParser, gaits: tuple[str, ...]) -> 
                         help="train every gait whose policy is not given (flat env), into <out>/train_<gait>/")
     parser.add_argument("--train_speed", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
                         help="commanded speed range for --train (m/s; default: the script's speeds)")
+    parser.add_argument("--train_coupling_strength", type=float, default=TRAIN_COUPLING_STRENGTH,
+                        help=f"CPG coupling strength for --train, every gait (default {TRAIN_COUPLING_STRENGTH:g}: "
+                             "with CPG.md's 1 the walk-coupled policy trotted; README 'Walk vs trot')")
     parser.add_argument("--quick", action="store_true",
                         help="tiny sizes everywhere (CPU smoke run of a few minutes; numbers meaningless)")
     common.add_training_args(parser, default_preset="isaacgym")
@@ -71,7 +79,8 @@ def train_gait(args: argparse.Namespace, gait: str, run_dir: pathlib.Path, speed
     from cpgrl_jax.training import train  # pylint: disable=import-outside-toplevel
 
     episode_length = QUICK_PPO["episode_length"] if args.quick else args.episode_length
-    env_cfg = FlatEnvConfig(robot=args.robot, cpg=CPGParams(gait=gait), command_range=tuple(speed),
+    env_cfg = FlatEnvConfig(robot=args.robot, cpg=CPGParams(gait=gait, coupling_strength=args.train_coupling_strength),
+                            command_range=tuple(speed),
                             episode_length=episode_length)
     _LOG.info("training a %s policy at %.2f-%.2f m/s into %s", gait, speed[0], speed[1], run_dir)
     result = train(FlatEnv(env_cfg), _ppo_config(args), run_dir, resume=args.resume, env_name="flat",

@@ -2,7 +2,7 @@
 
 Examples:
   python -m experiments.train_flat --gait trot --speed 0.5 2.2 --num_envs 4096
-  python -m experiments.train_flat --gait walk --speed 0.3 1.0 --num_envs 4096
+  python -m experiments.train_flat --gait walk --coupling_strength 5 --speed 0.3 1.0 --num_envs 4096
   python -m experiments.train_flat --robot a1 --out runs/a1_trot --resume
 
 Writes into --out: checkpoints/, policy/, metrics.csv, and (unless --eval_episodes 0)

@@ -118,8 +118,12 @@ def test_train_flag_trains_the_missing_gait_on_the_flat_env(tiny_policy_path, tm
     gp = study_policies.gait_policy(args, "walk", tmp_path, (0.2, 2.2))
     (env, ppo_cfg, run_dir, kwargs), = calls
     assert env.config.cpg.gait == "walk" and env.config.command_range == (0.2, 2.2)
+    assert env.config.cpg.coupling_strength == study_policies.TRAIN_COUPLING_STRENGTH == 5.0
     assert ppo_cfg.num_envs == 8 and run_dir == tmp_path / "train_walk" and kwargs["env_name"] == "flat"
     assert gp.env.config.cpg.gait == "walk" and gp.path == tiny_policy_path
+    args = flat_gait_transition.parse_args(["--quick", "--train", "--train_coupling_strength", "2", "--out", "x"])
+    study_policies.gait_policy(args, "trot", tmp_path, (0.5, 1.0))
+    assert calls[-1][0].config.cpg.coupling_strength == 2.0 and calls[-1][0].config.cpg.gait == "trot"
 
 
 @pytest.mark.parametrize("module", ["experiments.flat_gait_transition", "experiments.fixed_cpg",
