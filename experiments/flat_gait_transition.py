@@ -275,14 +275,15 @@ def compare(rows: list[dict], speeds: tuple[float, ...]) -> dict[str, dict]:
         result[key] = {"name": name, "lower_is_better": lower,
                        "trot_better_at": [float(v) for v, b in zip(speeds, better) if b],
                        "walk_better_at": [float(v) for v, w in zip(speeds, worse) if w],
-                       "trot_better_from": transition_speed(speeds, better), "speeds": [float(v) for v in speeds]}
+                       "trot_better_from": transition_speed(speeds, better),
+                       "trot_better_everywhere": bool(np.all(better))}
     return result
 
 
 def _sentence(c: dict) -> str:
     walk_too = f"; walk better at {c['walk_better_at']} m/s" if c["walk_better_at"] else ""
     if c["trot_better_from"] is not None:
-        if c["trot_better_from"] == c["speeds"][0]:
+        if c["trot_better_everywhere"]:
             return "trot beats walk at every speed tested"
         return (f"trot beats walk from {c['trot_better_from']:.1f} m/s on (and at every faster speed tested)"
                 f"{walk_too}")

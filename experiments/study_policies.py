@@ -79,25 +79,20 @@ def train_gait(args: argparse.Namespace, gait: str, run_dir: pathlib.Path, speed
     from cpgrl_jax.training import train  # pylint: disable=import-outside-toplevel
 
     episode_length = QUICK_PPO["episode_length"] if args.quick else args.episode_length
-    env_cfg = FlatEnvConfig(robot=args.robot, cpg=CPGParams(gait=gait, coupling_strength=args.train_coupling_strength),
-                            command_range=tuple(speed),
-                            episode_length=episode_length)
+    cpg = CPGParams(gait=gait, coupling_strength=args.train_coupling_strength)
+    env_cfg = FlatEnvConfig(robot=args.robot, cpg=cpg, command_range=tuple(speed), episode_length=episode_length)
     _LOG.info("training a %s policy at %.2f-%.2f m/s into %s", gait, speed[0], speed[1], run_dir)
     result = train(FlatEnv(env_cfg), _ppo_config(args), run_dir, resume=args.resume, env_name="flat",
                    env_config=dataclasses.asdict(env_cfg), progress=not args.quick)
     return result.policy_path
 
 
-def _robot_of(metadata: Any, default: str) -> str:
-    robot = (metadata.env_config or {}).get("robot")
-    return robot if isinstance(robot, str) else default
-
-
-def trained_cpg(metadata: Any, gait: str) -> CPGParams:
-    """The CPG the policy was trained with (coupling strength, ...), with ``gait``'s coupling."""
-    stored = (metadata.env_config or {}).get("cpg") or {}
-    fields = {f.name for f in dataclasses.fields(CPGParams)}
-    return CPGParams(**{**{k: v for k, v in stored.items() if k in fields}, "gait": gait})
+def eval_env_config(metadata: Any, gait: str, robot: str) -> FlatEnvConfig:
+    """The flat env a policy is evaluated in: the robot (``robot`` where the metadata has none) and CPG
+    (coupling strength, ...) it was trained with, with ``gait``'s coupling; other fields at defaults."""
+    stored = metadata.env_config or {}
+    cfg = FlatEnvConfig.from_dict({"robot": robot, **{k: stored[k] for k in ("robot", "cpg") if k in stored}})
+    return dataclasses.replace(cfg, cpg=dataclasses.replace(cfg.cpg, gait=gait))
 
 
 def gait_policy(args: argparse.Namespace, gait: str, out: pathlib.Path, speed: tuple[float, float]) -> GaitPolicy:
@@ -123,7 +118,7 @@ def gait_policy(args: argparse.Namespace, gait: str, out: pathlib.Path, speed: t
     trained_gait = (metadata.env_config or {}).get("cpg", {}).get("gait")
     if trained_gait not in (None, gait):
         _LOG.warning("%s was trained with the %s coupling; evaluating it as %s", path, trained_gait, gait)
-    env = FlatEnv(FlatEnvConfig(robot=_robot_of(metadata, args.robot), cpg=trained_cpg(metadata, gait)))
+    env = FlatEnv(eval_env_config(metadata, gait, args.robot))
     obs_size = metadata.observation_size
     if tuple(obs_size if isinstance(obs_size, (tuple, list)) else (obs_size,)) != (env.observation_size,) \
             or metadata.action_size != env.action_size:

@@ -11,6 +11,7 @@ import types
 import jax
 import pytest
 
+from cpgrl_jax.envs.flat import FlatEnvConfig
 from experiments import fixed_cpg, flat_gait_transition, gap_study, study_policies
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
@@ -97,6 +98,16 @@ def test_flat_gait_transition_compare_names_each_gaits_speeds():
     # The 25 N tie at 0.5 m/s is neither gait's; trot wins from 1.0 m/s on.
     assert (c["max_push_N"]["trot_better_at"], c["max_push_N"]["walk_better_at"]) == ([0.3, 1.0], [])
     assert flat_gait_transition._sentence(c["max_push_N"]).startswith("trot beats walk from 1.0 m/s on")
+
+
+def test_eval_env_keeps_the_trained_robot_and_cpg():
+    cpg = {"gait": "walk", "coupling_strength": 5.0}
+    meta = types.SimpleNamespace(env_config={"robot": "a1", "cpg": cpg, "command_range": [0.3, 1.0]})
+    cfg = study_policies.eval_env_config(meta, "trot", "go1")
+    assert (cfg.robot, cfg.cpg.gait, cfg.cpg.coupling_strength) == ("a1", "trot", 5.0)
+    assert cfg.command_range == FlatEnvConfig().command_range  # only robot and CPG come from training
+    cfg = study_policies.eval_env_config(types.SimpleNamespace(env_config=None), "walk", "go1")
+    assert (cfg.robot, cfg.cpg.gait, cfg.cpg.coupling_strength) == ("go1", "walk", 1.0)
 
 
 def test_missing_policy_without_train_is_a_usage_error(tmp_path, capsys):
