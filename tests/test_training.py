@@ -277,6 +277,18 @@ def test_training_gives_finite_metrics_and_csv(trained):
     assert [p.name for p in trained.checkpoint_paths] == ["320", "640"]
 
 
+def test_rows_hold_training_episode_metrics(trained):
+    """train/ columns: the training envs' finished episodes (20-step truncations here)."""
+    rows = _rows(trained.metrics_path)
+    assert rows[0]["train/avg_episode_length"] == ""  # nothing has trained before the step-0 row
+    for row in rows[1:]:
+        assert float(row["train/avg_episode_length"]) == 20.0
+        # an episode sum of the per-step |target - x|: positive, below 20 steps x the 3.5 m bound
+        assert 0.0 < float(row["train/episode_distance"]) < 20 * 3.5
+        assert math.isfinite(float(row["train/episode_reward"]))
+        assert "train/sps" not in row
+
+
 def test_checkpoint_reloads_same_policy(trained):
     obs = jax.random.normal(jax.random.PRNGKey(3), (5, 4))
     key = jax.random.PRNGKey(4)

@@ -154,6 +154,10 @@ class PPOConfig:
         the learned std grows past the [-1, 1] action range in gap runs (1.0 -> 1.7 in 1.2e7 CPU
         samples), and sampled evaluations then measure the exploration noise, not the policy.
         Runs and checkpoints from before this field evaluated samples.
+      log_training_metrics: also average the training environments' finished episodes (brax's
+        ``log_training_metrics``, the last 100 episodes before each report) into every
+        ``metrics.csv`` row as ``train/...`` columns: the states the policy trains on, e.g. a
+        curriculum's level, which the evaluations (fresh episodes) cannot show.
       seed: PRNG seed of networks, environments and evaluation.
     """
 
@@ -183,6 +187,7 @@ class PPOConfig:
     num_evals: int = 21
     num_eval_envs: int = 128
     deterministic_eval: bool = True
+    log_training_metrics: bool = True
     seed: int = 0
 
     def __post_init__(self):
@@ -231,7 +236,7 @@ class PPOConfig:
                  "learning_rate", "learning_rate_schedule", "desired_kl",
                  "entropy_cost", "discounting", "gae_lambda", "clipping_epsilon",
                  "max_grad_norm", "reward_scaling", "normalize_observations",
-                 "num_evals", "num_eval_envs", "deterministic_eval", "seed")
+                 "num_evals", "num_eval_envs", "deterministic_eval", "log_training_metrics", "seed")
         kwargs = {name: getattr(self, name) for name in names}
         kwargs["network_factory"] = self.network_factory()
         return kwargs
@@ -294,8 +299,8 @@ def _validate(cfg: PPOConfig) -> None:
            f"max_grad_norm must be None or > 0, got {cfg.max_grad_norm}")
     _check(cfg.reward_scaling > 0, f"reward_scaling must be > 0, got "
            f"{cfg.reward_scaling}")
-    _check(isinstance(cfg.deterministic_eval, bool),
-           f"deterministic_eval must be a bool, got {cfg.deterministic_eval!r}")
+    for name in ("deterministic_eval", "log_training_metrics"):
+        _check(isinstance(getattr(cfg, name), bool), f"{name} must be a bool, got {getattr(cfg, name)!r}")
     _check(cfg.activation in ACTIVATIONS, f"activation must be one of "
            f"{ACTIVATIONS}, got {cfg.activation!r}")
     _check_divisibility(cfg)

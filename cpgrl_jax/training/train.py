@@ -53,6 +53,8 @@ METRICS_FILE = "metrics.csv"
 POLICY_DIR = "policy"
 _REWARD_KEY = "eval/episode_reward"
 _DROPPED_METRICS = ("training/sps",)  # brax's value is off by num_resets_per_eval.
+_TRAIN_EPISODE_PREFIX = "episode/"  # brax's training-episode logger (PPOConfig.log_training_metrics)
+_TRAIN_EPISODE_RENAMES = {"sum_reward": "episode_reward", "length": "avg_episode_length"}
 _FIRST_COLUMNS = ("step", "wall_time_s", "steps_per_s")
 
 _LOG = logging.getLogger(__name__)
@@ -175,6 +177,13 @@ class _TimeLimitReached(Exception):
     """Raised from brax's `policy_params_fn` to end a call at its time limit."""
 
 
+def _drop_brax_episode_log(record: logging.LogRecord) -> bool:
+    """Root-logger filter: brax's training-episode logger prints every report as a block of
+    INFO lines; metrics.csv holds the same numbers (train/ columns)."""
+    return not (record.funcName == "log_metrics"
+                and record.pathname.endswith(os.path.join("brax", "training", "logger.py")))
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class _Start:
     """Where a call starts: from scratch or from a checkpoint."""
@@ -199,6 +208,7 @@ class _Session:
         self.stop_params: ckpt.Params | None = None  # set when the time limit ends this call
         self.last_step = start.step
         self.last_report: tuple[int, float] | None = None
+        self.train_metrics: dict[str, float] = {}  # latest training-episode means, merged into rows
         self.csv = _MetricsCsv(run_dir / METRICS_FILE, keep_rows_before)
         self.progress = _Progress(progress, cfg.num_timesteps, start.step)
 
@@ -229,8 +239,21 @@ class _Session:
             self.stop_params = params  # on_progress, which brax calls next, stops after writing the row
 
     def on_progress(self, step: int, metrics: Mapping[str, Any]) -> None:
-        """brax `progress_fn`: one metrics row and a progress update."""
+        """brax `progress_fn`: one metrics row and a progress update.
+
+        brax also calls it (inside training, through a host callback) with the means of the
+        training envs' last finished episodes; those are kept as ``train/...`` columns of the next
+        row, named as the evaluation's (``train/episode_<metric>`` is an episode sum).
+        """
         if jax.process_index() != 0:
+            return
+        if any(k.startswith(_TRAIN_EPISODE_PREFIX) for k in metrics):
+            self.train_metrics = {}
+            for key, value in metrics.items():
+                name = key[len(_TRAIN_EPISODE_PREFIX):]
+                if key.startswith(_TRAIN_EPISODE_PREFIX) and name != "sps":
+                    name = _TRAIN_EPISODE_RENAMES.get(name, f"episode_{name}")
+                    self.train_metrics[f"train/{name}"] = float(value)
             return
         step = self.start.step + int(step)
         wall = self.wall_time()
@@ -241,6 +264,7 @@ class _Session:
         row = {"step": step, "wall_time_s": wall, "steps_per_s": rate}
         row.update({k: float(v) for k, v in metrics.items()
                     if k not in _DROPPED_METRICS})
+        row.update(self.train_metrics)
         self.csv.append(row)
         self.progress.update(step, rate, row.get(_REWARD_KEY, math.nan))
         if self.stop_params is not None:
@@ -368,7 +392,11 @@ def brax_kwargs(ppo_cfg: PPOConfig, start_step: int = 0,
         raise ValueError(f"nothing to train: start_step {start_step} >= "
                          f"num_timesteps {ppo_cfg.num_timesteps}")
     kwargs = ppo_cfg.to_brax_kwargs()
+    # brax's training-episode logger reports every `training_metrics_steps` samples (of this
+    # process); twice per checkpoint interval leaves a fresh report before each evaluation row.
+    interval = plan[0] // max(plan[1] - 1, 1)
     kwargs.update(
+        training_metrics_steps=max(interval // (2 * jax.process_count()), 1),
         num_timesteps=plan[0], num_evals=plan[1],
         seed=hash((ppo_cfg.seed, start_step)) % (2**31 - 1) if start_step
         else ppo_cfg.seed,
@@ -451,6 +479,7 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
         ppo_cfg, start.step, randomization_fn=randomization_fn,
         eval_env=eval_env, restore_params=start.params,
         progress_fn=session.on_progress, policy_params_fn=session.on_params)
+    logging.getLogger().addFilter(_drop_brax_episode_log)
     try:
         make_policy, params, _ = ppo_train.train(environment=env, **kwargs)
     except _TimeLimitReached:
@@ -459,6 +488,7 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
         result = _result(session, ppo_networks.make_inference_fn(network), session.stop_params, t_call)
         return dataclasses.replace(result, complete=False)
     finally:
+        logging.getLogger().removeFilter(_drop_brax_episode_log)
         session.progress.close()
     # brax calls policy_params_fn on process 0 only; brax trains exactly plan[0].
     session.last_step = start.step + plan[0]
