@@ -161,10 +161,12 @@ def env_row(name: str, env: CpgEnv, num_envs: int, steps: int) -> dict[str, Any]
 
 
 def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
-              reset_capacity: float = DEFAULT_RESET_CAPACITY) -> dict[str, Any]:
+              reset_capacity: float = DEFAULT_RESET_CAPACITY,
+              log_training_metrics: bool = False) -> dict[str, Any]:
     """Brax PPO, ``isaacgym`` preset scaled to ``num_envs``, ``iterations`` updates, no evaluations.
 
     ``reset_capacity``: the auto-reset's gathered share of the batch (``training.autoreset``).
+    ``log_training_metrics``: PPOConfig's field (the training-episode host callback, benchmarks/NOTES.md 14).
 
     Returns s_to_first_iteration (launch to the first progress_fn call: setup, compile and one
     update) and samples_per_s = (step_K - step_1) / (t_K - t_1) over the progress_fn calls.
@@ -176,13 +178,16 @@ def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
     compat.install()
     per_update = presets.scale_to_num_envs("isaacgym", num_envs).samples_per_update
     cfg = presets.scale_to_num_envs("isaacgym", num_envs, num_timesteps=iterations * per_update,
-                                    num_evals=iterations + 1)
+                                    num_evals=iterations + 1, log_training_metrics=log_training_metrics)
     marks: list[tuple[int, float]] = []
+
+    def on_progress(step, metrics):
+        if not any(k.startswith("episode/") for k in metrics):  # not the training-episode logger's call
+            marks.append((int(step), time.monotonic()))
+
     t0 = time.monotonic()
     wrap = functools.partial(wrap_for_training, reset_capacity=reset_capacity)
-    ppo_train.train(environment=env, **brax_kwargs(
-        cfg, run_evals=False, wrap_env_fn=wrap,
-        progress_fn=lambda step, _: marks.append((int(step), time.monotonic()))))
+    ppo_train.train(environment=env, **brax_kwargs(cfg, run_evals=False, wrap_env_fn=wrap, progress_fn=on_progress))
     (step_1, t_1), (step_k, t_k) = marks[0], marks[-1]
     return {"samples_per_s": (step_k - step_1) / (t_k - t_1), "s_to_first_iteration": t_1 - t0,
             "iterations": len(marks), "samples_per_update": cfg.samples_per_update}

@@ -224,6 +224,7 @@ def test_compat_device_put_replicated(num_devices):
             with tempfile.TemporaryDirectory() as run_dir:
                 result = train(PointMass(), TINY, run_dir, progress=False)
             assert result.num_samples == TINY.num_timesteps
+            assert result.final_metrics['train/avg_episode_length'] == 20.0  # both devices' episodes
         print('devices', len(devices))
         """)
     env = dict(os.environ,

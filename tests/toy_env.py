@@ -65,5 +65,5 @@ TINY = presets.PPOConfig(
     batch_size=8, num_minibatches=2, num_updates_per_batch=2,
     learning_rate=3e-3, entropy_cost=1e-3, max_grad_norm=1.0,
     policy_hidden_layer_sizes=(16, 16), value_hidden_layer_sizes=(16, 16),
-    activation="tanh", num_evals=3, num_eval_envs=8, seed=1)
-"""80 samples per update, 2 intervals of 4 updates (320 samples)."""
+    activation="tanh", num_evals=3, num_eval_envs=8, log_training_metrics=True, seed=1)
+"""80 samples per update, 2 intervals of 4 updates (320 samples); training-episode metrics logged."""

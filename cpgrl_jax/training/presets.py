@@ -157,7 +157,9 @@ class PPOConfig:
       log_training_metrics: also average the training environments' finished episodes (brax's
         ``log_training_metrics``, the last 100 episodes before each report) into every
         ``metrics.csv`` row as ``train/...`` columns: the states the policy trains on, e.g. a
-        curriculum's level, which the evaluations (fresh episodes) cannot show.
+        curriculum's level, which the evaluations (fresh episodes) cannot show. Off by default:
+        brax's host callback after every update cost 13-25% of the samples/s of a 64-env gap run
+        on a 2-core CPU (``benchmarks/NOTES.md`` 14).
       seed: PRNG seed of networks, environments and evaluation.
     """
 
@@ -187,7 +189,7 @@ class PPOConfig:
     num_evals: int = 21
     num_eval_envs: int = 128
     deterministic_eval: bool = True
-    log_training_metrics: bool = True
+    log_training_metrics: bool = False
     seed: int = 0
 
     def __post_init__(self):
