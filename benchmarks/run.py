@@ -173,7 +173,7 @@ def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
     """
     from brax.training.agents.ppo import train as ppo_train
 
-    from cpgrl_jax.training.train import brax_kwargs  # the package's `train` is the function
+    from cpgrl_jax.training.train import brax_kwargs, is_training_episode_report  # `train` is also a function
 
     compat.install()
     per_update = presets.scale_to_num_envs("isaacgym", num_envs).samples_per_update
@@ -182,7 +182,7 @@ def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
     marks: list[tuple[int, float]] = []
 
     def on_progress(step, metrics):
-        if not any(k.startswith("episode/") for k in metrics):  # not the training-episode logger's call
+        if not is_training_episode_report(metrics):
             marks.append((int(step), time.monotonic()))
 
     t0 = time.monotonic()

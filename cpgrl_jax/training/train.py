@@ -58,7 +58,15 @@ _TRAIN_EPISODE_RENAMES = {"sum_reward": "episode_reward", "length": "avg_episode
 _FIRST_COLUMNS = ("step", "wall_time_s", "steps_per_s")
 
 _LOG = logging.getLogger(__name__)
-__all__ = ["RESET_RNG_KEY", "TrainResult", "brax_kwargs", "train", "wrap_for_training"]
+
+
+def is_training_episode_report(metrics: Mapping[str, Any]) -> bool:
+    """Whether a brax `progress_fn` call is the training-episode logger's (not an evaluation)."""
+    return any(k.startswith(_TRAIN_EPISODE_PREFIX) for k in metrics)
+
+
+__all__ = ["RESET_RNG_KEY", "TrainResult", "brax_kwargs", "is_training_episode_report", "train",
+           "wrap_for_training"]
 
 
 # --------------------------------------------------------------------------
@@ -247,7 +255,7 @@ class _Session:
         """
         if jax.process_index() != 0:
             return
-        if any(k.startswith(_TRAIN_EPISODE_PREFIX) for k in metrics):
+        if is_training_episode_report(metrics):
             self.train_metrics = {}
             for key, value in metrics.items():
                 name = key[len(_TRAIN_EPISODE_PREFIX):]
