@@ -173,7 +173,8 @@ def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
     """
     from brax.training.agents.ppo import train as ppo_train
 
-    from cpgrl_jax.training.train import brax_kwargs, is_training_episode_report  # `train` is also a function
+    # the module, not the package's `train` (which is the function)
+    from cpgrl_jax.training.train import brax_kwargs, is_training_episode_report
 
     compat.install()
     per_update = presets.scale_to_num_envs("isaacgym", num_envs).samples_per_update

@@ -58,13 +58,6 @@ _TRAIN_EPISODE_RENAMES = {"sum_reward": "episode_reward", "length": "avg_episode
 _FIRST_COLUMNS = ("step", "wall_time_s", "steps_per_s")
 
 _LOG = logging.getLogger(__name__)
-
-
-def is_training_episode_report(metrics: Mapping[str, Any]) -> bool:
-    """Whether a brax `progress_fn` call is the training-episode logger's (not an evaluation)."""
-    return any(k.startswith(_TRAIN_EPISODE_PREFIX) for k in metrics)
-
-
 __all__ = ["RESET_RNG_KEY", "TrainResult", "brax_kwargs", "is_training_episode_report", "train",
            "wrap_for_training"]
 
@@ -179,6 +172,11 @@ class TrainResult:
                                                         compare=False)
     params: ckpt.Params = dataclasses.field(repr=False, compare=False)
     complete: bool = True
+
+
+def is_training_episode_report(metrics: Mapping[str, Any]) -> bool:
+    """Whether a brax `progress_fn` call is the training-episode logger's (not an evaluation)."""
+    return any(k.startswith(_TRAIN_EPISODE_PREFIX) for k in metrics)
 
 
 class _TimeLimitReached(Exception):
