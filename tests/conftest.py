@@ -3,8 +3,16 @@
 import os
 import pathlib
 
-import jax
-import pytest
+# Tests run tiny batches, so XLA's compile time is most of their time: compile with the CPU backend's
+# optimisation level 0 (about 1.6x faster compiles of the MJX env programs, 3x slower execution; measured
+# on the CI's 2-core CPU). Set before jax creates its backend; subprocesses started by tests inherit it.
+# A user's own --xla_backend_optimization_level in XLA_FLAGS wins.
+_FAST_COMPILE = "--xla_backend_optimization_level=0"
+if "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {_FAST_COMPILE}".strip()
+
+import jax  # noqa: E402  (after XLA_FLAGS)
+import pytest  # noqa: E402
 
 _CACHE = pathlib.Path(os.environ.get("CPGRL_JAX_CACHE", pathlib.Path(__file__).resolve().parents[1] / ".jax_cache"))
 jax.config.update("jax_compilation_cache_dir", str(_CACHE))
