@@ -54,7 +54,7 @@ def main(argv=None) -> int:
     result = train(env, ppo_cfg, out, resume=True, env_name="flat", env_config=env_cfg)
 
     policy, _ = load_policy(result.policy_path)
-    rows, traj = evaluate_speeds(env, lambda o, k: (policy(o, k), {}), (0.5, 1.0), episodes_per_speed=8,
+    rows, traj = evaluate_speeds(env, policy, (0.5, 1.0), episodes_per_speed=8,
                                  seconds=5.0, key=jax.random.PRNGKey(args.seed + 1))
     table = common.write_rows(rows, out, "eval", "speed tracking")
     plots.plot_speed_tracking([r["command"] for r in rows], [r["mean_speed"] for r in rows],

@@ -54,7 +54,7 @@ class GaitPolicy:
     Attributes:
       gait: CPG coupling name.
       env: flat env; keep this object for all rollouts of the policy (compiled code is cached per env).
-      policy: inference function (obs, key) -> (action, {}); likewise keep this object.
+      policy: inference function (obs, key) -> action; likewise keep this object.
       path: checkpoint directory.
       metadata: checkpoint metadata.
     """
@@ -114,7 +114,7 @@ def gait_policy(args: argparse.Namespace, gait: str, out: pathlib.Path, speed: t
         if not args.train:
             raise ValueError(f"give --{gait}_policy PATH or --train")
         path = train_gait(args, gait, out / f"train_{gait}", speed)
-    fn, metadata = load_policy(path)
+    policy, metadata = load_policy(path)
     trained_gait = (metadata.env_config or {}).get("cpg", {}).get("gait")
     if trained_gait not in (None, gait):
         _LOG.warning("%s was trained with the %s coupling; evaluating it as %s", path, trained_gait, gait)
@@ -124,5 +124,5 @@ def gait_policy(args: argparse.Namespace, gait: str, out: pathlib.Path, speed: t
             or metadata.action_size != env.action_size:
         raise ValueError(f"policy {path} takes obs {obs_size} -> action {metadata.action_size}, but the flat env "
                          f"has obs {env.observation_size} -> action {env.action_size}")
-    return GaitPolicy(gait=gait, env=env, policy=lambda obs, key: (fn(obs, key), {}), path=pathlib.Path(path),
+    return GaitPolicy(gait=gait, env=env, policy=policy, path=pathlib.Path(path),
                       metadata=metadata)

@@ -58,7 +58,7 @@ def evaluate(env: FlatEnv, policy_path: pathlib.Path, speeds, episodes: int, sec
     from cpgrl_jax.viz import plots
 
     policy, _ = load_policy(policy_path)
-    rows, _ = evaluate_speeds(env, lambda obs, key: (policy(obs, key), {}), tuple(speeds), episodes, seconds,
+    rows, _ = evaluate_speeds(env, policy, tuple(speeds), episodes, seconds,
                               jax.random.PRNGKey(seed))
     common.write_rows(rows, out, "eval", f"{env.config.robot} {env.config.cpg.gait}: speed tracking and falls")
     plots.plot_speed_tracking([r["command"] for r in rows], [r["mean_speed"] for r in rows],

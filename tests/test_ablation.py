@@ -42,8 +42,7 @@ def result(flat_env, tiny_policy_path):
     from cpgrl_jax.training import load_policy
     from experiments.fixed_cpg import QUICK
 
-    fn, _ = load_policy(tiny_policy_path)
-    policy = lambda obs, key: (fn(obs, key), {})  # noqa: E731
+    policy, _ = load_policy(tiny_policy_path)
     return ablation.fixed_cpg_ablation(flat_env[0], policy, QUICK, jax.random.PRNGKey(0), freeze_steps=FREEZES)
 
 

@@ -132,8 +132,7 @@ MJX_FORCE = 20.0  # N, for 0.7 s: a clear drift; stronger pushes roll the untrai
 def tiny_policy(tiny_policy_path):
     from cpgrl_jax.training import load_policy
 
-    fn, _ = load_policy(tiny_policy_path)
-    return lambda obs, key: (fn(obs, key), {})
+    return load_policy(tiny_policy_path)[0]
 
 
 @pytest.fixture(scope="module")

@@ -409,6 +409,28 @@ def test_committed_policies_load_with_their_env_config(path):
     assert action.shape == (meta.action_size,) and bool(jnp.all(jnp.isfinite(action)))
 
 
+def test_loaded_policy_passes_its_parameters_as_arguments(trained):
+    # load_policy's inference fn is a pytree of the checkpoint's parameters, so a compiled rollout takes them
+    # as arguments (and policies of one architecture share a program) instead of baking them in as constants.
+    from brax.training.agents.ppo import networks as ppo_networks  # pylint: disable=import-outside-toplevel
+
+    from cpgrl_jax.analysis.rollout import as_argument  # pylint: disable=import-outside-toplevel
+    from cpgrl_jax.training.policy import make_ppo_network  # pylint: disable=import-outside-toplevel
+
+    policy, meta = load_policy(trained.policy_path)
+    params, _ = ckpt.load_checkpoint(trained.policy_path)
+    assert as_argument(policy) is policy
+    leaves, want = jax.tree.leaves(policy), jax.tree.leaves(params)
+    assert len(leaves) == len(want) and all(np.array_equal(a, b) for a, b in zip(leaves, want))
+    obs, key = jnp.linspace(-1.0, 1.0, meta.observation_size[0]), jax.random.PRNGKey(0)
+    lowered = jax.jit(lambda pol, o, k: pol(o, k)).lower(policy, obs, key)
+    assert len(jax.tree.leaves(lowered.args_info)) == len(want) + 2
+    reference = ppo_networks.make_inference_fn(make_ppo_network(meta))(params, deterministic=True)
+    np.testing.assert_allclose(policy(obs, key), reference(obs, key)[0], rtol=1e-6)
+    plain = as_argument(lambda o, k: o)  # any callable: wrapped, no arrays
+    assert jax.tree.leaves(plain) == [] and plain(obs, key) is obs
+
+
 def test_missing_checkpoint_raises(tmp_path):
     with pytest.raises(FileNotFoundError, match=str(tmp_path / "nope")):
         ckpt.load_checkpoint(tmp_path / "nope")

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from cpgrl_jax.analysis.push import InfoWrapper
-from cpgrl_jax.analysis.rollout import Policy, Trajectory, episode_summary, make_rollout
+from cpgrl_jax.analysis.rollout import Policy, Trajectory, compile_rollout, episode_summary
 from cpgrl_jax.envs.base import CpgEnv
 
 FREEZE_STEP = "freeze/step"
@@ -171,7 +171,7 @@ def fixed_cpg_ablation(env: CpgEnv, policy: Policy, config: AblationConfig, key:
 
     Args:
       env: a task env with a "command" (m/s) in its info (e.g. FlatEnv with trot coupling).
-      policy: inference function (obs, key) -> (action, extras).
+      policy: inference function (obs, key) -> action.
       config: settings.
       key: PRNG key.
       freeze_steps: optional (num_freezes,) policy steps; random in ``[earliest_s, latest_s]`` if None.
@@ -192,7 +192,7 @@ def fixed_cpg_ablation(env: CpgEnv, policy: Policy, config: AblationConfig, key:
     keys = jnp.tile(jax.random.split(k_run, config.episodes), (cases.size, 1))
     overrides = {"command": jnp.full(freeze.shape, config.speed, jnp.float32),
                  FREEZE_STEP: jnp.asarray(freeze, jnp.int32)}
-    run = jax.jit(jax.vmap(make_rollout(freezable(env), policy, num_steps, action_hook=freeze_actions)))
+    run = compile_rollout(freezable(env), policy, num_steps, action_hook=freeze_actions)
     rec = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), run(keys, overrides))
     traj = Trajectory(**rec, dt=env.dt, mass=env._mass)  # pylint: disable=protected-access
     out = {k: v.reshape(shape + v.shape[1:]) for k, v in _outcomes(traj, freeze, shape).items()}

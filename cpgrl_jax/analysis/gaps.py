@@ -32,7 +32,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from typing import Callable
 
 import jax
 import jax.numpy as jnp
@@ -41,10 +40,8 @@ from flax import struct
 
 from cpgrl_jax.analysis.cot import cost_of_transport
 from cpgrl_jax.analysis.gait import GAITS, all_feet_airborne_fraction, classify_gait
+from cpgrl_jax.analysis.rollout import Policy, as_argument
 from cpgrl_jax.terrain.gaps import GapCourseConfig, GapLayout, fixed_layout, gaps_crossed
-
-Policy = Callable[[jax.Array, jax.Array], jax.Array]
-"""(obs (obs_size,), key) -> action (A,), e.g. ``training.load_policy``'s inference function."""
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -145,7 +142,7 @@ def gap_rollout(env, policy: Policy, key: jax.Array, layouts: GapLayout, command
     if env.config.curriculum.enabled:
         raise ValueError("evaluate with curriculum.enabled=False so that each episode keeps its course")
 
-    def run(k, layout, command):
+    def run(policy, k, layout, command):
         k_reset, k_run = jax.random.split(k)
         state = env.reset(k_reset, {"layout": layout, "command": command})
 
@@ -162,7 +159,8 @@ def gap_rollout(env, policy: Policy, key: jax.Array, layouts: GapLayout, command
         return rec
 
     num = commands.shape[0]
-    rec = jax.jit(jax.vmap(run))(jax.random.split(key, num), layouts, commands)
+    batched = jax.jit(jax.vmap(run, in_axes=(None, 0, 0, 0)))  # the policy's parameters: arguments, not constants
+    rec = batched(as_argument(policy), jax.random.split(key, num), layouts, commands)
     return jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), rec)
 
 

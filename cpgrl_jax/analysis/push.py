@@ -31,7 +31,7 @@ import numpy as np
 from brax.envs.base import State, Wrapper
 from mujoco import mjx
 
-from cpgrl_jax.analysis.rollout import Policy, Trajectory, make_rollout
+from cpgrl_jax.analysis.rollout import Policy, Trajectory, compile_rollout
 from cpgrl_jax.envs.base import CpgEnv
 
 PUSH_START = "push/start_step"
@@ -236,7 +236,7 @@ def _wrapped(env: CpgEnv, duration_s: float) -> PushWrapper:
 
 @functools.lru_cache(maxsize=8)
 def _compiled(env: PushWrapper, policy: Policy, num_steps: int) -> Callable:
-    return jax.jit(jax.vmap(make_rollout(env, policy, num_steps)))
+    return compile_rollout(env, policy, num_steps)
 
 
 def push_rollout(env: CpgEnv, policy: Policy, key: jax.Array, commands, start_steps, forces, num_steps: int, *,
@@ -246,7 +246,7 @@ def push_rollout(env: CpgEnv, policy: Policy, key: jax.Array, commands, start_st
 
     Args:
       env: a task env with a "command" in its info (wrapped in a PushWrapper here unless it is one).
-      policy: inference function (obs, key) -> (action, extras); pass the same object to every
+      policy: inference function (obs, key) -> action; pass the same object to every
         call to reuse the compiled rollout.
       key: PRNG key (episode n's reset/policy key is then ``split(key, N)[n]``), or (N, 2) keys, one
         per episode (e.g. the same key for runs that should differ only by their push).
@@ -364,7 +364,7 @@ def push_sweep(env: CpgEnv, policy: Policy, speeds: tuple[float, ...], config: P
 
     Args:
       env: a task env with a "command" (m/s) in its info (e.g. FlatEnv).
-      policy: inference function (obs, key) -> (action, extras).
+      policy: inference function (obs, key) -> action.
       speeds: commanded forward speeds (m/s).
       config: test settings.
       key: PRNG key.

@@ -4,6 +4,11 @@
 time-major ``(T, N, ...)`` arrays sampled at the policy rate (``env.dt`` s per sample).
 Episodes do not auto-reset: after a fall, ``alive`` is False for the rest of the rollout
 (the physics keeps running but the samples should be masked).
+
+A policy is any ``(obs, key) -> action`` callable. Rollouts are compiled with the policy as an
+argument (``compile_rollout``): the parameters of a ``jax.tree_util.Partial`` such as
+``load_policy`` returns stay inputs of the program, so evaluating another policy of the same
+architecture (another seed, checkpoint or reward setting) reuses the compiled program.
 """
 
 from __future__ import annotations
@@ -17,9 +22,7 @@ from mujoco import mjx
 
 from cpgrl_jax.cpg import pattern
 from cpgrl_jax.envs.base import CpgEnv, foot_forces
-
-Policy = Callable[[jax.Array, jax.Array], tuple[jax.Array, dict]]
-"""Brax inference function: (obs (obs_size,), key) -> (action (A,), extras)."""
+from cpgrl_jax.training.policy import InferenceFn as Policy  # (obs, key) -> action
 
 
 @struct.dataclass
@@ -101,7 +104,7 @@ def make_rollout(env: CpgEnv, policy: Policy, num_steps: int, action_hook: Calla
 
     Args:
       env: a CPG env.
-      policy: inference function (obs, key) -> (action, extras).
+      policy: inference function (obs, key) -> action.
       num_steps: policy steps T.
       action_hook: optional ``(t, action, state) -> action`` applied before each step (e.g.
         the fixed-CPG ablation freezes actions; a push test edits the state elsewhere).
@@ -114,7 +117,7 @@ def make_rollout(env: CpgEnv, policy: Policy, num_steps: int, action_hook: Calla
         def body(carry, inp):
             state, alive = carry
             t, k = inp
-            action, _ = policy(state.obs, k)
+            action = policy(state.obs, k)
             if action_hook is not None:
                 action = action_hook(t, action, state)
             state = env.step(state, action)
@@ -128,13 +131,34 @@ def make_rollout(env: CpgEnv, policy: Policy, num_steps: int, action_hook: Calla
     return run
 
 
+def as_argument(policy: Policy) -> jax.tree_util.Partial:
+    """The policy as a pytree to pass into a compiled function: a `Partial` as it is (its arrays become
+    arguments of the program), any other callable wrapped in an argument-less `Partial`."""
+    return policy if isinstance(policy, jax.tree_util.Partial) else jax.tree_util.Partial(policy)
+
+
+def compile_rollout(env: CpgEnv, policy: Policy, num_steps: int, action_hook: Callable | None = None
+                    ) -> Callable[[jax.Array, dict | None], dict]:
+    """``jit(vmap(make_rollout(...)))`` with the policy's parameters as arguments, not constants.
+
+    Returns:
+      ``(keys (N, 2), overrides) -> record`` of (N, T, ...) arrays; a policy of the same architecture
+      with other parameters (e.g. another seed's) reuses the compiled program.
+    """
+
+    def batched(pol, keys, overrides):
+        return jax.vmap(make_rollout(env, pol, num_steps, action_hook))(keys, overrides)
+
+    return jax.tree_util.Partial(jax.jit(batched), as_argument(policy))
+
+
 def rollout(env: CpgEnv, policy: Policy, key: jax.Array, num_envs: int, num_steps: int,
             action_hook: Callable | None = None, overrides: dict[str, jax.Array] | None = None) -> Trajectory:
     """Runs ``num_envs`` episodes of ``num_steps`` policy steps in parallel under one jit.
 
     Args:
       env: a CPG env.
-      policy: inference function (obs, key) -> (action, extras).
+      policy: inference function (obs, key) -> action.
       key: PRNG key.
       num_envs: episodes N.
       num_steps: policy steps T per episode.
@@ -147,8 +171,7 @@ def rollout(env: CpgEnv, policy: Policy, key: jax.Array, num_envs: int, num_step
     if num_envs < 1 or num_steps < 1:
         raise ValueError(f"num_envs and num_steps must be >= 1, got {num_envs}, {num_steps}")
     overrides = {k: jnp.broadcast_to(jnp.asarray(v), (num_envs,) + jnp.shape(v)[1:]) for k, v in (overrides or {}).items()}
-    run = make_rollout(env, policy, num_steps, action_hook)
-    rec = jax.jit(jax.vmap(run))(jax.random.split(key, num_envs), overrides)
+    rec = compile_rollout(env, policy, num_steps, action_hook)(jax.random.split(key, num_envs), overrides)
     rec = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), rec)
     return Trajectory(**rec, dt=env.dt, mass=env._mass)
 

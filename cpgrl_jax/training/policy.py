@@ -14,7 +14,11 @@ from cpgrl_jax.training import presets
 InferenceFn = Callable[[jax.Array, jax.Array], jax.Array]
 """(obs, key) -> action: obs `(..., obs_size)` (or a dict), key a PRNG key;
 action `(..., action_size)`: in [-1, 1] for brax's tanh-squashed Gaussian; the Gaussian's mean
-(or a sample) for the "normal" distribution, which the env clips to [-1, 1]."""
+(or a sample) for the "normal" distribution, which the env clips to [-1, 1].
+
+Any such callable works; `load_policy` returns a `jax.tree_util.Partial` holding the network's
+parameters, which the analysis rollouts pass to their compiled programs as arguments (so policies
+of one architecture share one compiled program, in memory and in the persistent cache)."""
 
 
 def make_ppo_network(metadata: ckpt.CheckpointMetadata
@@ -42,19 +46,18 @@ def load_policy(path: str | os.PathLike, deterministic: bool = True
         False: a sample drawn with the key.
 
     Returns:
-      (jitted inference_fn(obs, key) -> action, metadata).
+      (inference_fn(obs, key) -> action, metadata); inference_fn is a `jax.tree_util.Partial`
+      of a jitted function over the loaded parameters (a pytree whose leaves are the parameters).
 
     Raises:
       FileNotFoundError: no checkpoint at `path`.
       ValueError: corrupt or incomplete checkpoint.
     """
     params, metadata = ckpt.load_checkpoint(path)
-    network = make_ppo_network(metadata)
-    policy = ppo_networks.make_inference_fn(network)(
-        params, deterministic=deterministic)
+    make_policy = ppo_networks.make_inference_fn(make_ppo_network(metadata))
 
-    def inference_fn(obs: jax.Array, key: jax.Array) -> jax.Array:
-        action, _ = policy(obs, key)
+    def inference_fn(params, obs: jax.Array, key: jax.Array) -> jax.Array:
+        action, _ = make_policy(params, deterministic=deterministic)(obs, key)
         return action
 
-    return jax.jit(inference_fn), metadata
+    return jax.tree_util.Partial(jax.jit(inference_fn), params), metadata
