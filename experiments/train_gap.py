@@ -36,7 +36,7 @@ DEFAULT_LEVELS: dict[str, str] = {"viability": "high", "force": "low", "power": 
 
 def add_env_args(parser: argparse.ArgumentParser) -> None:
     """Gap env arguments besides --obs and the weight levels: --power_mode, --signed_reward, --speed, --widths,
-    --no_curriculum."""
+    --no_curriculum, --curriculum_steps."""
     parser.add_argument("--power_mode", default="mechanical", choices=rewards.POWER_MODES)
     parser.add_argument("--signed_reward", action="store_true",
                         help="do not clip r2 at 0 from below (GapRewardWeights.only_positive)")
@@ -45,6 +45,11 @@ def add_env_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--widths", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
                         help="training gap width range, m (default 0.10 0.35)")
     parser.add_argument("--no_curriculum", action="store_true", help="draw every course from the full width range")
+    defaults = GapCurriculumConfig()
+    parser.add_argument("--curriculum_steps", type=float, nargs=2, default=(defaults.step_up, defaults.step_down),
+                        metavar=("UP", "DOWN"),
+                        help="width-scale change after a crossed / failed course (default %(default)s: the scale "
+                             "rises while more than DOWN / (UP + DOWN) of the courses are crossed)")
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -68,7 +73,9 @@ def env_config_from_args(args: argparse.Namespace) -> GapEnvConfig:
                        rewards=rewards.gap_reward_weights(args.viability, args.force, args.power,
                                                           power_mode=args.power_mode,
                                                           only_positive=not args.signed_reward),
-                       curriculum=GapCurriculumConfig(enabled=not args.no_curriculum))
+                       curriculum=GapCurriculumConfig(enabled=not args.no_curriculum,
+                                                      step_up=args.curriculum_steps[0],
+                                                      step_down=args.curriculum_steps[1]))
     if args.speed:
         cfg = dataclasses.replace(cfg, speed_range=tuple(args.speed))
     if args.widths:

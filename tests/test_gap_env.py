@@ -307,6 +307,11 @@ def test_train_gap_arguments_select_the_env():
     default = train_gap.env_config_from_args(train_gap.parse_args([]))
     assert default.observation == "heightmap" and default.rewards == rewards.gap_reward_weights("high", "low", "low")
     assert default.curriculum.enabled
+    assert (default.curriculum.step_up, default.curriculum.step_down) == (0.05, 0.1)
+    gentle = train_gap.env_config_from_args(train_gap.parse_args(["--curriculum_steps", "0.05", "0.025"]))
+    assert (gentle.curriculum.step_up, gentle.curriculum.step_down) == (0.05, 0.025)
+    with pytest.raises(ValueError, match="step_up and step_down must be >= 0"):
+        train_gap.env_config_from_args(train_gap.parse_args(["--curriculum_steps", "0.05", "-0.1"]))
 
 
 @pytest.mark.slow
