@@ -29,8 +29,9 @@ Examples:
   python -m experiments.gap_study --quick --train --out /tmp/gap_quick   # CPU smoke run, a few minutes
 
 Writes into --out (default results/gap_study): gap_study.csv/.md (one row per setting x width x
-speed), gap_gaits.csv/.md (one row per setting x width x speed x near_gaps/away: airborne fraction
-and gait shares), gap_summary.csv/.md (one row per setting, pooled), success_vs_width.png,
+speed), gap_gaits.csv/.md (one row per setting x width x speed x near_gaps/away: airborne fraction,
+gait shares, and the windows' footfalls pooled: mean duty factor, each leg's touchdown phase after FL
+and its consistency across windows, ``gaps.pooled_footfalls``), gap_summary.csv/.md (one row per setting, pooled), success_vs_width.png,
 gait_shares.png, report.md and summary.json.
 """
 
@@ -54,6 +55,7 @@ from cpgrl_jax import rewards
 from cpgrl_jax.analysis import gaps
 from cpgrl_jax.analysis.gait import GAITS
 from cpgrl_jax.envs.gap import OBSERVATIONS, GapCurriculumConfig, GapEnv, GapEnvConfig
+from cpgrl_jax.robots.spec import LEG_NAMES
 from cpgrl_jax.training import presets
 from cpgrl_jax.viz import plots
 from experiments import common, study_policies, train_gap
@@ -315,11 +317,25 @@ def _head(setting: Setting) -> dict[str, Any]:
     return {"setting": setting.slug, "obs": setting.obs, **{t: getattr(setting, t) for t in TERMS}}
 
 
-def gait_row(head: dict[str, Any], where: str, counts: np.ndarray, airborne: int, samples: int) -> dict[str, Any]:
-    """One gap_gaits row: airborne fraction of ``samples``, window count and share of each gait."""
+FOOTFALL_LEGS = ("FR", "HL", "HR")
+"""Legs whose touchdown phase after FL the gap_gaits rows report (FL is 0 by definition)."""
+
+
+def gait_row(head: dict[str, Any], where: str, counts: np.ndarray, airborne: int, samples: int,
+             footfalls=None) -> dict[str, Any]:
+    """One gap_gaits row: airborne fraction of ``samples``, window count, share of each gait and, given
+    ``footfalls`` = ``gaps.pooled_footfalls(...)``, the pooled duty factor and touchdown phases."""
     windows = int(np.sum(counts))
-    return {**head, "where": where, "samples": int(samples), "airborne": _share(airborne, samples),
-            "windows": windows, **{g: _share(c, windows) for g, c in zip(GAITS, counts)}}
+    row = {**head, "where": where, "samples": int(samples), "airborne": _share(airborne, samples),
+           "windows": windows, **{g: _share(c, windows) for g, c in zip(GAITS, counts)}}
+    if footfalls is not None:
+        phase, consistency, duty = (np.asarray(x) for x in footfalls)
+        row["duty"] = float(duty)
+        for leg in FOOTFALL_LEGS:
+            i = LEG_NAMES.index(leg)
+            row[f"phase_{leg}"] = float(phase[i]) if consistency[i] > 0 else math.nan
+            row[f"consistency_{leg}"] = float(consistency[i])
+    return row
 
 
 def gait_tables(head: dict[str, Any], g: gaps.GapGaits, blocks) -> tuple[list[dict], dict[str, dict]]:
@@ -327,10 +343,11 @@ def gait_tables(head: dict[str, Any], g: gaps.GapGaits, blocks) -> tuple[list[di
 
     def rows(sl: slice, extra: dict) -> dict[str, dict]:
         return {where: gait_row({**head, **extra}, where, np.asarray(gaps.gait_counts(cls[sl], valid[sl])),
-                                int(np.sum(air[sl])), int(np.sum(num[sl])))
-                for where, cls, valid, air, num in (
-                    ("near_gaps", g.near_class, g.near_valid, g.airborne_near, g.samples_near),
-                    ("away", g.away_class, g.away_valid, g.airborne_away, g.samples_away))}
+                                int(np.sum(air[sl])), int(np.sum(num[sl])),
+                                gaps.pooled_footfalls(jax.tree.map(lambda x: x[sl], feats), valid[sl]))
+                for where, cls, valid, feats, air, num in (
+                    ("near_gaps", g.near_class, g.near_valid, g.near_features, g.airborne_near, g.samples_near),
+                    ("away", g.away_class, g.away_valid, g.away_features, g.airborne_away, g.samples_away))}
 
     table = [row for width, speed, sl in blocks for row in rows(sl, {"width": width, "speed": speed}).values()]
     return table, rows(slice(None), {})
@@ -391,6 +408,16 @@ def _pct(x: float) -> str:
     return f"{100 * x:.0f}%" if np.isfinite(x) else "n/a"
 
 
+def footfalls_text(row: dict[str, Any]) -> str:
+    """'FR 0.50 / HL 0.50 / HR 0.00 cycles (consistency 1.00 / 1.00 / 1.00), duty 0.50' from a gap_gaits row."""
+    def num(x: float) -> str:
+        return f"{x:.2f}" if np.isfinite(x) else "n/a"
+
+    phases = " / ".join(f"{leg} {num(row['phase_' + leg])}" for leg in FOOTFALL_LEGS)
+    consistency = " / ".join(num(row["consistency_" + leg]) for leg in FOOTFALL_LEGS)
+    return f"{phases} cycles (consistency {consistency}), duty {num(row['duty'])}"
+
+
 def _mostly(gait: str) -> str:
     return "no regular gait" if gait == "-" else f"mostly {gait}"
 
@@ -439,7 +466,9 @@ def answer(summaries: Sequence[dict], margin: float) -> list[str]:
                          f"(trot {_pct(s['trot_away'])} of {s['windows_away']} windows), at gap crossings "
                          f"{_mostly(s['main_gait_near'])} (pronk {_pct(s['pronk_near'])} of {s['windows_near']} "
                          f"windows vs {_pct(s['pronk_away'])} away); all four feet airborne in "
-                         f"{_pct(s['airborne_near'])} of the samples near gaps vs {_pct(s['airborne_away'])} away.")
+                         f"{_pct(s['airborne_near'])} of the samples near gaps vs {_pct(s['airborne_away'])} away; "
+                         f"touchdowns after FL {footfalls_text(s['near'])} at gap crossings vs "
+                         f"{footfalls_text(s['away'])} away.")
     else:
         lines.append("- **Trot -> pronk switching under high viability weight: not answered** (no v=high setting).")
     series = viability_series(summaries)
@@ -504,7 +533,10 @@ def write_report(out: pathlib.Path, command: str, cfg: StudyConfig, policies: di
              f"{e.seconds:g} s per episode, seed {e.seed}. Near gaps: base within {e.near_gap:g} m of a gap; "
              f"away: farther, after the first {e.warmup_s:g} s. Gait windows: {g.window_s:g} s ending where the "
              f"base crosses each gap, vs windows every {g.hop_s:g} s with the base farther than "
-             f"{g.away_distance:g} m from every gap (debounced contacts, gait.classify_gait).", "",
+             f"{g.away_distance:g} m from every gap (debounced contacts, gait.classify_gait). Footfalls "
+             "(gap_gaits `phase_<leg>`, `consistency_<leg>`, `duty`): each leg's touchdown phase after FL in "
+             "cycles, circular mean over the windows (a trot has FR 0.5, HL 0.5, HR 0; a pronk all 0), its "
+             "consistency across windows (mean resultant length, 1 = the same every window), mean duty factor.", "",
              "## Answer (computed from the tables)", "", *lines, "",
              "## Figures", "",
              "- `success_vs_width.png`: crossing success (% of courses) vs gap width (m), one curve per setting.",

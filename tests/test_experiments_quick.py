@@ -280,11 +280,47 @@ def test_gap_gaits_windows_near_and_away_from_gaps():
     assert g.samples_near.tolist() == [near.sum()] and g.samples_away.tolist() == [(~near & (t >= 30)).sum()]
     assert g.airborne_away.tolist() == [0] and g.airborne_near.tolist() == [24]  # pronk flight: 3 x 4 per gap
     assert gaps.gait_counts(g.away_class, g.away_valid)[GAITS.index("trot")] == 9
+    # Footfalls: the pronk windows have every leg in phase with FL, the trot windows FR and HL half a cycle
+    # after FL and HR with it; every window repeats the same phases and has half its samples in stance.
+    near_phase, near_consistency, near_duty = (np.asarray(x) for x in gaps.pooled_footfalls(g.near_features,
+                                                                                              g.near_valid))
+    away_phase, away_consistency, away_duty = (np.asarray(x) for x in gaps.pooled_footfalls(g.away_features,
+                                                                                              g.away_valid))
+    np.testing.assert_allclose(np.minimum(near_phase, 1 - near_phase), 0.0, atol=1e-5)
+    np.testing.assert_allclose(away_phase, [0.0, 0.5, 0.5, 0.0], atol=1e-5)
+    np.testing.assert_allclose(np.r_[near_consistency, away_consistency], 1.0, atol=1e-5)
+    assert near_duty == pytest.approx(0.5, abs=0.05) and away_duty == pytest.approx(0.5, abs=0.05)
     rows, pooled = gap_study.gait_tables(gap_study._head(gap_study.Setting()), g, gaps.eval_blocks(eval_cfg))
     assert [r["where"] for r in rows] == ["near_gaps", "away"] and pooled["near_gaps"]["pronk"] == 1.0
+    assert [pooled["away"][f"phase_{leg}"] for leg in ("FR", "HL", "HR")] == pytest.approx([0.5, 0.5, 0.0], abs=1e-5)
+    assert "FR 0.50 / HL 0.50 / HR 0.00 cycles (consistency 1.00 / 1.00 / 1.00)" in gap_study.footfalls_text(
+        pooled["away"])
     summary = gap_study.summarize(gap_study.Setting(), [{"success": 1.0, "gaps_crossed": 2.0, "mean_speed": 1.0,
                                                          "peak_force": 1.0, "cot": 1.0}], pooled, margin=0.1)
     assert summary["trot_to_pronk"] and summary["main_gait_away"] == "trot" and summary["main_gait_near"] == "pronk"
+
+
+def test_pooled_footfalls_weights_windows_and_skips_legs_without_touchdowns():
+    import jax.numpy as jnp
+    import numpy as np
+
+    from cpgrl_jax.analysis import gaps
+    from cpgrl_jax.analysis.gait import GaitFeatures
+
+    # Three windows: FR at 0.4 and 0.6 cycles (circular mean 0.5, resultant cos(0.2 pi)); HL never touched
+    # down (coherence 0); the third window is not valid, so its phases and duty do not count.
+    phase = jnp.array([[0.0, 0.4, 0.0, 0.1], [0.0, 0.6, 0.0, 0.1], [0.0, 0.0, 0.3, 0.7]])
+    coherence = jnp.array([[1.0, 1.0, 0.0, 1.0], [1.0, 1.0, 0.0, 1.0], [1.0, 1.0, 1.0, 1.0]])
+    duty = jnp.array([[0.4] * 4, [0.6] * 4, [0.9] * 4])
+    feats = GaitFeatures(duty_factor=duty, stride_period=jnp.full(3, 0.25), phase=phase, coherence=coherence,
+                         n_strides=jnp.ones(3, jnp.int32))
+    p, c, d = (np.asarray(x) for x in gaps.pooled_footfalls(feats, jnp.array([True, True, False])))
+    np.testing.assert_allclose(p[[1, 3]], [0.5, 0.1], atol=1e-5)
+    np.testing.assert_allclose(c, [1.0, np.cos(0.2 * np.pi), 0.0, 1.0], atol=1e-5)
+    assert d == pytest.approx(0.5)
+    assert np.isnan(np.asarray(gaps.pooled_footfalls(feats, jnp.zeros(3, bool))[2]))
+    row = gap_study.gait_row({}, "away", np.ones(6), 1, 2, gaps.pooled_footfalls(feats, jnp.array([True, True, False])))
+    assert np.isnan(row["phase_HL"]) and row["consistency_HL"] == 0.0 and row["phase_FR"] == pytest.approx(0.5)
 
 
 def test_main_gait_is_none_when_irregular_windows_dominate():

@@ -24,7 +24,9 @@ Beyond the table (used by ``experiments.gap_study``): ``block_cost_of_transport`
 block from the record's mechanical power) and ``gap_gaits``, the gaits around gaps: all-feet
 airborne samples near vs away from gaps, and the gait class (``gait.classify_gait``, debounced, the
 per-window classifier of ``gait.classify_windows``) of short windows ending where the base crosses
-each gap vs windows that stay far from every gap.
+each gap vs windows that stay far from every gap, with the footfalls of those windows pooled
+(``pooled_footfalls``: each leg's touchdown phase after FL, its consistency across windows, and the
+duty factor), so an irregular gait still shows which legs move together.
 """
 
 from __future__ import annotations
@@ -39,7 +41,8 @@ import numpy as np
 from flax import struct
 
 from cpgrl_jax.analysis.cot import cost_of_transport
-from cpgrl_jax.analysis.gait import GAITS, all_feet_airborne_fraction, classify_gait
+from cpgrl_jax.analysis.gait import (GAITS, GaitFeatures, all_feet_airborne_fraction, circular_mean, classify_features,
+                                     gait_features)
 from cpgrl_jax.analysis.rollout import Policy, as_argument
 from cpgrl_jax.terrain.gaps import GapCourseConfig, GapLayout, fixed_layout, gaps_crossed
 
@@ -342,6 +345,8 @@ class GapGaits:
       away_class: (N, W) int32 gait of windows starting every hop.
       away_valid: (N, W) bool, every sample of the window is live, after the warm-up and farther
         than ``away_distance`` from every gap.
+      near_features, away_features: the footfall features (``gait.GaitFeatures``, leaves (N, G, ...)
+        and (N, W, ...)) of the same windows.
       airborne_near, samples_near: (N,) int live samples within ``near_gap`` of a gap with all four
         feet airborne, and all of them.
       airborne_away, samples_away: (N,) int the same for live samples after the warm-up farther
@@ -352,6 +357,8 @@ class GapGaits:
     near_valid: jax.Array
     away_class: jax.Array
     away_valid: jax.Array
+    near_features: GaitFeatures
+    away_features: GaitFeatures
     airborne_near: jax.Array
     samples_near: jax.Array
     airborne_away: jax.Array
@@ -396,8 +403,8 @@ def steady_window_starts(ok: jax.Array, window: int, hop: int) -> tuple[jax.Arra
     return jnp.broadcast_to(starts, valid.shape), valid
 
 
-def classify_at(contact: jax.Array, starts: jax.Array, window: int, dt: float) -> jax.Array:
-    """Gait class of the windows [start, start + window) of each episode (debounced).
+def window_features(contact: jax.Array, starts: jax.Array, window: int, dt: float) -> GaitFeatures:
+    """Footfall features (debounced) of the windows [start, start + window) of each episode.
 
     Args:
       contact: (T, N, 4) bool foot contacts.
@@ -406,12 +413,42 @@ def classify_at(contact: jax.Array, starts: jax.Array, window: int, dt: float) -
       dt: sample period (s).
 
     Returns:
-      (N, K) int32 indices into ``gait.GAITS``.
+      ``gait.GaitFeatures`` with leaves of leading shape (N, K).
     """
     idx = jnp.asarray(starts)[..., None] + jnp.arange(window)
     windows = jnp.asarray(contact)[idx, jnp.arange(idx.shape[0])[:, None, None]]  # (N, K, window, 4)
-    classes = jax.vmap(functools.partial(classify_gait, dt=dt))(windows.reshape((-1,) + windows.shape[2:]))
-    return classes.reshape(idx.shape[:2])
+    features = jax.vmap(functools.partial(gait_features, dt=dt))(windows.reshape((-1,) + windows.shape[2:]))
+    return jax.tree.map(lambda x: x.reshape(idx.shape[:2] + x.shape[1:]), features)
+
+
+def classes_of(features: GaitFeatures) -> jax.Array:
+    """Gait class of each window of ``features`` (any leading shape), default classifier rules."""
+    lead = features.n_strides.shape
+    flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[len(lead):]), features)
+    return jax.vmap(classify_features)(flat).reshape(lead)
+
+
+def pooled_footfalls(features: GaitFeatures, valid: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """Touchdown phases and duty factor pooled over the valid windows (any leading shape).
+
+    Args:
+      features: per-window ``gait.GaitFeatures`` (leaves of leading shape S).
+      valid: S bool, the windows to pool.
+
+    Returns:
+      phase: (4,) circular mean over the windows of each leg's touchdown phase after FL (cycles, FL 0),
+        over the windows in which the leg touched down inside an FL stride; 0 where none did.
+      consistency: (4,) mean resultant length of those per-window phases in [0, 1] (1: the same
+        phase in every window); 0 where no window counts.
+      duty: () mean duty factor (all legs) of the valid windows; NaN without one.
+    """
+    valid = jnp.asarray(valid)
+    has = (valid[..., None] & (features.coherence > 0)).reshape(-1, 4)
+    phase, consistency = circular_mean(features.phase.reshape(-1, 4), has, axis=0)
+    duty = jnp.mean(features.duty_factor, axis=-1).reshape(-1)
+    num = jnp.sum(valid)
+    mean_duty = jnp.where(num > 0, jnp.sum(jnp.where(valid.reshape(-1), duty, 0.0)) / jnp.maximum(num, 1), jnp.nan)
+    return phase, consistency, mean_duty
 
 
 def gap_gaits(record: GapRecord, layouts: GapLayout, eval_cfg: GapEvalConfig, gait_cfg: GapGaitConfig,
@@ -436,10 +473,14 @@ def gap_gaits(record: GapRecord, layouts: GapLayout, eval_cfg: GapEvalConfig, ga
     flight = ~jnp.any(contact, axis=-1)
     near_start, near_valid = crossing_window_starts(record.gaps_crossed, live, layouts.num_gaps, window)
     away_start, away_valid = steady_window_starts(settled & (dist > gait_cfg.away_distance), window, hop)
-    classes = classify_at(contact, jnp.concatenate([near_start, away_start], axis=1), window, dt)
+    features = window_features(contact, jnp.concatenate([near_start, away_start], axis=1), window, dt)
+    classes = classes_of(features)
+    near_features, away_features = (jax.tree.map(lambda x, sl=sl: x[:, sl], features)
+                                    for sl in (slice(None, layouts.num_gaps), slice(layouts.num_gaps, None)))
     count = lambda mask: jnp.sum(mask, axis=0).astype(jnp.int32)  # noqa: E731
     return GapGaits(near_class=classes[:, :layouts.num_gaps], near_valid=near_valid,
                     away_class=classes[:, layouts.num_gaps:], away_valid=away_valid,
+                    near_features=near_features, away_features=away_features,
                     airborne_near=count(near & flight), samples_near=count(near),
                     airborne_away=count(away & flight), samples_away=count(away))
 
