@@ -31,8 +31,8 @@ Examples:
 Writes into --out (default results/gap_study): gap_study.csv/.md (one row per setting x width x
 speed), gap_gaits.csv/.md (one row per setting x width x speed x near_gaps/away: airborne fraction,
 gait shares, and the windows' footfalls pooled: mean duty factor, each leg's touchdown phase after FL
-and its consistency across windows, ``gaps.pooled_footfalls``), gap_summary.csv/.md (one row per setting, pooled), success_vs_width.png,
-gait_shares.png, report.md and summary.json.
+and its consistency across windows, ``gaps.pooled_footfalls``), gap_summary.csv/.md (one row per
+setting, pooled), success_vs_width.png, gait_shares.png, report.md and summary.json.
 """
 
 from __future__ import annotations
