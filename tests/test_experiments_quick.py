@@ -361,11 +361,17 @@ def test_gap_study_answer_from_hand_made_summaries():
                 "force": "low", "power": "low", "success": success, "pronk_near": pronk_near, "pronk_away": 0.0,
                 "trot_away": 0.8, "airborne_near": 0.1, "airborne_away": 0.0, "windows_near": 10,
                 "windows_away": 20, "main_gait_near": "pronk" if switch else "trot", "main_gait_away": "trot",
-                "trot_to_pronk": switch}
+                "trot_to_pronk": switch, "near": footfalls([0.0, 0.0, 0.0]), "away": footfalls([0.5, 0.5, 0.0])}
+
+    def footfalls(phases):
+        return {"duty": 0.4, **{f"phase_{leg}": p for leg, p in zip(("FR", "HL", "HR"), phases)},
+                **{f"consistency_{leg}": 0.9 for leg in ("FR", "HL", "HR")}}
 
     lines = gap_study.answer([summary("high", 0.9, 0.6, True), summary("zero", 0.1, 0.0, False)], margin=0.1)
     text = "\n".join(lines)
     assert "high viability weight: yes, in 1 of 1" in text
+    assert ("touchdowns after FL FR 0.00 / HL 0.00 / HR 0.00 cycles (consistency 0.90 / 0.90 / 0.90), duty 0.40 "
+            "at gap crossings vs FR 0.50 / HL 0.50 / HR 0.00 cycles") in text
     assert "From zero -> high viability weight (obs=heightmap, f=low, p=low), crossing success rises" in text
     assert "appears at viability level(s) high" in text
     assert gap_study.trend([0.5, 0.2, 0.4]) == "changes non-monotonically" and gap_study.trend([1.0]) == "undetermined"
