@@ -322,19 +322,17 @@ FOOTFALL_LEGS = ("FR", "HL", "HR")
 
 
 def gait_row(head: dict[str, Any], where: str, counts: np.ndarray, airborne: int, samples: int,
-             footfalls=None) -> dict[str, Any]:
-    """One gap_gaits row: airborne fraction of ``samples``, window count, share of each gait and, given
-    ``footfalls`` = ``gaps.pooled_footfalls(...)``, the pooled duty factor and touchdown phases."""
+             footfalls: tuple) -> dict[str, Any]:
+    """One gap_gaits row: airborne fraction of ``samples``, window count, share of each gait, and from
+    ``footfalls`` = ``gaps.pooled_footfalls(...)`` the pooled duty factor and touchdown phases."""
     windows = int(np.sum(counts))
+    phase, consistency, duty = (np.asarray(x) for x in footfalls)
     row = {**head, "where": where, "samples": int(samples), "airborne": _share(airborne, samples),
-           "windows": windows, **{g: _share(c, windows) for g, c in zip(GAITS, counts)}}
-    if footfalls is not None:
-        phase, consistency, duty = (np.asarray(x) for x in footfalls)
-        row["duty"] = float(duty)
-        for leg in FOOTFALL_LEGS:
-            i = LEG_NAMES.index(leg)
-            row[f"phase_{leg}"] = float(phase[i]) if consistency[i] > 0 else math.nan
-            row[f"consistency_{leg}"] = float(consistency[i])
+           "windows": windows, **{g: _share(c, windows) for g, c in zip(GAITS, counts)}, "duty": float(duty)}
+    for leg in FOOTFALL_LEGS:
+        i = LEG_NAMES.index(leg)
+        row[f"phase_{leg}"] = float(phase[i]) if consistency[i] > 0 else math.nan
+        row[f"consistency_{leg}"] = float(consistency[i])
     return row
 
 
