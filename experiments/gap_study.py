@@ -475,9 +475,9 @@ def answer(summaries: Sequence[dict], margin: float) -> list[str]:
         group = f"obs={series[0]['obs']}, f={series[0]['force']}, p={series[0]['power']}"
         for key, name in (("success", "crossing success"), ("pronk_near", "pronk share at gap crossings"),
                           ("airborne_near", "all-feet-airborne fraction near gaps")):
-            values = [s[key] for s in series]
+            shown = np.round(100 * np.array([s[key] for s in series], dtype=float))  # the trend of what is printed
             numbers = ", ".join(f"{s['viability']} {_pct(s[key])}" for s in series)
-            lines.append(f"- **From {levels} viability weight ({group}), {name} {trend(values)}:** {numbers}.")
+            lines.append(f"- **From {levels} viability weight ({group}), {name} {trend(shown)}:** {numbers}.")
         switching = [s["viability"] for s in series if s["trot_to_pronk"]]
         lines.append("- Trot -> pronk switching appears at viability level(s) " + ", ".join(switching) + "."
                      if switching else "- Trot -> pronk switching appears at none of these viability levels.")

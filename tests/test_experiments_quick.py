@@ -374,4 +374,8 @@ def test_gap_study_answer_from_hand_made_summaries():
             "at gap crossings vs FR 0.50 / HL 0.50 / HR 0.00 cycles") in text
     assert "From zero -> high viability weight (obs=heightmap, f=low, p=low), crossing success rises" in text
     assert "appears at viability level(s) high" in text
+    # Trends are those of the printed whole percents: 0.04% of pronk windows is "0%", as at zero.
+    tiny = "\n".join(gap_study.answer([summary("zero", 0.0, 0.0, False), summary("high", 0.85, 0.0004, False)],
+                                       margin=0.1))
+    assert "pronk share at gap crossings stays flat:** zero 0%, high 0%." in tiny
     assert gap_study.trend([0.5, 0.2, 0.4]) == "changes non-monotonically" and gap_study.trend([1.0]) == "undetermined"
