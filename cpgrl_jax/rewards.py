@@ -165,6 +165,27 @@ def gap_reward_weights(viability: str = "high", force: str = "low", power: str =
                             power=GAP_LEVEL_WEIGHTS["power"][power], **overrides)
 
 
+def with_levels(weights: GapRewardWeights, viability: str | None = None, force: str | None = None,
+                power: str | None = None) -> GapRewardWeights:
+    """``weights`` with the named terms set to Supplementary Table 4 levels; None keeps a term's weight.
+
+    Every other field (orientation, force threshold, power mode, clipping) is kept, so a saved
+    policy's env can be rescored under another sweep setting.
+
+    Raises:
+      ValueError: for an unknown level name.
+    """
+    fields = {"viability": "progress", "force": "force", "power": "power"}
+    changes = {}
+    for term, level in (("viability", viability), ("force", force), ("power", power)):
+        if level is None:
+            continue
+        if level not in WEIGHT_LEVELS:
+            raise ValueError(f"{term} must be one of {WEIGHT_LEVELS}, got {level!r}")
+        changes[fields[term]] = GAP_LEVEL_WEIGHTS[term][level]
+    return dataclasses.replace(weights, **changes)
+
+
 def gap_reward(weights: GapRewardWeights, terms: dict[str, jax.Array]) -> jax.Array:
     """r2: the sum of ``gap_reward_terms``, clipped at 0 from below if ``weights.only_positive``."""
     total = sum(terms.values())

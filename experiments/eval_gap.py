@@ -7,7 +7,10 @@ Example:
 Rebuilds the env from the checkpoint's env_config (curriculum off), runs every (width, speed,
 course) episode in one batched rollout (cpgrl_jax.analysis.gaps) and writes gap_eval.csv and
 gap_eval.md (success, gaps crossed, mean speed, peak contact force, all-feet-airborne fraction
-near gaps, fall rate) into --out (default: the policy's run directory).
+near gaps, episode return of r2, fall rate) into --out (default: the policy's run directory).
+--viability / --force / --power score the policy under other r2 weight levels (Supplementary
+Table 4; the return column changes, the behaviour does not), e.g. a policy trained at one sweep
+setting under another's reward.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import logging
 import pathlib
 import sys
 
+from cpgrl_jax.rewards import WEIGHT_LEVELS, with_levels
 from experiments import common
 
 _LOG = logging.getLogger("eval_gap")
@@ -33,6 +37,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--seconds", type=float, default=12.0, help="episode duration, s")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help="output directory (default: the policy's run directory)")
+    for term in ("viability", "force", "power"):
+        parser.add_argument(f"--{term}", default=None, choices=WEIGHT_LEVELS,
+                            help=f"r2 {term} level of the return column (default: the policy's own)")
     parser.add_argument("--sampled", action="store_true",
                         help="act with samples of the policy distribution (its training-time behaviour) instead of "
                              "its mode; the table is then gap_eval_sampled.csv/.md")
@@ -50,7 +57,8 @@ def main(argv=None) -> int:
     try:
         policy, meta = load_policy(policy_path, deterministic=not args.sampled)
         env_cfg = GapEnvConfig.from_dict(dict(meta.env_config))
-        env_cfg = dataclasses.replace(env_cfg, curriculum=GapCurriculumConfig(enabled=False))
+        env_cfg = dataclasses.replace(env_cfg, curriculum=GapCurriculumConfig(enabled=False),
+                                      rewards=with_levels(env_cfg.rewards, args.viability, args.force, args.power))
         speeds = tuple(args.speeds) if args.speeds else (env_cfg.speed_range[1],)
         cfg = GapEvalConfig(widths=tuple(args.widths), speeds=speeds, courses=args.courses, seconds=args.seconds,
                             seed=args.seed)
@@ -60,13 +68,15 @@ def main(argv=None) -> int:
     rows, _ = evaluate_gap_crossing(GapEnv(env_cfg), policy, cfg)
     out = pathlib.Path(args.out) if args.out else policy_path.resolve().parent
     actions = "sampled actions" if args.sampled else "the policy's mode"
-    path = common.write_rows(rows, out, "gap_eval_sampled" if args.sampled else "gap_eval",
-                             f"{env_cfg.robot} gaps ({env_cfg.observation}, {actions}): crossing success vs width")
+    w = env_cfg.rewards
+    title = (f"{env_cfg.robot} gaps ({env_cfg.observation}, {actions}): crossing success vs width; return under "
+             f"r2 weights progress {w.progress:g}, force {w.force:g}, power {w.power:g}")
+    path = common.write_rows(rows, out, "gap_eval_sampled" if args.sampled else "gap_eval", title)
     for r in rows:
         _LOG.info("width %.2f m, v_max %.2f m/s: success %.1f%%, %.2f gaps, %.2f m/s, peak %.0f N, airborne %.2f, "
-                  "falls %.0f%% (%.0f%% of them at a gap, %.0f%% of the time there)",
+                  "return %.3f, falls %.0f%% (%.0f%% of them at a gap, %.0f%% of the time there)",
                   r["width"], r["speed"], 100 * r["success"], r["gaps_crossed"], r["mean_speed"], r["peak_force"],
-                  r["airborne_near_gaps"], 100 * r["fall_rate"], 100 * r["falls_near_gaps"],
+                  r["airborne_near_gaps"], r["episode_return"], 100 * r["fall_rate"], 100 * r["falls_near_gaps"],
                   100 * r["time_near_gaps"])
     _LOG.info("table at %s", path)
     return 0

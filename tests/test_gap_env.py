@@ -77,6 +77,18 @@ def test_lidar_on_a_known_layout():
 # ----------------------------------------------------------------------------- r2 and presets (pure)
 
 
+def test_with_levels_rescores_only_the_named_terms():
+    trained = rewards.gap_reward_weights("high", "low", "low", power_mode="printed", only_positive=False)
+    medium = rewards.with_levels(trained, viability="medium")
+    assert (medium.progress, medium.force, medium.power) == (4.0, -0.001, -0.0001)
+    assert (medium.power_mode, medium.only_positive, medium.orientation) == ("printed", False, -0.25)
+    both = rewards.with_levels(trained, force="high", power="zero")
+    assert (both.progress, both.force, both.power) == (8.0, -0.01, 0.0)
+    assert rewards.with_levels(trained) == trained
+    with pytest.raises(ValueError, match="viability"):
+        rewards.with_levels(trained, viability="extreme")
+
+
 def test_gap_weight_presets_are_table4():
     high = rewards.gap_reward_weights("high", "high", "high")
     assert (high.progress, high.force, high.power, high.orientation) == (8.0, -0.01, -0.001, -0.25)
@@ -337,8 +349,15 @@ def test_train_gap_and_eval_gap_cli(tmp_path):
         rows = list(csv.DictReader(f))
     assert [float(r["width"]) for r in rows] == [0.15, 0.30]
     assert set(rows[0]) == {"width", "speed", "courses", "success", "gaps_crossed", "mean_speed", "peak_force",
-                            "airborne_near_gaps", "falls_near_gaps", "time_near_gaps", "fall_rate"}
+                            "airborne_near_gaps", "falls_near_gaps", "time_near_gaps", "episode_return", "fall_rate"}
+    assert all(float(r["episode_return"]) >= 0.0 for r in rows)  # r2 clipped at 0 from below
     assert (tmp_path / "eval" / "gap_eval.md").read_text().startswith("## go1 gaps (heightmap, the policy's mode)")
+    # Rescored without the progress term, the clipped r2 is 0 at every step.
+    rc = eval_gap.main(["--policy", str(out / "policy"), "--widths", "0.15", "--courses", "2", "--seconds", "0.3",
+                        "--out", str(tmp_path / "zero"), "--viability", "zero"])
+    assert rc == 0 and "progress 0, force -0.001" in (tmp_path / "zero" / "gap_eval.md").read_text()
+    with open(tmp_path / "zero" / "gap_eval.csv", newline="") as f:
+        assert [float(r["episode_return"]) for r in csv.DictReader(f)] == [0.0]
     rc = eval_gap.main(["--policy", str(out / "policy"), "--widths", "0.15", "--courses", "2", "--seconds", "0.3",
                         "--out", str(tmp_path / "eval"), "--sampled"])
     assert rc == 0 and (tmp_path / "eval" / "gap_eval.csv").is_file()  # the mode's table is kept
@@ -370,7 +389,8 @@ def test_crossing_table_from_a_hand_made_record():
     contact[0, 0] = False  # episode 0 airborne near the gap
     record = GapRecord(base_x=jnp.asarray(base_x), forward_speed=jnp.full((t, n), 1.2),
                        contact=jnp.asarray(contact), peak_foot_force=jnp.asarray(np.arange(t * n).reshape(t, n) * 1.0),
-                       gaps_crossed=jnp.asarray(crossed), fall=jnp.asarray(fall), live=jnp.asarray(live))
+                       gaps_crossed=jnp.asarray(crossed), fall=jnp.asarray(fall), live=jnp.asarray(live),
+                       reward=jnp.full((t, n), 0.5))
     rows = crossing_table(record, layouts, cfg, num_gaps=2, dt=0.01)
     assert [(r["width"], r["speed"]) for r in rows] == [(0.2, 1.0), (0.3, 1.0)]
     assert rows[0]["success"] == 0.5 and rows[0]["fall_rate"] == 0.5 and rows[0]["gaps_crossed"] == 1.5
@@ -382,6 +402,9 @@ def test_crossing_table_from_a_hand_made_record():
     assert rows[0]["falls_near_gaps"] == 0.0 and rows[1]["falls_near_gaps"] == 1.0
     assert rows[0]["time_near_gaps"] == pytest.approx(2 / 8)  # step 0 of each episode; 5 + 3 live samples
     assert rows[1]["time_near_gaps"] == pytest.approx(3 / 10)  # and episode 3's last step
+    assert rows[0]["episode_return"] == pytest.approx((5 + 3) * 0.5 / 2)  # live steps only
+    assert rows[1]["episode_return"] == pytest.approx(5 * 0.5)
+    assert math.isnan(crossing_table(record.replace(reward=None), layouts, cfg, 2, 0.01)[0]["episode_return"])
     live[:] = True
     no_falls = record.replace(fall=jnp.zeros((t, n), bool), live=jnp.asarray(live))
     assert all(math.isnan(r["falls_near_gaps"]) for r in crossing_table(no_falls, layouts, cfg, 2, 0.01))

@@ -18,6 +18,9 @@ override ``command``. One row per (width, speed):
     at a gap vs falling on a platform (an unstable gait); compare it with
   * ``time_near_gaps``: fraction of the live samples with the base within ``near_gap`` of a gap, the
     share a fall would have if falls were spread evenly along the episodes;
+  * ``episode_return``: mean over the episodes of the env's reward r2 summed over the live steps,
+    under the env's own weights (``experiments.eval_gap --viability ...`` scores a policy under
+    other weights);
   * ``fall_rate``, ``courses``.
 
 Beyond the table (used by ``experiments.gap_study``): ``block_cost_of_transport`` (CoT of each
@@ -94,6 +97,7 @@ class GapRecord:
       live: (T, N) the episode had not ended before this step (the ending step is live).
       power: (T, N) mechanical joint power sum_j |tau_j dq_j| over the step (W); None in records
         built without it.
+      reward: (T, N) the env's reward of the step; None in records built without it.
     """
 
     base_x: jax.Array
@@ -104,6 +108,7 @@ class GapRecord:
     fall: jax.Array
     live: jax.Array
     power: jax.Array | None = None
+    reward: jax.Array | None = None
 
 
 def eval_layouts(course: GapCourseConfig, widths: tuple[float, ...], courses: int, key: jax.Array) -> GapLayout:
@@ -155,7 +160,7 @@ def gap_rollout(env, policy: Policy, key: jax.Array, layouts: GapLayout, command
             m, x = state.metrics, env.base_pose(state.pipeline_state)[0][0]
             rec = GapRecord(base_x=x, forward_speed=m["forward_speed"], contact=env.foot_contact(state.pipeline_state),
                             peak_foot_force=m["peak_foot_force"], gaps_crossed=gaps_crossed(layout, x),
-                            fall=m["fall"] > 0, live=live, power=m["power"])
+                            fall=m["fall"] > 0, live=live, power=m["power"], reward=state.reward)
             return (state, live & (state.done == 0)), rec
 
         _, rec = jax.lax.scan(body, (state, jnp.array(True)), jax.random.split(k_run, num_steps))
@@ -191,7 +196,10 @@ def after_warmup(num_steps: int, dt: float, warmup_s: float) -> np.ndarray:
 
 
 def episode_stats(record: GapRecord, num_gaps: int, dt: float, warmup_s: float) -> dict[str, np.ndarray]:
-    """Per-episode numbers of a record: success, fell, crossed, mean speed, peak force; each (N,)."""
+    """Per-episode numbers of a record: success, fell, crossed, mean speed, peak force, return; each (N,).
+
+    ``return`` (the reward summed over the live steps) is NaN for records built without rewards.
+    """
     rec = jax.tree.map(np.asarray, record)
     live = rec.live
     fell = np.any(rec.fall & live, axis=0)
@@ -199,8 +207,9 @@ def episode_stats(record: GapRecord, num_gaps: int, dt: float, warmup_s: float) 
     moving = live & after_warmup(live.shape[0], dt, warmup_s)
     speed = np.sum(rec.forward_speed * moving, axis=0) / np.maximum(moving.sum(axis=0), 1)
     peak = np.max(np.where(live, rec.peak_foot_force, 0.0), axis=0)
+    ret = np.sum(rec.reward * live, axis=0) if rec.reward is not None else np.full(live.shape[1], np.nan)
     return {"success": (crossed >= num_gaps) & ~fell, "fell": fell, "crossed": crossed, "mean_speed": speed,
-            "peak_force": peak}
+            "peak_force": peak, "return": ret}
 
 
 def at_fall(record: GapRecord, values: np.ndarray) -> np.ndarray:
@@ -238,6 +247,7 @@ def crossing_table(record: GapRecord, layouts: GapLayout, cfg: GapEvalConfig, nu
             "falls_near_gaps": (float(np.sum(fall_near[sl]) / np.sum(stats["fell"][sl]))
                                 if np.any(stats["fell"][sl]) else math.nan),
             "time_near_gaps": float(np.sum(near[:, sl]) / max(np.sum(np.asarray(record.live)[:, sl]), 1)),
+            "episode_return": float(np.mean(stats["return"][sl])),
             "fall_rate": float(np.mean(stats["fell"][sl])),
         })
     return rows
