@@ -156,13 +156,7 @@ def gap_reward_weights(viability: str = "high", force: str = "low", power: str =
     Raises:
       ValueError: for an unknown level name.
     """
-    levels = {"viability": viability, "force": force, "power": power}
-    for term, level in levels.items():
-        if level not in WEIGHT_LEVELS:
-            raise ValueError(f"{term} must be one of {WEIGHT_LEVELS}, got {level!r}")
-    return GapRewardWeights(progress=GAP_LEVEL_WEIGHTS["viability"][viability],
-                            force=GAP_LEVEL_WEIGHTS["force"][force],
-                            power=GAP_LEVEL_WEIGHTS["power"][power], **overrides)
+    return with_levels(GapRewardWeights(**overrides), viability=viability, force=force, power=power)
 
 
 def with_levels(weights: GapRewardWeights, viability: str | None = None, force: str | None = None,
