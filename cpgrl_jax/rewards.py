@@ -94,6 +94,9 @@ GAP_LEVEL_WEIGHTS: dict[str, dict[str, float]] = {
 """alpha_1 (viability = forward progress, per m), alpha_2 (peak contact force, per N) and alpha_3
 (power, per W) of r2 at each level, as printed in Supplementary Table 4."""
 
+GAP_TERMS = tuple(GAP_LEVEL_WEIGHTS)
+"""The r2 terms with Table 4 levels, ("viability", "force", "power")."""
+
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class GapRewardWeights:

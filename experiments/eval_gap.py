@@ -21,7 +21,7 @@ import logging
 import pathlib
 import sys
 
-from cpgrl_jax.rewards import WEIGHT_LEVELS, with_levels
+from cpgrl_jax.rewards import GAP_TERMS, WEIGHT_LEVELS, with_levels
 from experiments import common
 
 _LOG = logging.getLogger("eval_gap")
@@ -37,7 +37,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--seconds", type=float, default=12.0, help="episode duration, s")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help="output directory (default: the policy's run directory)")
-    for term in ("viability", "force", "power"):
+    for term in GAP_TERMS:
         parser.add_argument(f"--{term}", default=None, choices=WEIGHT_LEVELS,
                             help=f"r2 {term} level of the return column (default: the policy's own)")
     parser.add_argument("--sampled", action="store_true",
@@ -58,7 +58,7 @@ def main(argv=None) -> int:
         policy, meta = load_policy(policy_path, deterministic=not args.sampled)
         env_cfg = GapEnvConfig.from_dict(dict(meta.env_config))
         env_cfg = dataclasses.replace(env_cfg, curriculum=GapCurriculumConfig(enabled=False),
-                                      rewards=with_levels(env_cfg.rewards, args.viability, args.force, args.power))
+                                      rewards=with_levels(env_cfg.rewards, **{t: getattr(args, t) for t in GAP_TERMS}))
         speeds = tuple(args.speeds) if args.speeds else (env_cfg.speed_range[1],)
         cfg = GapEvalConfig(widths=tuple(args.widths), speeds=speeds, courses=args.courses, seconds=args.seconds,
                             seed=args.seed)

@@ -62,7 +62,7 @@ from experiments import common, study_policies, train_gap
 
 _LOG = logging.getLogger("gap_study")
 
-TERMS = ("viability", "force", "power")
+TERMS = rewards.GAP_TERMS
 _KEYS = {"obs": "obs", "v": "viability", "viability": "viability", "f": "force", "force": "force", "p": "power",
          "power": "power"}
 _SLUG = re.compile(r"^(?P<obs>[a-z_]+)_v(?P<viability>[a-z]+)_f(?P<force>[a-z]+)_p(?P<power>[a-z]+)$")
