@@ -60,6 +60,10 @@ def add_training_args(parser: argparse.ArgumentParser, default_preset: str,
                              "(presets.parse_overrides; the fields above have their own flags)")
     parser.add_argument("--out", default=None, help="run directory (default: runs/<task>_<robot>_...)")
     parser.add_argument("--resume", action="store_true", help="continue from the latest checkpoint in --out")
+    parser.add_argument("--init_from", default=None, metavar="POLICY",
+                        help="start a new run from this policy's (or checkpoint's) parameters, e.g. to fine-tune "
+                             "it under other reward weights; needs the same networks, --obs and action size; "
+                             "samples count from 0")
     parser.add_argument("--time_limit", type=float, default=None, metavar="SECONDS",
                         help="stop at the last checkpoint that leaves another interval inside this wall time "
                              "(e.g. a batch-job limit); rerun with --resume to go on")
@@ -160,14 +164,17 @@ def train_and_summarize(args: argparse.Namespace, env: Any, env_name: str, env_c
 
     log = logging.getLogger(f"train_{env_name}")
     result = train(env, ppo_cfg, out, resume=args.resume, env_name=env_name,
-                   env_config=dataclasses.asdict(env_config), time_limit_s=args.time_limit)
+                   env_config=dataclasses.asdict(env_config), time_limit_s=args.time_limit,
+                   init_from=args.init_from)
     log.info("trained %d samples in %.1f s (this call %.1f s); policy at %s", result.num_samples,
              result.total_wall_time_s, result.wall_time_s, result.policy_path)
     if not is_main_process():  # multi-host: process 0 writes the summary and evaluates.
         return None
-    write_json({"num_samples": result.num_samples, "total_wall_time_s": result.total_wall_time_s,
-                "complete": result.complete, "final_metrics": dict(result.final_metrics)},
-               out / "train_summary.json")
+    summary = {"num_samples": result.num_samples, "total_wall_time_s": result.total_wall_time_s,
+               "complete": result.complete, "final_metrics": dict(result.final_metrics)}
+    if args.init_from:
+        summary["init_from"] = str(args.init_from)
+    write_json(summary, out / "train_summary.json")
     if not result.complete:
         log.info("stopped at the time limit after %d of %d samples; rerun with --resume to go on",
                  result.num_samples, ppo_cfg.num_timesteps)

@@ -83,7 +83,8 @@ def train_gait(args: argparse.Namespace, gait: str, run_dir: pathlib.Path, speed
     env_cfg = FlatEnvConfig(robot=args.robot, cpg=cpg, command_range=tuple(speed), episode_length=episode_length)
     _LOG.info("training a %s policy at %.2f-%.2f m/s into %s", gait, speed[0], speed[1], run_dir)
     result = train(FlatEnv(env_cfg), _ppo_config(args), run_dir, resume=args.resume, env_name="flat",
-                   env_config=dataclasses.asdict(env_cfg), progress=not args.quick)
+                   env_config=dataclasses.asdict(env_cfg), progress=not args.quick,
+                   init_from=args.init_from)
     return result.policy_path
 
 

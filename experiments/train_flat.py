@@ -77,7 +77,11 @@ def main(argv=None) -> int:
     env_cfg, ppo_cfg = configs
     out = pathlib.Path(args.out or f"runs/flat_{args.robot}_{args.gait}")
     env = FlatEnv(env_cfg)
-    result = common.train_and_summarize(args, env, "flat", env_cfg, ppo_cfg, out)
+    try:
+        result = common.train_and_summarize(args, env, "flat", env_cfg, ppo_cfg, out)
+    except (ValueError, FileNotFoundError) as err:  # e.g. a used --out, an incompatible --resume or --init_from
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     if result is not None and args.eval_episodes > 0:
         speeds = args.eval_speeds or EVAL_SPEEDS.get(args.gait, EVAL_SPEEDS["trot"])
         evaluate(env, result.policy_path, speeds, args.eval_episodes, args.eval_seconds, out)

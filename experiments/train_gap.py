@@ -94,7 +94,11 @@ def main(argv=None) -> int:
         return 2
     env_cfg, ppo_cfg = configs
     out = pathlib.Path(args.out) if args.out else default_out(args)
-    result = common.train_and_summarize(args, GapEnv(env_cfg), "gap", env_cfg, ppo_cfg, out)
+    try:
+        result = common.train_and_summarize(args, GapEnv(env_cfg), "gap", env_cfg, ppo_cfg, out)
+    except (ValueError, FileNotFoundError) as err:  # e.g. a used --out, an incompatible --resume or --init_from
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     if result is not None and args.eval_courses > 0:
         from experiments import eval_gap
 

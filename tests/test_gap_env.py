@@ -3,6 +3,7 @@ that follows the robot, the curriculum, and the train_gap / eval_gap command lin
 
 import csv
 import dataclasses
+import json
 import math
 
 import jax
@@ -328,7 +329,7 @@ def test_train_gap_arguments_select_the_env():
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("gap_ppo")
-def test_train_gap_and_eval_gap_cli(tmp_path):
+def test_train_gap_and_eval_gap_cli(tmp_path, capsys):
     from experiments import eval_gap, train_gap
 
     out = tmp_path / "run"
@@ -342,6 +343,14 @@ def test_train_gap_and_eval_gap_cli(tmp_path):
     for name in ("reward/progress", "reward/force", "reward/power", "reward/orientation", "gaps_crossed",
                  "forward_speed", "peak_foot_force"):
         assert f"eval/episode_{name}" in columns, sorted(columns)
+    # Fine-tuning under another viability level starts from that policy; another --obs is refused.
+    tiny = ["--num_envs", "8", "--num_timesteps", "400", "--episode_length", "100", "--num_evals", "2",
+            "--eval_courses", "0", "--init_from", str(out / "policy")]
+    rc = train_gap.main([*tiny, "--viability", "medium", "--out", str(tmp_path / "tuned")])
+    summary = json.loads((tmp_path / "tuned" / "train_summary.json").read_text())
+    assert rc == 0 and summary["init_from"] == str(out / "policy") and summary["num_samples"] >= 400
+    assert train_gap.main([*tiny, "--obs", "blind", "--out", str(tmp_path / "blind")]) == 2
+    assert "cannot initialize from" in capsys.readouterr().err
     rc = eval_gap.main(["--policy", str(out / "policy"), "--widths", "0.15", "0.30", "--speeds", "1.3",
                         "--courses", "2", "--seconds", "0.3", "--out", str(tmp_path / "eval")])
     assert rc == 0

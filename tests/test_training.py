@@ -368,6 +368,48 @@ def test_resume_refuses_another_network(trained, tmp_path):
         cfg = dataclasses.replace(TINY, num_timesteps=1280, **{field: value})
         with pytest.raises(ValueError, match=f"cannot resume.*{field}"):
             train(PointMass(), cfg, run_dir, resume=True, progress=False, env_name="point_mass")
+    with pytest.raises(ValueError, match="cannot resume.*observation_size"):
+        train(_WiderPointMass(), TINY, run_dir, resume=True, progress=False, env_name="point_mass")
+
+
+class _WiderPointMass(PointMass):
+    """PointMass claiming one more observation: only for the size checks, never trained."""
+
+    @property
+    def observation_size(self) -> int:
+        return 5
+
+
+def test_init_from_starts_a_new_run_from_a_policy(trained, tmp_path):
+    """Learning rate ~0: the init run's policy and value params stay the source policy's."""
+    frozen = dataclasses.replace(TINY, learning_rate=1e-20, num_timesteps=320)
+    result = train(PointMass(), frozen, tmp_path / "tuned", progress=False, env_name="point_mass",
+                   init_from=trained.policy_path)
+    assert result.initialized_from == trained.policy_path.resolve() and result.resumed_from is None
+    assert result.start_step == 0 and result.num_samples == 320  # the source's 640 samples are not carried over
+    source, _ = ckpt.load_checkpoint(trained.policy_path)
+    for got, want in zip(jax.tree.leaves(result.params[1:]), jax.tree.leaves(source[1:])):
+        np.testing.assert_allclose(np.asarray(got), want, rtol=0, atol=1e-12)
+    scratch = train(PointMass(), frozen, tmp_path / "scratch", progress=False, env_name="point_mass")
+    assert max(np.abs(np.asarray(a) - b).max()
+               for a, b in zip(jax.tree.leaves(scratch.params[1]), jax.tree.leaves(source[1]))) > 1e-3
+    # Once the run has checkpoints, resume continues them and init_from is not read again.
+    again = train(PointMass(), frozen, tmp_path / "tuned", resume=True, progress=False, env_name="point_mass",
+                  init_from=tmp_path / "missing")
+    assert again.start_step == 320 and again.initialized_from is None
+
+
+def test_init_from_refuses_an_incompatible_policy(trained, tmp_path):
+    with pytest.raises(ValueError, match="cannot initialize from .*observation_size: checkpoint \\(4,\\) vs env \\(5,\\)"):
+        train(_WiderPointMass(), TINY, tmp_path / "a", progress=False, init_from=trained.policy_path)
+    wider = dataclasses.replace(TINY, policy_hidden_layer_sizes=(8,))
+    with pytest.raises(ValueError, match="cannot initialize from .*policy_hidden_layer_sizes"):
+        train(PointMass(), wider, tmp_path / "b", progress=False, init_from=trained.policy_path)
+    with pytest.raises(ValueError, match="cannot initialize from .*env_name"):
+        train(PointMass(), TINY, tmp_path / "c", progress=False, env_name="flat", init_from=trained.policy_path)
+    with pytest.raises(FileNotFoundError):
+        train(PointMass(), TINY, tmp_path / "d", progress=False, init_from=tmp_path / "no_such_policy")
+    assert ckpt.latest_checkpoint(tmp_path / "a") is None  # refused before training
 
 
 def test_fresh_run_refuses_used_run_dir(trained):

@@ -152,6 +152,8 @@ class TrainResult:
       wall_time_s: wall time of this call, s.
       total_wall_time_s: training wall time over all segments, s.
       resumed_from: checkpoint this call resumed from, or None.
+      initialized_from: policy/checkpoint whose parameters a fresh run started
+        from (`train`'s `init_from`), or None.
       make_policy: brax's `make_policy(params, deterministic)`.
       params: final (normalizer_params, policy_params, value_params).
       complete: False when `time_limit_s` stopped the call before
@@ -168,6 +170,7 @@ class TrainResult:
     wall_time_s: float
     total_wall_time_s: float
     resumed_from: pathlib.Path | None
+    initialized_from: pathlib.Path | None = None
     make_policy: Callable[..., Any] = dataclasses.field(repr=False,
                                                         compare=False)
     params: ckpt.Params = dataclasses.field(repr=False, compare=False)
@@ -198,6 +201,7 @@ class _Start:
     wall_time_s: float = 0.0
     params: ckpt.Params | None = None
     path: pathlib.Path | None = None
+    init_path: pathlib.Path | None = None
 
 
 class _Session:
@@ -304,8 +308,16 @@ def _check_same_start(start: _Start, run_dir: pathlib.Path) -> None:
             "host before resuming).")
 
 
+def _shape(size: Any) -> Any:
+    """An observation size (int, shape or dict of shapes) as tuples of ints, for comparing."""
+    if isinstance(size, Mapping):
+        return {k: _shape(v) for k, v in size.items()}
+    return tuple(int(n) for n in np.atleast_1d(size))
+
+
 def _check_compatible(meta: ckpt.CheckpointMetadata, cfg: PPOConfig,
-                      env_name: str, action_size: int, path) -> None:
+                      env_name: str, action_size: int, observation_size: Any,
+                      path, verb: str = "resume from") -> None:
     """Raises ValueError if the checkpoint's networks/env differ from the run's."""
     saved = PPOConfig.from_dict(meta.ppo_config)
     fields = ("policy_hidden_layer_sizes", "value_hidden_layer_sizes",
@@ -316,27 +328,41 @@ def _check_compatible(meta: ckpt.CheckpointMetadata, cfg: PPOConfig,
     if meta.action_size != action_size:
         diffs.append(f"action_size: checkpoint {meta.action_size} vs env "
                      f"{action_size}")
+    if observation_size is not None and _shape(meta.observation_size) != _shape(observation_size):
+        diffs.append(f"observation_size: checkpoint {_shape(meta.observation_size)} vs env "
+                     f"{_shape(observation_size)}")
     if env_name and meta.env_name and env_name != meta.env_name:
         diffs.append(f"env_name: checkpoint {meta.env_name!r} vs run {env_name!r}")
     if diffs:
-        raise ValueError(f"cannot resume from {path}: " + "; ".join(diffs))
+        raise ValueError(f"cannot {verb} {path}: " + "; ".join(diffs))
 
 
 def _resume_point(run_dir: pathlib.Path, cfg: PPOConfig, resume: bool,
-                  env_name: str, action_size: int) -> _Start:
+                  env_name: str, action_size: int, observation_size: Any = None,
+                  init_from: str | os.PathLike | None = None) -> _Start:
     path = ckpt.latest_checkpoint(run_dir)
-    if not resume:
-        if path is not None:
-            raise ValueError(f"{run_dir} already holds checkpoints (latest {path}); "
-                             "pass resume=True to continue that run, or use a new "
-                             "run_dir.")
-        return _Start()
+    if not resume and path is not None:
+        raise ValueError(f"{run_dir} already holds checkpoints (latest {path}); "
+                         "pass resume=True to continue that run, or use a new "
+                         "run_dir.")
     if path is None:
-        _LOG.warning("resume=True but %s has no checkpoint; starting from scratch",
-                     run_dir)
-        return _Start()
+        if resume:
+            _LOG.warning("resume=True but %s has no checkpoint; starting %s", run_dir,
+                         f"from {init_from}" if init_from else "from scratch")
+        if init_from is None:
+            return _Start()
+        init_path = pathlib.Path(init_from).resolve()
+        params, meta = ckpt.load_checkpoint(init_path)
+        _check_compatible(meta, cfg, env_name, action_size, observation_size, init_path,
+                          verb="initialize from")
+        _LOG.info("initializing from %s (trained %d samples); this run counts from 0",
+                  init_path, meta.step)
+        return _Start(params=params, init_path=init_path)
+    if init_from is not None:
+        _LOG.info("%s holds checkpoints: resuming them, not initializing from %s",
+                  run_dir, init_from)
     params, meta = ckpt.load_checkpoint(path)
-    _check_compatible(meta, cfg, env_name, action_size, path)
+    _check_compatible(meta, cfg, env_name, action_size, observation_size, path)
     _LOG.info("resuming from %s (step %d)", path, meta.step)
     return _Start(step=meta.step, wall_time_s=meta.wall_time_s, params=params,
                   path=path)
@@ -378,7 +404,7 @@ def _result(session: _Session, make_policy, params, t_call: float
         num_samples=session.last_step, start_step=session.start.step,
         wall_time_s=time.monotonic() - t_call,
         total_wall_time_s=session.wall_time(), resumed_from=session.start.path,
-        make_policy=make_policy, params=params)
+        initialized_from=session.start.init_path, make_policy=make_policy, params=params)
 
 
 def brax_kwargs(ppo_cfg: PPOConfig, start_step: int = 0,
@@ -416,7 +442,8 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
           env_name: str = "", env_config: Any = None, progress: bool = True,
           keep_checkpoints: int = 3,
           randomization_fn: Callable[..., Any] | None = None,
-          time_limit_s: float | None = None) -> TrainResult:
+          time_limit_s: float | None = None,
+          init_from: str | os.PathLike | None = None) -> TrainResult:
     """Trains a PPO policy on `env` with brax, checkpointing into `run_dir`.
 
     Resuming (`resume=True`) restores the normaliser, policy and value params of
@@ -446,13 +473,19 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
         training interval (as long as the previous one) would end past this
         many seconds; the result then has `complete=False` and `policy/` holds
         that checkpoint. Single-process runs only. None: no limit.
+      init_from: a `policy/` or checkpoint directory of a compatible run (same
+        networks, observation and action sizes, env_name) whose normaliser,
+        policy and value params a fresh run starts from (fine-tuning, e.g. under
+        other reward weights); its sample count is not carried over. Ignored
+        when `run_dir` already holds checkpoints and `resume` continues them.
 
     Returns:
       TrainResult with paths, final metrics, sample count and wall times.
 
     Raises:
-      ValueError: bad device count, incompatible checkpoint, or an env_config
-        that cannot be stored as JSON.
+      ValueError: bad device count, incompatible checkpoint (to resume or to
+        initialize from), or an env_config that cannot be stored as JSON.
+      FileNotFoundError: no checkpoint at `init_from`.
     """
     t_call = time.monotonic()
     compat.install()
@@ -464,7 +497,8 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
     run_dir.mkdir(parents=True, exist_ok=True)
     env_config = ckpt.to_jsonable(env_config or {}, "env_config")
     action_size = int(env.action_size)
-    start = _resume_point(run_dir, ppo_cfg, resume, env_name, action_size)
+    start = _resume_point(run_dir, ppo_cfg, resume, env_name, action_size,
+                          env.observation_size, init_from)
     _check_same_start(start, run_dir)
     plan = _plan(ppo_cfg, start.step)
     session = _Session(run_dir=run_dir, cfg=ppo_cfg, start=start,
