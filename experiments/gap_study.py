@@ -31,8 +31,9 @@ Examples:
 Writes into --out (default results/gap_study): gap_study.csv/.md (one row per setting x width x
 speed), gap_gaits.csv/.md (one row per setting x width x speed x near_gaps/away: airborne fraction,
 gait shares, and the windows' footfalls pooled: mean duty factor, each leg's touchdown phase after FL
-and its consistency across windows, ``gaps.pooled_footfalls``), gap_summary.csv/.md (one row per
-setting, pooled), success_vs_width.png, gait_shares.png, report.md and summary.json.
+and its consistency across windows, ``gaps.pooled_footfalls``), gap_falls.csv/.md (falls per reached
+gap by the landing after it, ``gaps.fall_hazard_table``), gap_summary.csv/.md (one row per setting,
+pooled), success_vs_width.png, gait_shares.png, report.md and summary.json.
 """
 
 from __future__ import annotations
@@ -351,8 +352,8 @@ def gait_tables(head: dict[str, Any], g: gaps.GapGaits, blocks) -> tuple[list[di
     return table, rows(slice(None), {})
 
 
-def evaluate_setting(sp: SettingPolicy, cfg: StudyConfig) -> tuple[list[dict], list[dict], dict[str, Any]]:
-    """All courses of one setting in one batched rollout; returns (gap_study rows, gap_gaits rows, summary)."""
+def evaluate_setting(sp: SettingPolicy, cfg: StudyConfig) -> tuple[list[dict], list[dict], list[dict], dict[str, Any]]:
+    """All courses of one setting in one batched rollout; returns (gap_study, gap_gaits, gap_falls rows, summary)."""
     env = sp.env
     eval_cfg = dataclasses.replace(cfg.evaluation, speeds=cfg.speeds or (env.config.speed_range[1],))
     rows, record = gaps.evaluate_gap_crossing(env, sp.policy, eval_cfg)
@@ -365,8 +366,10 @@ def evaluate_setting(sp: SettingPolicy, cfg: StudyConfig) -> tuple[list[dict], l
                    "falls_near_gaps": r["falls_near_gaps"],
                    "time_near_gaps": r["time_near_gaps"], "fall_rate": r["fall_rate"]} for r, c in zip(rows, cot)]
     gait_rows, pooled = gait_tables(head, gait, gaps.eval_blocks(eval_cfg))
+    fall_rows = [{**head, **r} for r in gaps.fall_hazard_table(record, layouts, eval_cfg,
+                                                              env.config.course.landing_length_range)]
     summary = summarize(sp.setting, study_rows, pooled, cfg.switch_margin)
-    return study_rows, gait_rows, summary
+    return study_rows, gait_rows, fall_rows, summary
 
 
 def main_gait(row: dict[str, Any]) -> str | None:
@@ -541,7 +544,7 @@ def write_report(out: pathlib.Path, command: str, cfg: StudyConfig, policies: di
              "- `gait_shares.png`: left, the share of each gait among the windows ending at gap crossings (left bar) "
              "and away from gaps (right bar, hatched) per setting; right, the share of samples with all four feet "
              "airborne near vs away from gaps.", "",
-             *((out / f"{name}.md").read_text() for name in ("gap_summary", "gap_study", "gap_gaits"))]
+             *((out / f"{name}.md").read_text() for name in ("gap_summary", "gap_study", "gap_gaits", "gap_falls"))]
     (out / "report.md").write_text("\n".join(text) + "\n")
 
 
@@ -565,12 +568,13 @@ def run(args: argparse.Namespace, command: str) -> dict | None:
                          "to go on (nothing evaluated yet)", setting.slug)
             return None
         loaded[setting] = load_setting_policy(setting, path)
-    study_rows, gait_rows, summaries = [], [], []
+    study_rows, gait_rows, fall_rows, summaries = [], [], [], []
     for setting in settings:
         sp = loaded[setting]
-        rows, g_rows, summary = evaluate_setting(sp, cfg)
+        rows, g_rows, f_rows, summary = evaluate_setting(sp, cfg)
         study_rows += rows
         gait_rows += g_rows
+        fall_rows += f_rows
         summaries.append(summary)
         for r in rows:
             _LOG.info("%s width %.2f m, v_max %.2f m/s: success %.0f%%, %.2f gaps, CoT %.2f", setting.slug, r["width"],
@@ -579,6 +583,8 @@ def run(args: argparse.Namespace, command: str) -> dict | None:
     common.write_rows(study_rows, out, "gap_study", "Gap crossing per setting, width and v_max")
     common.write_rows(gait_rows, out, "gap_gaits", "Gaits near gaps (windows ending at gap crossings) and away "
                                                    "from gaps: airborne fraction and gait shares")
+    common.write_rows(fall_rows, out, "gap_falls", "Falls per reached gap by the length (m) of the landing after "
+                                                   "it (last row of each block: the final platform)")
     common.write_rows(table, out, "gap_summary", "Per setting, over all widths and speeds")
     plot_all(out, study_rows, summaries)
     lines = answer(summaries, cfg.switch_margin)

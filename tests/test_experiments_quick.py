@@ -182,8 +182,9 @@ def test_gap_study_quick_train_writes_everything(tiny_gap_policy_path, tmp_path)
     # --quick studies v=zero and v=high: v=zero uses the given policy, v=high is trained.
     assert gap_study.main(["--quick", "--train", "--policy", f"{zero}={tiny_gap_policy_path}",
                            "--out", str(tmp_path)]) == 0
-    for name in ("gap_study.csv", "gap_study.md", "gap_gaits.csv", "gap_gaits.md", "gap_summary.csv",
-                 "gap_summary.md", "success_vs_width.png", "gait_shares.png", "report.md", "summary.json"):
+    for name in ("gap_study.csv", "gap_study.md", "gap_gaits.csv", "gap_gaits.md", "gap_falls.csv", "gap_falls.md",
+                 "gap_summary.csv", "gap_summary.md", "success_vs_width.png", "gait_shares.png", "report.md",
+                 "summary.json"):
         assert (tmp_path / name).stat().st_size > 0, name
     assert (tmp_path / f"train_{high}" / "policy").is_dir() and not (tmp_path / f"train_{zero}").exists()
     rows = _rows(tmp_path / "gap_study.csv")
@@ -194,6 +195,10 @@ def test_gap_study_quick_train_writes_everything(tiny_gap_policy_path, tmp_path)
     assert [(r["setting"], float(r["width"]), r["where"]) for r in gait_rows] == [
         (s, w, where) for s in (zero, high) for w in (0.15, 0.3) for where in ("near_gaps", "away")]
     assert {"samples", "airborne", "windows", "walk", "trot", "pace", "bound", "pronk", "other"} <= set(gait_rows[0])
+    fall_rows = _rows(tmp_path / "gap_falls.csv")  # 5 landing bins and the final platform per block
+    assert [(r["setting"], float(r["width"])) for r in fall_rows][::6] == [(zero, 0.15), (zero, 0.3), (high, 0.15),
+                                                                          (high, 0.3)]
+    assert len(fall_rows) == 24 and all(int(r["falls"]) <= int(r["reached"]) for r in fall_rows)
     assert [r["setting"] for r in _rows(tmp_path / "gap_summary.csv")] == [zero, high]
     report = (tmp_path / "report.md").read_text()
     assert "Trot -> pronk switching in front of gaps under high viability weight" in report

@@ -419,6 +419,36 @@ def test_crossing_table_from_a_hand_made_record():
     assert all(math.isnan(r["falls_near_gaps"]) for r in crossing_table(no_falls, layouts, cfg, 2, 0.01))
 
 
+def test_falls_per_gap_by_the_landing_after_it():
+    from cpgrl_jax.analysis.gaps import GapEvalConfig, GapRecord, fall_hazard_table, gap_falls, landing_after
+
+    course = GapCourseConfig(num_gaps=3)  # gaps (1.0, 1.3), (1.5, 1.8), (2.7, 3.0), then the final platform
+    one = fixed_layout([0.3, 0.3, 0.3], [0.2, 0.9], course)
+    layouts = jax.tree.map(lambda x: jnp.stack([x] * 3), one)
+    np.testing.assert_allclose(landing_after(layouts)[0], [0.2, 0.9, course.final_platform_length], atol=ATOL)
+    t = 4
+    base_x = np.array([[0.0, 0.0, 0.0], [1.2, 2.0, 1.9], [1.6, 4.0, 2.2], [9.0, 4.5, 9.0]])
+    live = np.ones((t, 3), bool)
+    live[3, [0, 2]] = False  # episodes 0 and 2 fall at step 2 (the later x is after the end)
+    fall = np.zeros((t, 3), bool)
+    fall[2, [0, 2]] = True  # 0 over gap 1; 2 on the landing, 0.4 m past gap 1 and 0.5 m before gap 2
+    record = GapRecord(base_x=jnp.asarray(base_x), forward_speed=jnp.zeros((t, 3)),
+                       contact=jnp.ones((t, 3, 4), bool), peak_foot_force=jnp.zeros((t, 3)),
+                       gaps_crossed=jnp.zeros((t, 3), jnp.int32), fall=jnp.asarray(fall), live=jnp.asarray(live))
+    reached, fell_at = gap_falls(record, layouts, near_gap=0.1)
+    np.testing.assert_array_equal(reached, [[1, 1, 0], [1, 1, 1], [1, 1, 0]])
+    np.testing.assert_array_equal(fell_at, [[0, 1, 0], [0, 0, 0], [0, 0, 0]])
+    cfg = GapEvalConfig(widths=(0.3,), speeds=(1.0,), courses=3, near_gap=0.1)
+    rows = fall_hazard_table(record, layouts, cfg, landing_range=(0.15, 1.0), bins=5)
+    got = [(r["landing_lo"], r["landing_hi"], r["reached"], r["falls"]) for r in rows]
+    expected = [(0.15, 0.32, 3, 0), (0.32, 0.49, 0, 0), (0.49, 0.66, 0, 0), (0.66, 0.83, 0, 0), (0.83, 1.0, 3, 1),
+                (3.0, 3.0, 1, 0)]
+    np.testing.assert_allclose(np.array(got), np.array(expected), atol=ATOL)
+    assert [r["fall_per_gap"] for r in rows][::4] == [0.0, pytest.approx(1 / 3)]
+    assert all(math.isnan(r["fall_per_gap"]) for r in rows[1:4])
+    assert all((r["width"], r["speed"]) == (0.3, 1.0) for r in rows)
+
+
 def test_two_boxes_per_foot_cover_every_platform_a_foot_reaches_in_one_step():
     from cpgrl_jax.terrain import on_platform
 

@@ -23,6 +23,9 @@ override ``command``. One row per (width, speed):
     other weights);
   * ``fall_rate``, ``courses``.
 
+Where the falls happen: ``gap_falls`` (the gaps each episode reached, the one it fell at) and
+``fall_hazard_table`` (falls per reached gap by the length of the landing after it).
+
 Beyond the table (used by ``experiments.gap_study``): ``block_cost_of_transport`` (CoT of each
 block from the record's mechanical power) and ``gap_gaits``, the gaits around gaps: all-feet
 airborne samples near vs away from gaps, and the gait class (``gait.classify_gait``, debounced, the
@@ -182,6 +185,68 @@ def gap_distance(layouts: GapLayout, base_x: jax.Array) -> jax.Array:
     x = jnp.asarray(base_x)[..., None]
     outside = jnp.maximum(layouts.gap_start[None] - x, x - layouts.gap_end[None])
     return jnp.min(jnp.maximum(outside, 0.0), axis=-1)
+
+
+def landing_after(layouts: GapLayout) -> jax.Array:
+    """(N, G) length (m) of the platform after each gap: the landing, or the final platform after the last."""
+    next_start = jnp.concatenate([layouts.gap_start[..., 1:], layouts.course_end[..., None]], axis=-1)
+    return next_start - layouts.gap_end
+
+
+def gap_falls(record: GapRecord, layouts: GapLayout, near_gap: float) -> tuple[jax.Array, jax.Array]:
+    """Which gaps each episode reached and at which one it fell.
+
+    A gap is reached when the live base came within ``near_gap`` of its near edge; a fall belongs to the
+    gap nearest the base at the falling step if that one is within ``near_gap`` (a fall farther from every
+    gap belongs to none).
+
+    Args:
+      record: (T, N) record of ``gap_rollout`` on ``layouts``.
+      layouts: its N courses of G gaps.
+      near_gap: distance (m).
+
+    Returns:
+      (reached, fell_at): (N, G) bool each.
+    """
+    live = jnp.asarray(record.live)
+    x = jnp.asarray(record.base_x)
+    front = jnp.max(jnp.where(live, x, -jnp.inf), axis=0)
+    reached = front[:, None] >= layouts.gap_start - near_gap
+    fell_now = jnp.asarray(record.fall) & live
+    step = jnp.argmax(fell_now, axis=0)
+    x_fall = x[step, jnp.arange(x.shape[1])][:, None]
+    dist = jnp.maximum(jnp.maximum(layouts.gap_start - x_fall, x_fall - layouts.gap_end), 0.0)
+    nearest = jnp.argmin(dist, axis=-1)
+    fell_at = ((jnp.arange(layouts.num_gaps) == nearest[:, None]) & jnp.any(fell_now, axis=0)[:, None]
+               & (jnp.min(dist, axis=-1) <= near_gap)[:, None])
+    return reached, fell_at
+
+
+def fall_hazard_table(record: GapRecord, layouts: GapLayout, cfg: GapEvalConfig, landing_range: tuple[float, float],
+                      bins: int = 5) -> list[dict]:
+    """Falls per reached gap by the length of the platform after it, per (width, speed) block.
+
+    Landings in ``bins`` equal bins over ``landing_range`` (m; lengths outside it go to the end bins); the
+    last gap, followed by the final platform, is its own row (``landing_lo``, ``landing_hi``: the range of
+    the final platforms' lengths). Rows: width, speed,
+    landing_lo, landing_hi (m), reached (gaps reached), falls (of them, falls at that gap) and
+    ``fall_per_gap`` = falls / reached (NaN when none was reached).
+    """
+    reached, fell_at = (np.asarray(a) for a in gap_falls(record, layouts, cfg.near_gap))
+    landing = np.asarray(landing_after(layouts))
+    edges = np.linspace(*landing_range, bins + 1)
+    index = np.clip(np.searchsorted(edges, landing[:, :-1], side="right") - 1, 0, bins - 1)
+    groups = [(float(edges[b]), float(edges[b + 1]), np.s_[:, :-1], index == b) for b in range(bins)]
+    final = float(np.max(landing[:, -1]))
+    groups.append((float(np.min(landing[:, -1])), final, np.s_[:, -1:], np.ones_like(landing[:, -1:], bool)))
+    rows = []
+    for width, speed, sl in eval_blocks(cfg):
+        for lo, hi, cols, member in groups:
+            r, f = reached[sl][cols] & member[sl], fell_at[sl][cols] & member[sl]
+            n = int(r.sum())
+            rows.append({"width": width, "speed": speed, "landing_lo": lo, "landing_hi": hi, "reached": n,
+                         "falls": int(f.sum()), "fall_per_gap": float(f.sum() / n) if n else math.nan})
+    return rows
 
 
 def eval_blocks(cfg: GapEvalConfig) -> list[tuple[float, float, slice]]:
