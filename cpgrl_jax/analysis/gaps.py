@@ -182,9 +182,13 @@ def gap_distance(layouts: GapLayout, base_x: jax.Array) -> jax.Array:
       layouts: N courses (batched GapLayout).
       base_x: (T, N) world x of the base (m).
     """
-    x = jnp.asarray(base_x)[..., None]
-    outside = jnp.maximum(layouts.gap_start[None] - x, x - layouts.gap_end[None])
-    return jnp.min(jnp.maximum(outside, 0.0), axis=-1)
+    return jnp.min(distance_to_each_gap(layouts, jnp.asarray(base_x)), axis=-1)
+
+
+def distance_to_each_gap(layouts: GapLayout, x: jax.Array) -> jax.Array:
+    """(..., N, G) distance (m) from world x (..., N) to each gap of its own course (0 over it)."""
+    outside = jnp.maximum(layouts.gap_start - x[..., None], x[..., None] - layouts.gap_end)
+    return jnp.maximum(outside, 0.0)
 
 
 def landing_after(layouts: GapLayout) -> jax.Array:
@@ -214,8 +218,7 @@ def gap_falls(record: GapRecord, layouts: GapLayout, near_gap: float) -> tuple[j
     reached = front[:, None] >= layouts.gap_start - near_gap
     fell_now = jnp.asarray(record.fall) & live
     step = jnp.argmax(fell_now, axis=0)
-    x_fall = x[step, jnp.arange(x.shape[1])][:, None]
-    dist = jnp.maximum(jnp.maximum(layouts.gap_start - x_fall, x_fall - layouts.gap_end), 0.0)
+    dist = distance_to_each_gap(layouts, x[step, jnp.arange(x.shape[1])])
     nearest = jnp.argmin(dist, axis=-1)
     fell_at = ((jnp.arange(layouts.num_gaps) == nearest[:, None]) & jnp.any(fell_now, axis=0)[:, None]
                & (jnp.min(dist, axis=-1) <= near_gap)[:, None])
@@ -228,17 +231,16 @@ def fall_hazard_table(record: GapRecord, layouts: GapLayout, cfg: GapEvalConfig,
 
     Landings in ``bins`` equal bins over ``landing_range`` (m; lengths outside it go to the end bins); the
     last gap, followed by the final platform, is its own row (``landing_lo``, ``landing_hi``: the range of
-    the final platforms' lengths). Rows: width, speed,
-    landing_lo, landing_hi (m), reached (gaps reached), falls (of them, falls at that gap) and
-    ``fall_per_gap`` = falls / reached (NaN when none was reached).
+    the final platforms' lengths). Rows: width, speed, landing_lo, landing_hi (m), reached (gaps
+    reached), falls (of them, falls at that gap) and ``fall_per_gap`` = falls / reached (NaN when none).
     """
     reached, fell_at = (np.asarray(a) for a in gap_falls(record, layouts, cfg.near_gap))
     landing = np.asarray(landing_after(layouts))
     edges = np.linspace(*landing_range, bins + 1)
     index = np.clip(np.searchsorted(edges, landing[:, :-1], side="right") - 1, 0, bins - 1)
     groups = [(float(edges[b]), float(edges[b + 1]), np.s_[:, :-1], index == b) for b in range(bins)]
-    final = float(np.max(landing[:, -1]))
-    groups.append((float(np.min(landing[:, -1])), final, np.s_[:, -1:], np.ones_like(landing[:, -1:], bool)))
+    groups.append((float(np.min(landing[:, -1])), float(np.max(landing[:, -1])), np.s_[:, -1:],
+                   np.ones_like(landing[:, -1:], bool)))
     rows = []
     for width, speed, sl in eval_blocks(cfg):
         for lo, hi, cols, member in groups:
