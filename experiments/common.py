@@ -152,8 +152,9 @@ def training_setup(args: argparse.Namespace, env_config_from_args: Callable[[arg
 
 
 def train_and_summarize(args: argparse.Namespace, env: Any, env_name: str, env_config: Any,
-                        ppo_cfg: presets.PPOConfig, out: pathlib.Path):
-    """Trains (``training.train``), logs the totals and writes ``train_summary.json``.
+                        ppo_cfg: presets.PPOConfig, out: pathlib.Path, eval_env: Any = None):
+    """Trains (``training.train``; brax evaluates in ``eval_env``, ``env`` if None), logs the totals and writes
+    ``train_summary.json``.
 
     Returns the TrainResult on the process that writes outputs when the run is complete (so the
     caller evaluates it), else None (another process of a multi-host run, or --time_limit hit).
@@ -163,7 +164,7 @@ def train_and_summarize(args: argparse.Namespace, env: Any, env_name: str, env_c
     from cpgrl_jax.training.train import train
 
     log = logging.getLogger(f"train_{env_name}")
-    result = train(env, ppo_cfg, out, resume=args.resume, env_name=env_name,
+    result = train(env, ppo_cfg, out, eval_env=eval_env, resume=args.resume, env_name=env_name,
                    env_config=dataclasses.asdict(env_config), time_limit_s=args.time_limit,
                    init_from=args.init_from)
     log.info("trained %d samples in %.1f s (this call %.1f s); policy at %s", result.num_samples,

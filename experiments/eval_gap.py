@@ -50,14 +50,14 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     common.setup()
     from cpgrl_jax.analysis.gaps import GapEvalConfig, evaluate_gap_crossing
-    from cpgrl_jax.envs.gap import GapCurriculumConfig, GapEnv, GapEnvConfig
+    from cpgrl_jax.envs.gap import GapEnv, GapEnvConfig
     from cpgrl_jax.training.policy import load_policy
 
     policy_path = pathlib.Path(args.policy)
     try:
         policy, meta = load_policy(policy_path, deterministic=not args.sampled)
         env_cfg = GapEnvConfig.from_dict(dict(meta.env_config))
-        env_cfg = dataclasses.replace(env_cfg, curriculum=GapCurriculumConfig(enabled=False),
+        env_cfg = dataclasses.replace(env_cfg.without_curriculum(),
                                       rewards=with_levels(env_cfg.rewards, **{t: getattr(args, t) for t in GAP_TERMS}))
         speeds = tuple(args.speeds) if args.speeds else (env_cfg.speed_range[1],)
         cfg = GapEvalConfig(widths=tuple(args.widths), speeds=speeds, courses=args.courses, seconds=args.seconds,

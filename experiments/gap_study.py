@@ -55,7 +55,7 @@ import numpy as np
 from cpgrl_jax import rewards
 from cpgrl_jax.analysis import gaps
 from cpgrl_jax.analysis.gait import GAITS
-from cpgrl_jax.envs.gap import OBSERVATIONS, GapCurriculumConfig, GapEnv, GapEnvConfig
+from cpgrl_jax.envs.gap import OBSERVATIONS, GapEnv, GapEnvConfig
 from cpgrl_jax.robots.spec import LEG_NAMES
 from cpgrl_jax.training import presets
 from cpgrl_jax.viz import plots
@@ -266,8 +266,7 @@ def load_setting_policy(setting: Setting, path: pathlib.Path) -> SettingPolicy:
     fn, meta = load_policy(path)
     if meta.env_name not in ("gap", ""):
         raise ValueError(f"{path} holds a {meta.env_name!r} policy, not a gap policy (see experiments.train_gap)")
-    env_cfg = GapEnvConfig.from_dict(dict(meta.env_config or {}))
-    env_cfg = dataclasses.replace(env_cfg, curriculum=GapCurriculumConfig(enabled=False))
+    env_cfg = GapEnvConfig.from_dict(dict(meta.env_config or {})).without_curriculum()
     trained = setting_of(env_cfg)
     if env_cfg.observation != setting.obs or trained not in (None, setting):
         found = trained.slug if trained else f"obs={env_cfg.observation} with other weights"
@@ -294,7 +293,7 @@ def ppo_config(args: argparse.Namespace) -> presets.PPOConfig:
 
 def train_setting(args: argparse.Namespace, setting: Setting, run_dir: pathlib.Path,
                   time_left_s: float | None) -> pathlib.Path | None:
-    """Trains one setting (train_gap's env and common.train_and_summarize); None if stopped by the time limit."""
+    """Trains one setting (``train_gap.train``); None if stopped by the time limit."""
     episode_length = study_policies.QUICK_PPO["episode_length"] if args.quick else args.episode_length
     run_args = argparse.Namespace(**{**vars(args), "obs": setting.obs, "viability": setting.viability,
                                      "force": setting.force, "power": setting.power,
@@ -302,7 +301,7 @@ def train_setting(args: argparse.Namespace, setting: Setting, run_dir: pathlib.P
     env_cfg = train_gap.env_config_from_args(run_args)
     _LOG.info("training %s into %s", setting.slug, run_dir)
     try:
-        result = common.train_and_summarize(run_args, GapEnv(env_cfg), "gap", env_cfg, ppo_config(run_args), run_dir)
+        result = train_gap.train(run_args, env_cfg, ppo_config(run_args), run_dir)
     except ValueError as err:
         hint = "" if args.resume else " (pass --resume to reuse or continue the runs in --out)"
         raise ValueError(f"training {setting.slug}: {err}{hint}") from err

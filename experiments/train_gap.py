@@ -4,21 +4,30 @@ Examples:
   python -m experiments.train_gap --num_envs 4096
   python -m experiments.train_gap --obs features --viability high --force medium --power low
   python -m experiments.train_gap --robot a1 --obs lidar --out runs/gap_a1_lidar --resume
+  python -m experiments.train_gap --num_envs 4096 --robot a1 --num_timesteps 1.83e8 --full_range_timesteps 7.2e7
 
-Writes into --out: checkpoints/, policy/, metrics.csv, train_summary.json and (unless
---eval_courses 0) gap_eval.csv / gap_eval.md (crossing success vs gap width, see eval_gap).
+Writes into --out: checkpoints/, policy/, metrics.csv, train_summary.json, the same for the whole-range
+phase in full_range/ (with --full_range_timesteps) and (unless --eval_courses 0) gap_eval.csv /
+gap_eval.md of the last phase's policy (crossing success vs gap width, see eval_gap).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import logging
 import pathlib
 import sys
+import time
+
+import jax
 
 from cpgrl_jax import rewards
 from cpgrl_jax.envs.gap import OBSERVATIONS, GapCurriculumConfig, GapEnv, GapEnvConfig
+from cpgrl_jax.training.presets import PPOConfig
 from experiments import common
+
+_LOG = logging.getLogger("train_gap")
 
 
 DEFAULT_OBS = "heightmap"
@@ -30,13 +39,19 @@ the adaptive learning rate collapsed (A1 heightmap, H200, 1e7 samples: KL 1.97 p
 rate down to 1.8e-5, every eval episode a fall); with the Gaussian of rsl_rl it stays near the target
 (benchmarks/NOTES.md 9)."""
 
+FULL_RANGE_DIR = "full_range"
+"""Subdirectory of a run's second phase (--full_range_timesteps). The curriculum keeps most courses narrow, so
+its policies crossed wide gaps less often than narrow ones; trained on after it with every width of the range
+(curriculum off), the A1 heightmap policy went from 58.6% (scored on a CPU) to 99.6% success at 0.30 m in 7.2e7
+samples, the features policy from 47.7% to 97.7% in 2.5e7 (results/gap_a1_heightmap_ft_h100, results/gap_a1_features_ft_h100)."""
+
 DEFAULT_LEVELS: dict[str, str] = {"viability": "high", "force": "low", "power": "low"}
 """r2 weight levels (Supplementary Table 4) of a default run."""
 
 
 def add_env_args(parser: argparse.ArgumentParser) -> None:
-    """Gap env arguments besides --obs and the weight levels: --power_mode, --signed_reward, --speed, --widths,
-    --no_curriculum, --curriculum_steps."""
+    """Gap env and curriculum arguments besides --obs and the weight levels: --power_mode, --signed_reward,
+    --speed, --widths, --no_curriculum, --curriculum_steps, --full_range_timesteps."""
     parser.add_argument("--power_mode", default="mechanical", choices=rewards.POWER_MODES)
     parser.add_argument("--signed_reward", action="store_true",
                         help="do not clip r2 at 0 from below (GapRewardWeights.only_positive)")
@@ -50,6 +65,10 @@ def add_env_args(parser: argparse.ArgumentParser) -> None:
                         metavar=("UP", "DOWN"),
                         help="width-scale change after a crossed / failed course (default %(default)s: the scale "
                              "rises while more than DOWN / (UP + DOWN) of the courses are crossed)")
+    parser.add_argument("--full_range_timesteps", type=float, default=0.0, metavar="SAMPLES",
+                        help="after the curriculum run, train this many more samples with every course drawn from "
+                             f"the whole width range, starting from its policy, into <out>/{FULL_RANGE_DIR} "
+                             "(default 0: none)")
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -87,6 +106,43 @@ def default_out(args: argparse.Namespace) -> pathlib.Path:
     return pathlib.Path(f"runs/gap_{args.robot}_{args.obs}_v{args.viability}_f{args.force}_p{args.power}")
 
 
+def train(args: argparse.Namespace, env_cfg: GapEnvConfig, ppo_cfg: PPOConfig, out: pathlib.Path):
+    """Trains into ``out`` (``common.train_and_summarize``), then, with --full_range_timesteps, trains on from its
+    policy with the curriculum off into ``out/FULL_RANGE_DIR`` (about the same checkpoint interval; --resume
+    continues whichever phase is unfinished; --time_limit covers both). brax's evaluations draw every course from
+    the whole width range. Returns the last phase's TrainResult, or None when a phase is unfinished (or on other
+    processes).
+
+    Raises:
+      ValueError: --full_range_timesteps < 0, > 0 without the curriculum or in a multi-process run; and
+        train_and_summarize's errors.
+    """
+    extra = int(args.full_range_timesteps)
+    if extra < 0 or (extra and not env_cfg.curriculum.enabled):
+        raise ValueError(f"--full_range_timesteps must be >= 0 and follows a curriculum run, got {extra} with the "
+                         f"curriculum {'on' if env_cfg.curriculum.enabled else 'off'} (without the curriculum, "
+                         "add the samples to --num_timesteps)")
+    if extra and jax.process_count() > 1:
+        raise ValueError("--full_range_timesteps needs a single-process run; in a multi-host run, train the second "
+                         f"phase as its own command: --init_from <out>/policy --no_curriculum --out <out>/{FULL_RANGE_DIR}")
+    t_start = time.monotonic()
+    env = GapEnv(env_cfg)
+    eval_env = GapEnv(env_cfg.without_curriculum()) if env_cfg.curriculum.enabled else env
+    result = common.train_and_summarize(args, env, "gap", env_cfg, ppo_cfg, out, eval_env=eval_env)
+    if result is None or not extra:
+        return result
+    time_left = None if args.time_limit is None else args.time_limit - (time.monotonic() - t_start)
+    if time_left is not None and time_left <= 0:
+        _LOG.info("no time left for the whole-range phase; rerun with --resume to go on")
+        return None
+    full_cfg = env_cfg.without_curriculum()
+    evals = max(2, round(ppo_cfg.num_evals * extra / ppo_cfg.num_timesteps))
+    phase_args = argparse.Namespace(**{**vars(args), "init_from": str(result.policy_path), "time_limit": time_left})
+    return common.train_and_summarize(phase_args, eval_env, "gap", full_cfg,
+                                      dataclasses.replace(ppo_cfg, num_timesteps=extra, num_evals=evals),
+                                      out / FULL_RANGE_DIR)
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     configs = common.training_setup(args, env_config_from_args)
@@ -95,7 +151,7 @@ def main(argv=None) -> int:
     env_cfg, ppo_cfg = configs
     out = pathlib.Path(args.out) if args.out else default_out(args)
     try:
-        result = common.train_and_summarize(args, GapEnv(env_cfg), "gap", env_cfg, ppo_cfg, out)
+        result = train(args, env_cfg, ppo_cfg, out)
     except (ValueError, FileNotFoundError) as err:  # e.g. a used --out, an incompatible --resume or --init_from
         print(f"error: {err}", file=sys.stderr)
         return 2

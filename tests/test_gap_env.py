@@ -374,6 +374,37 @@ def test_train_gap_and_eval_gap_cli(tmp_path, capsys):
     assert eval_gap.main(["--policy", str(tmp_path / "missing")]) == 2
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("gap_ppo")
+def test_train_gap_trains_on_over_the_whole_range_after_the_curriculum(tmp_path, capsys):
+    from cpgrl_jax.training.policy import load_policy
+    from experiments import train_gap
+
+    out = tmp_path / "run"
+    tiny = ["--num_envs", "8", "--num_timesteps", "400", "--episode_length", "100", "--num_evals", "2",
+            "--eval_courses", "0", "--full_range_timesteps", "400"]
+    assert train_gap.main([*tiny, "--out", str(out)]) == 0
+    # brax's evaluations draw every course from the whole range: the width scale is 1 at each of their steps
+    # (the curriculum's envs start at 0), so the per-episode sum of the scale equals the episode length.
+    with open(out / "metrics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert rows and all(math.isclose(float(r["eval/episode_width_scale"]), float(r["eval/avg_episode_length"]),
+                                     rel_tol=1e-5) for r in rows)
+    phase = out / train_gap.FULL_RANGE_DIR
+    summary = json.loads((phase / "train_summary.json").read_text())
+    assert summary["init_from"] == str(out / "policy") and summary["num_samples"] >= 400
+    assert load_policy(out / "policy")[1].env_config["curriculum"]["enabled"] is True
+    assert load_policy(phase / "policy")[1].env_config["curriculum"]["enabled"] is False
+    # Resuming the finished run trains neither phase again.
+    assert train_gap.main([*tiny, "--out", str(out), "--resume"]) == 0
+    assert json.loads((phase / "train_summary.json").read_text())["num_samples"] == summary["num_samples"]
+    # Without the curriculum the phase has nothing to add, and negative sample counts are refused.
+    assert train_gap.main([*tiny, "--no_curriculum", "--out", str(tmp_path / "flat")]) == 2
+    assert train_gap.main([*tiny[:-1], "-5", "--out", str(tmp_path / "neg")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("--full_range_timesteps must be >= 0 and follows a curriculum run") == 2, err
+
+
 # ----------------------------------------------------------------------------- crossing table (pure)
 
 

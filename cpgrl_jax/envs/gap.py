@@ -227,6 +227,10 @@ class GapEnvConfig(CpgEnvConfig):
             raise ValueError(f"finish_distance must be in (0, course.final_platform_length = "
                              f"{self.course.final_platform_length}) m, got {self.finish_distance}")
 
+    def without_curriculum(self) -> GapEnvConfig:
+        """This config with every course drawn from the whole width range (for evaluations)."""
+        return dataclasses.replace(self, curriculum=GapCurriculumConfig(enabled=False))
+
     @property
     def heightmap_grid(self) -> HeightmapConfig:
         """The grid of the chosen height-map variant."""
