@@ -127,18 +127,18 @@ def train(args: argparse.Namespace, env_cfg: GapEnvConfig, ppo_cfg: PPOConfig, o
                          f"phase as its own command: --init_from <out>/policy --no_curriculum --out <out>/{FULL_RANGE_DIR}")
     t_start = time.monotonic()
     env = GapEnv(env_cfg)
-    eval_env = GapEnv(env_cfg.without_curriculum()) if env_cfg.curriculum.enabled else env
-    result = common.train_and_summarize(args, env, "gap", env_cfg, ppo_cfg, out, eval_env=eval_env)
+    full_cfg = env_cfg.without_curriculum()
+    full_env = GapEnv(full_cfg) if env_cfg.curriculum.enabled else env  # evaluates phase 1, trains phase 2
+    result = common.train_and_summarize(args, env, "gap", env_cfg, ppo_cfg, out, eval_env=full_env)
     if result is None or not extra:
         return result
     time_left = None if args.time_limit is None else args.time_limit - (time.monotonic() - t_start)
     if time_left is not None and time_left <= 0:
         _LOG.info("no time left for the whole-range phase; rerun with --resume to go on")
         return None
-    full_cfg = env_cfg.without_curriculum()
     evals = max(2, round(ppo_cfg.num_evals * extra / ppo_cfg.num_timesteps))
     phase_args = argparse.Namespace(**{**vars(args), "init_from": str(result.policy_path), "time_limit": time_left})
-    return common.train_and_summarize(phase_args, eval_env, "gap", full_cfg,
+    return common.train_and_summarize(phase_args, full_env, "gap", full_cfg,
                                       dataclasses.replace(ppo_cfg, num_timesteps=extra, num_evals=evals),
                                       out / FULL_RANGE_DIR)
 
