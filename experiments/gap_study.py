@@ -33,7 +33,8 @@ speed), gap_gaits.csv/.md (one row per setting x width x speed x near_gaps/away:
 gait shares, and the windows' footfalls pooled: mean duty factor, each leg's touchdown phase after FL
 and its consistency across windows, ``gaps.pooled_footfalls``), gap_falls.csv/.md (falls per reached
 gap by the landing after it, ``gaps.fall_hazard_table``), gap_summary.csv/.md (one row per setting,
-pooled), success_vs_width.png, gait_shares.png, report.md and summary.json.
+pooled), success_vs_width.png, gait_shares.png, per setting course_cpg_<slug>.png and
+course_footfalls_<slug>.png (one example course, ``example_course``), report.md and summary.json.
 """
 
 from __future__ import annotations
@@ -351,8 +352,17 @@ def gait_tables(head: dict[str, Any], g: gaps.GapGaits, blocks) -> tuple[list[di
     return table, rows(slice(None), {})
 
 
-def evaluate_setting(sp: SettingPolicy, cfg: StudyConfig) -> tuple[list[dict], list[dict], list[dict], dict[str, Any]]:
-    """All courses of one setting in one batched rollout; returns (gap_study, gap_gaits, gap_falls rows, summary)."""
+def example_course(eval_cfg: gaps.GapEvalConfig) -> tuple[float, float, int]:
+    """(width, v_max, episode) of the course the study plots: the first course of the widest width at the first
+    v_max (all gaps of that width, the evaluation's first landing draw)."""
+    width, speed, block = max(gaps.eval_blocks(eval_cfg), key=lambda b: b[0])  # the first of the widest
+    return width, speed, block.start
+
+
+def evaluate_setting(sp: SettingPolicy, cfg: StudyConfig
+                     ) -> tuple[list[dict], list[dict], list[dict], dict[str, Any], gaps.CourseTrace]:
+    """All courses of one setting in one batched rollout; returns (gap_study, gap_gaits, gap_falls rows, summary,
+    the trace of the ``example_course``)."""
     env = sp.env
     eval_cfg = dataclasses.replace(cfg.evaluation, speeds=cfg.speeds or (env.config.speed_range[1],))
     rows, record = gaps.evaluate_gap_crossing(env, sp.policy, eval_cfg)
@@ -368,7 +378,11 @@ def evaluate_setting(sp: SettingPolicy, cfg: StudyConfig) -> tuple[list[dict], l
     fall_rows = [{**head, **r} for r in gaps.fall_hazard_table(record, layouts, eval_cfg,
                                                               env.config.course.landing_length_range)]
     summary = summarize(sp.setting, study_rows, pooled, cfg.switch_margin)
-    return study_rows, gait_rows, fall_rows, summary
+    width, speed, episode = example_course(eval_cfg)
+    trace = gaps.course_trace(record, layouts, episode, env.dt)
+    summary["example_course"] = {"width": width, "speed": speed, "episode": episode,
+                                 "gaps_crossed": trace.gaps_crossed, "fell": trace.fell}
+    return study_rows, gait_rows, fall_rows, summary, trace
 
 
 def main_gait(row: dict[str, Any]) -> str | None:
@@ -514,6 +528,21 @@ def plot_all(out: pathlib.Path, study_rows: list[dict], summaries: list[dict]) -
                            out / "gait_shares.png")
 
 
+def plot_course(out: pathlib.Path, slug: str, trace: gaps.CourseTrace, example: dict[str, Any]) -> None:
+    """course_cpg_<slug>.png (CPG inputs per leg, shaded while that foot is over a gap; Supplementary Fig. 8) and
+    course_footfalls_<slug>.png (stance bars, shaded while the base is over a gap) of one example course."""
+    if trace.t.size < 2:
+        _LOG.warning("%s: the example course ended after %d step(s); no course plots", slug, trace.t.size)
+        return
+    ending = "fell" if trace.fell else "did not fall"
+    title = (f"{slug}: {example['width']:g} m gaps, v_max {example['speed']:g} m/s, "
+             f"{trace.gaps_crossed} gaps crossed, {ending}")
+    plots.plot_cpg_commands(trace.t, trace.cpg_freq, trace.cpg_amp, trace.foot_offset, out / f"course_cpg_{slug}.png",
+                            shade=trace.feet_over_gap, title=title)
+    plots.plot_gait_diagram(trace.contact, float(trace.t[1] - trace.t[0]), out / f"course_footfalls_{slug}.png",
+                            title=title, shade=trace.base_over_gap)
+
+
 def device_line() -> str:
     devices = jax.devices()
     return f"{len(devices)} x {devices[0].platform} ({devices[0].device_kind})"
@@ -542,7 +571,11 @@ def write_report(out: pathlib.Path, command: str, cfg: StudyConfig, policies: di
              "- `success_vs_width.png`: crossing success (% of courses) vs gap width (m), one curve per setting.",
              "- `gait_shares.png`: left, the share of each gait among the windows ending at gap crossings (left bar) "
              "and away from gaps (right bar, hatched) per setting; right, the share of samples with all four feet "
-             "airborne near vs away from gaps.", "",
+             "airborne near vs away from gaps.",
+             f"- `course_cpg_<setting>.png`, `course_footfalls_<setting>.png`: one course per setting, the first of "
+             f"the widest width ({max(e.widths):g} m) at the first v_max: the CPG inputs per leg (frequency, amplitude "
+             "mu, foot offset x_off; shaded while that foot is over a gap, as Supplementary Fig. 8) and the stance "
+             "bars per leg (shaded while the base is over a gap), until the episode ended.", "",
              *((out / f"{name}.md").read_text() for name in ("gap_summary", "gap_study", "gap_gaits", "gap_falls"))]
     (out / "report.md").write_text("\n".join(text) + "\n")
 
@@ -570,7 +603,9 @@ def run(args: argparse.Namespace, command: str) -> dict | None:
     study_rows, gait_rows, fall_rows, summaries = [], [], [], []
     for setting in settings:
         sp = loaded[setting]
-        rows, g_rows, f_rows, summary = evaluate_setting(sp, cfg)
+        rows, g_rows, f_rows, summary, trace = evaluate_setting(sp, cfg)
+        out.mkdir(parents=True, exist_ok=True)
+        plot_course(out, setting.slug, trace, summary["example_course"])
         study_rows += rows
         gait_rows += g_rows
         fall_rows += f_rows

@@ -184,8 +184,10 @@ def test_gap_study_quick_train_writes_everything(tiny_gap_policy_path, tmp_path)
                            "--out", str(tmp_path)]) == 0
     for name in ("gap_study.csv", "gap_study.md", "gap_gaits.csv", "gap_gaits.md", "gap_falls.csv", "gap_falls.md",
                  "gap_summary.csv", "gap_summary.md", "success_vs_width.png", "gait_shares.png", "report.md",
-                 "summary.json"):
+                 "summary.json", *(f"course_{kind}_{slug}.png" for kind in ("cpg", "footfalls") for slug in (zero, high))):
         assert (tmp_path / name).stat().st_size > 0, name
+    example = json.loads((tmp_path / "summary.json").read_text())["settings"][0]["example_course"]
+    assert (example["width"], example["episode"]) == (0.3, 2)  # the first course of the widest width (2 per width)
     assert (tmp_path / f"train_{high}" / "policy").is_dir() and not (tmp_path / f"train_{zero}").exists()
     rows = _rows(tmp_path / "gap_study.csv")
     assert [(r["setting"], float(r["width"])) for r in rows] == [(zero, 0.15), (zero, 0.3), (high, 0.15), (high, 0.3)]
@@ -224,6 +226,13 @@ def test_gap_study_policy_of_another_setting_is_refused(tiny_gap_policy_path, tm
     assert gap_study.main(["--policy", f"heightmap_vhigh_flow_plow={tiny_gap_policy_path}", "--out",
                            str(tmp_path)]) == 2
     assert "trained as heightmap_vzero_flow_plow" in capsys.readouterr().err
+
+
+def test_gap_study_example_course_is_the_first_of_the_widest_width_at_the_first_speed():
+    from cpgrl_jax.analysis import gaps  # pylint: disable=import-outside-toplevel
+
+    cfg = gaps.GapEvalConfig(widths=(0.1, 0.3, 0.2), speeds=(1.0, 1.3), courses=4)
+    assert gap_study.example_course(cfg) == (0.3, 1.0, 8)  # blocks (0.1, 1.0), (0.1, 1.3), then (0.3, 1.0)
 
 
 def test_gap_study_settings_names_and_plan():

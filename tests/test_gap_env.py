@@ -480,6 +480,45 @@ def test_falls_per_gap_by_the_landing_after_it():
     assert all((r["width"], r["speed"]) == (0.3, 1.0) for r in rows)
 
 
+def test_course_trace_cuts_one_episode_and_marks_base_and_feet_over_gaps():
+    from cpgrl_jax.analysis.gaps import GapRecord, course_trace
+
+    course = GapCourseConfig(num_gaps=2)  # gaps (1.0, 1.3) and (1.5, 1.8) with these landings
+    layouts = jax.tree.map(lambda *x: jnp.stack(x), fixed_layout([0.3, 0.3], [0.2], course),
+                           fixed_layout([0.1, 0.1], [0.5], course))
+    t, n = 5, 2
+    base_x = np.array([[0.9, 0.0], [1.15, 0.0], [1.4, 0.0], [1.55, 0.0], [2.0, 0.0]])
+    foot_x = base_x[..., None] + np.array([0.2, 0.2, -0.2, -0.2])  # front feet 0.2 m ahead, hind 0.2 m behind
+    live = np.ones((t, n), bool)
+    live[4:, 0] = False  # episode 0 ends (falls) at step 3
+    fall = np.zeros((t, n), bool)
+    fall[3, 0] = True
+    legs = np.arange(4.0)
+    record = GapRecord(base_x=jnp.asarray(base_x), forward_speed=jnp.ones((t, n)),
+                       contact=jnp.asarray(np.arange(t * n * 4).reshape(t, n, 4) % 3 == 0),
+                       peak_foot_force=jnp.zeros((t, n)), gaps_crossed=jnp.asarray([[0, 0], [0, 0], [1, 0], [1, 0],
+                                                                                     [2, 0]]),
+                       fall=jnp.asarray(fall), live=jnp.asarray(live), foot_x=jnp.asarray(foot_x),
+                       cpg_freq=jnp.broadcast_to(jnp.asarray(legs), (t, n, 4)),
+                       cpg_amp=jnp.broadcast_to(jnp.asarray(legs + 1.0), (t, n, 4)),
+                       foot_offset=jnp.broadcast_to(jnp.asarray(legs / 100.0), (t, n, 4)))
+    trace = course_trace(record, layouts, 0, dt=0.01)
+    np.testing.assert_allclose(trace.t, [0.0, 0.01, 0.02, 0.03])  # through the falling step, not after it
+    np.testing.assert_array_equal(trace.base_over_gap, [False, True, False, True])
+    np.testing.assert_array_equal(trace.feet_over_gap, [[True, True, False, False], [False, False, False, False],
+                                                        [True, True, True, True], [True, True, False, False]])
+    np.testing.assert_array_equal(trace.contact, np.asarray(record.contact)[:4, 0])
+    np.testing.assert_allclose(trace.cpg_freq, np.tile(legs, (4, 1)))
+    np.testing.assert_allclose(trace.foot_offset[0], legs / 100.0)
+    assert (trace.gaps_crossed, trace.fell) == (1, True)
+    other = course_trace(record, layouts, 1, dt=0.01)  # the 0.1 m course, all steps live, base at x = 0
+    assert other.t.shape == (5,) and not other.base_over_gap.any() and (other.gaps_crossed, other.fell) == (0, False)
+    with pytest.raises(ValueError, match="episode must be in"):
+        course_trace(record, layouts, 2, dt=0.01)
+    with pytest.raises(ValueError, match="no foot_x"):
+        course_trace(record.replace(foot_x=None), layouts, 0, dt=0.01)
+
+
 def test_two_boxes_per_foot_cover_every_platform_a_foot_reaches_in_one_step():
     from cpgrl_jax.terrain import on_platform
 

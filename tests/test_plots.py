@@ -31,6 +31,14 @@ def test_gait_diagram(tmp_path, series):
     assert [tick.get_text() for tick in ax.get_yticklabels()] == ["HR", "HL", "FR", "FL"]
     with pytest.raises(ValueError, match="contacts"):
         P.plot_gait_diagram(contacts[:, :3], 0.01, tmp_path / "bad.png")
+    over_gap = np.zeros(contacts.shape[0], bool)
+    over_gap[20:40] = True
+    fig = P.plot_gait_diagram(contacts, 0.01, tmp_path / "shaded.png", shade=over_gap)
+    assert_png(tmp_path / "shaded.png")
+    spans = [p for p in fig.axes[0].patches if p.get_facecolor()[:3] != (0.0, 0.0, 0.0)]
+    assert len(spans) == 1 and spans[0].get_x() == pytest.approx(0.2)  # one shaded span, from 0.2 s
+    with pytest.raises(ValueError, match="shade"):
+        P.plot_gait_diagram(contacts, 0.01, tmp_path / "bad.png", shade=over_gap[1:])
 
 
 def test_cpg_states(tmp_path, series):
@@ -51,9 +59,10 @@ def test_cpg_commands(tmp_path, series):
     fig = P.plot_cpg_commands(t, freq, amp, off, tmp_path / "cmd.png", shade=over_gap)
     assert_png(tmp_path / "cmd.png")
     assert len(fig.axes) == 12
-    fig = P.plot_cpg_commands(t, freq, amp, None, tmp_path / "cmd2.png", shade=np.sin(phase) > 0)
+    fig = P.plot_cpg_commands(t, freq, amp, None, tmp_path / "cmd2.png", shade=np.sin(phase) > 0, title="a course")
     assert_png(tmp_path / "cmd2.png")
     assert len(fig.axes) == 8 and fig.axes[0].get_ylabel() == "frequency (Hz)"
+    assert fig.get_suptitle() == "a course"
     with pytest.raises(ValueError, match="shade"):
         P.plot_cpg_commands(t, freq, amp, off, tmp_path / "bad.png", shade=over_gap[:-1])
 

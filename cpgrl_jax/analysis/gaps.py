@@ -32,7 +32,9 @@ airborne samples near vs away from gaps, and the gait class (``gait.classify_gai
 per-window classifier of ``gait.classify_windows``) of short windows ending where the base crosses
 each gap vs windows that stay far from every gap, with the footfalls of those windows pooled
 (``pooled_footfalls``: each leg's touchdown phase after FL, its consistency across windows, and the
-duty factor), so an irregular gait still shows which legs move together.
+duty factor), so an irregular gait still shows which legs move together. ``course_trace`` takes one
+episode of a record with the CPG inputs per leg and where the base and each foot were over a gap
+(Supplementary Fig. 8).
 """
 
 from __future__ import annotations
@@ -50,7 +52,8 @@ from cpgrl_jax.analysis.cot import cost_of_transport
 from cpgrl_jax.analysis.gait import (GAITS, GaitFeatures, all_feet_airborne_fraction, circular_mean, classify_features,
                                      gait_features)
 from cpgrl_jax.analysis.rollout import Policy, as_argument
-from cpgrl_jax.terrain.gaps import GapCourseConfig, GapLayout, fixed_layout, gaps_crossed
+from cpgrl_jax.cpg import pattern
+from cpgrl_jax.terrain.gaps import GapCourseConfig, GapLayout, fixed_layout, gaps_crossed, in_gap
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -101,6 +104,10 @@ class GapRecord:
       power: (T, N) mechanical joint power sum_j |tau_j dq_j| over the step (W); None in records
         built without it.
       reward: (T, N) the env's reward of the step; None in records built without it.
+      foot_x: (T, N, 4) world x of the feet (m); None in records built without it (and the three below).
+      cpg_freq: (T, N, 4) oscillator frequency the policy chose, omega / 2 pi (Hz).
+      cpg_amp: (T, N, 4) amplitude command mu the policy chose (-).
+      foot_offset: (T, N, 4) foot x offset x_off the policy chose (m).
     """
 
     base_x: jax.Array
@@ -112,6 +119,10 @@ class GapRecord:
     live: jax.Array
     power: jax.Array | None = None
     reward: jax.Array | None = None
+    foot_x: jax.Array | None = None
+    cpg_freq: jax.Array | None = None
+    cpg_amp: jax.Array | None = None
+    foot_offset: jax.Array | None = None
 
 
 def eval_layouts(course: GapCourseConfig, widths: tuple[float, ...], courses: int, key: jax.Array) -> GapLayout:
@@ -159,11 +170,16 @@ def gap_rollout(env, policy: Policy, key: jax.Array, layouts: GapLayout, command
 
         def body(carry, k_step):
             state, live = carry
-            state = env.step(state, policy(state.obs, k_step))
-            m, x = state.metrics, env.base_pose(state.pipeline_state)[0][0]
-            rec = GapRecord(base_x=x, forward_speed=m["forward_speed"], contact=env.foot_contact(state.pipeline_state),
+            action = policy(state.obs, k_step)
+            state = env.step(state, action)
+            data, m = state.pipeline_state, state.metrics
+            x = env.base_pose(data)[0][0]
+            mu, omega, x_off = pattern.split_action(action, env.config.ranges)
+            rec = GapRecord(base_x=x, forward_speed=m["forward_speed"], contact=env.foot_contact(data),
                             peak_foot_force=m["peak_foot_force"], gaps_crossed=gaps_crossed(layout, x),
-                            fall=m["fall"] > 0, live=live, power=m["power"], reward=state.reward)
+                            fall=m["fall"] > 0, live=live, power=m["power"], reward=state.reward,
+                            foot_x=data.geom_xpos[env.index.foot_geoms][:, 0], cpg_freq=omega / (2 * jnp.pi),
+                            cpg_amp=mu, foot_offset=x_off)
             return (state, live & (state.done == 0)), rec
 
         _, rec = jax.lax.scan(body, (state, jnp.array(True)), jax.random.split(k_run, num_steps))
@@ -173,6 +189,54 @@ def gap_rollout(env, policy: Policy, key: jax.Array, layouts: GapLayout, command
     batched = jax.jit(jax.vmap(run, in_axes=(None, 0, 0, 0)))  # the policy's parameters: arguments, not constants
     rec = batched(as_argument(policy), jax.random.split(key, num), layouts, commands)
     return jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), rec)
+
+
+@dataclasses.dataclass(frozen=True)
+class CourseTrace:
+    """One episode of a gap record, cut where it ended; T samples at the policy rate.
+
+    Attributes:
+      t: (T,) time after the reset (s).
+      contact: (T, 4) foot contact flags.
+      base_over_gap: (T,) the base's x lies inside a gap.
+      feet_over_gap: (T, 4) each foot's x lies inside a gap.
+      cpg_freq, cpg_amp, foot_offset: (T, 4) the CPG inputs the policy chose (Hz, -, m).
+      gaps_crossed: gaps the base crossed.
+      fell: the episode ended in a fall.
+    """
+
+    t: np.ndarray
+    contact: np.ndarray
+    base_over_gap: np.ndarray
+    feet_over_gap: np.ndarray
+    cpg_freq: np.ndarray
+    cpg_amp: np.ndarray
+    foot_offset: np.ndarray
+    gaps_crossed: int
+    fell: bool
+
+
+def course_trace(record: GapRecord, layouts: GapLayout, episode: int, dt: float) -> CourseTrace:
+    """Episode ``episode`` of a (T, N) record on its course ``layouts[episode]``, up to its last live step.
+
+    Raises:
+      ValueError: if the record has no CPG inputs and feet (one built without them) or ``episode`` is out of range.
+    """
+    if record.foot_x is None or record.cpg_freq is None:
+        raise ValueError("the record has no foot_x / CPG inputs; build it with gap_rollout")
+    num = record.base_x.shape[1]
+    if not 0 <= episode < num:
+        raise ValueError(f"episode must be in [0, {num}), got {episode}")
+    rec = jax.tree.map(lambda x: np.asarray(x[:, episode]), record)
+    layout = jax.tree.map(lambda x: x[episode], layouts)
+    end = int(rec.live.sum())  # the ending step is live, the steps after it are not
+    cut = slice(0, end)
+    return CourseTrace(t=np.arange(end) * dt, contact=rec.contact[cut],
+                       base_over_gap=np.asarray(in_gap(layout, rec.base_x[cut])),
+                       feet_over_gap=np.asarray(in_gap(layout, rec.foot_x[cut])),
+                       cpg_freq=rec.cpg_freq[cut], cpg_amp=rec.cpg_amp[cut], foot_offset=rec.foot_offset[cut],
+                       gaps_crossed=int(rec.gaps_crossed[cut].max(initial=0)),
+                       fell=bool(np.any(rec.fall[cut])))
 
 
 def gap_distance(layouts: GapLayout, base_x: jax.Array) -> jax.Array:

@@ -54,7 +54,7 @@ def _shade(ax, t: np.ndarray, flags: np.ndarray, color: str = "0.6", alpha: floa
         ax.axvspan(t[start], t[start + length - 1] + step, color=color, alpha=alpha, lw=0)
 
 
-def plot_gait_diagram(contacts, dt: float, path, title: str | None = None) -> Figure:
+def plot_gait_diagram(contacts, dt: float, path, title: str | None = None, shade=None) -> Figure:
     """Footfall diagram: one bar per leg while its foot is in stance.
 
     Args:
@@ -62,6 +62,7 @@ def plot_gait_diagram(contacts, dt: float, path, title: str | None = None) -> Fi
       dt: sample period (s).
       path: output PNG path.
       title: optional figure title.
+      shade: optional (T,) bool, shaded where the base is over a gap.
 
     Returns:
       The figure (already written to ``path``).
@@ -74,6 +75,11 @@ def plot_gait_diagram(contacts, dt: float, path, title: str | None = None) -> Fi
     fig = Figure(figsize=(8, 2.5), layout="constrained")
     ax = fig.add_subplot()
     n_legs = len(LEG_NAMES)
+    if shade is not None:
+        shade = np.asarray(shade, dtype=bool)
+        if shade.shape != contacts.shape[:1]:
+            raise ValueError(f"shade must have shape ({contacts.shape[0]},), got {shade.shape}")
+        _shade(ax, np.arange(contacts.shape[0]) * dt, shade, color="tab:orange")
     for row in range(n_legs):
         bars = [(start * dt, length * dt) for start, length in _runs(contacts[:, row])]
         ax.broken_barh(bars, (n_legs - 1 - row - 0.35, 0.7), color="k")
@@ -81,7 +87,7 @@ def plot_gait_diagram(contacts, dt: float, path, title: str | None = None) -> Fi
     ax.set_ylim(-0.6, n_legs - 0.4)
     ax.set_xlim(0.0, contacts.shape[0] * dt)
     ax.set_xlabel("time (s)")
-    ax.set_ylabel("leg (stance bars)")
+    ax.set_ylabel("leg (stance bars)" + ("; shaded: base over a gap" if shade is not None else ""))
     if title:
         ax.set_title(title)
     return _save(fig, path)
@@ -119,7 +125,7 @@ def plot_cpg_states(t, r, theta, path, stance=None) -> Figure:
     return _save(fig, path)
 
 
-def plot_cpg_commands(t, freq, amp, offset, path, shade=None) -> Figure:
+def plot_cpg_commands(t, freq, amp, offset, path, shade=None, title: str | None = None) -> Figure:
     """Per-leg CPG frequency, amplitude and offset commands (Supplementary Fig. 8 style).
 
     Args:
@@ -129,6 +135,7 @@ def plot_cpg_commands(t, freq, amp, offset, path, shade=None) -> Figure:
       offset: (T, 4) foot x offset (m), or None to leave that row out.
       path: output PNG path.
       shade: optional (T,) or (T, 4) bool, shaded where the foot is over a gap.
+      title: optional figure title.
 
     Returns:
       The figure (already written to ``path``).
@@ -156,6 +163,8 @@ def plot_cpg_commands(t, freq, amp, offset, path, shade=None) -> Figure:
                 ax.set_ylabel(label)
             if row == len(rows) - 1:
                 ax.set_xlabel("time (s)")
+    if title:
+        fig.suptitle(title)
     return _save(fig, path)
 
 
