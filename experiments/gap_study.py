@@ -536,7 +536,7 @@ def plot_course(out: pathlib.Path, slug: str, trace: gaps.CourseTrace, example: 
         return
     ending = "fell" if trace.fell else "did not fall"
     title = (f"{slug}: {example['width']:g} m gaps, v_max {example['speed']:g} m/s, "
-             f"{trace.gaps_crossed} gaps crossed, {ending}")
+             f"{trace.gaps_crossed} gap{'' if trace.gaps_crossed == 1 else 's'} crossed, {ending}")
     plots.plot_cpg_commands(trace.t, trace.cpg_freq, trace.cpg_amp, trace.foot_offset, out / f"course_cpg_{slug}.png",
                             shade=trace.feet_over_gap, title=title)
     plots.plot_gait_diagram(trace.contact, float(trace.t[1] - trace.t[0]), out / f"course_footfalls_{slug}.png",

@@ -86,8 +86,8 @@ def plot_gait_diagram(contacts, dt: float, path, title: str | None = None, shade
     ax.set_yticks(range(n_legs), labels=LEG_NAMES[::-1])
     ax.set_ylim(-0.6, n_legs - 0.4)
     ax.set_xlim(0.0, contacts.shape[0] * dt)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("leg (stance bars)" + ("; shaded: base over a gap" if shade is not None else ""))
+    ax.set_xlabel("time (s)" + ("; shaded: base over a gap" if shade is not None else ""))
+    ax.set_ylabel("leg (stance bars)")
     if title:
         ax.set_title(title)
     return _save(fig, path)
