@@ -188,6 +188,7 @@ def test_gap_study_quick_train_writes_everything(tiny_gap_policy_path, tmp_path)
         assert (tmp_path / name).stat().st_size > 0, name
     example = json.loads((tmp_path / "summary.json").read_text())["settings"][0]["example_course"]
     assert (example["width"], example["episode"]) == (0.3, 2)  # the first course of the widest width (2 per width)
+    assert "example_course" not in _rows(tmp_path / "gap_summary.csv")[0]  # summary.json only
     assert (tmp_path / f"train_{high}" / "policy").is_dir() and not (tmp_path / f"train_{zero}").exists()
     rows = _rows(tmp_path / "gap_study.csv")
     assert [(r["setting"], float(r["width"])) for r in rows] == [(zero, 0.15), (zero, 0.3), (high, 0.15), (high, 0.3)]
