@@ -30,9 +30,9 @@ Examples:
 
 Writes into --out (default results/gap_study): gap_study.csv/.md (one row per setting x width x
 speed), gap_gaits.csv/.md (one row per setting x width x speed x near_gaps/away: airborne fraction,
-gait shares, and the windows' footfalls pooled: mean duty factor, each leg's touchdown phase after FL
-and its consistency across windows, ``gaps.pooled_footfalls``), gap_falls.csv/.md (falls per reached
-gap by the landing after it, ``gaps.fall_hazard_table``), gap_summary.csv/.md (one row per setting,
+gait shares, and the windows' footfalls pooled: mean duty factor, each leg's touchdown phase after FL,
+its consistency across windows and the windows it rests on, ``gaps.pooled_footfalls``), gap_falls.csv/.md
+(falls per reached gap by the landing after it, ``gaps.fall_hazard_table``), gap_summary.csv/.md (one row per setting,
 pooled), success_vs_width.png, gait_shares.png, per setting course_cpg_<slug>.png and
 course_footfalls_<slug>.png (one example course, ``example_course``), report.md and summary.json.
 """
@@ -325,15 +325,17 @@ FOOTFALL_LEGS = ("FR", "HL", "HR")
 def gait_row(head: dict[str, Any], where: str, counts: np.ndarray, airborne: int, samples: int,
              footfalls: tuple) -> dict[str, Any]:
     """One gap_gaits row: airborne fraction of ``samples``, window count, share of each gait, and from
-    ``footfalls`` = ``gaps.pooled_footfalls(...)`` the pooled duty factor and touchdown phases."""
+    ``footfalls`` = ``gaps.pooled_footfalls(...)`` the pooled duty factor and touchdown phases, with the windows
+    each phase rests on (``phase_windows_<leg>``)."""
     windows = int(np.sum(counts))
-    phase, consistency, duty = (np.asarray(x) for x in footfalls)
+    phase, consistency, duty, counted = (np.asarray(x) for x in footfalls)
     row = {**head, "where": where, "samples": int(samples), "airborne": _share(airborne, samples),
            "windows": windows, **{g: _share(c, windows) for g, c in zip(GAITS, counts)}, "duty": float(duty)}
     for leg in FOOTFALL_LEGS:
         i = LEG_NAMES.index(leg)
         row[f"phase_{leg}"] = float(phase[i]) if consistency[i] > 0 else math.nan
         row[f"consistency_{leg}"] = float(consistency[i])
+        row[f"phase_windows_{leg}"] = int(counted[i])
     return row
 
 
@@ -563,9 +565,10 @@ def write_report(out: pathlib.Path, command: str, cfg: StudyConfig, policies: di
              f"away: farther, after the first {e.warmup_s:g} s. Gait windows: {g.window_s:g} s ending where the "
              f"base crosses each gap, vs windows every {g.hop_s:g} s with the base farther than "
              f"{g.away_distance:g} m from every gap (debounced contacts, gait.classify_gait). Footfalls "
-             "(gap_gaits `phase_<leg>`, `consistency_<leg>`, `duty`): each leg's touchdown phase after FL in "
-             "cycles, circular mean over the windows (a trot has FR 0.5, HL 0.5, HR 0; a pronk all 0), its "
-             "consistency across windows (mean resultant length, 1 = the same every window), mean duty factor.", "",
+             "(gap_gaits `phase_<leg>`, `consistency_<leg>`, `phase_windows_<leg>`, `duty`): each leg's touchdown "
+             "phase after FL in cycles, circular mean over the windows in which it touched down inside an FL stride "
+             "(a trot has FR 0.5, HL 0.5, HR 0; a pronk all 0), its consistency across them (mean resultant length, "
+             "1 = the same every window), how many windows that was, mean duty factor.", "",
              "## Answer (computed from the tables)", "", *lines, "",
              "## Figures", "",
              "- `success_vs_width.png`: crossing success (% of courses) vs gap width (m), one curve per setting.",

@@ -297,10 +297,10 @@ def test_gap_gaits_windows_near_and_away_from_gaps():
     assert gaps.gait_counts(g.away_class, g.away_valid)[GAITS.index("trot")] == 9
     # Footfalls: the pronk windows have every leg in phase with FL, the trot windows FR and HL half a cycle
     # after FL and HR with it; every window repeats the same phases and has half its samples in stance.
-    near_phase, near_consistency, near_duty = (np.asarray(x) for x in gaps.pooled_footfalls(g.near_features,
-                                                                                              g.near_valid))
-    away_phase, away_consistency, away_duty = (np.asarray(x) for x in gaps.pooled_footfalls(g.away_features,
-                                                                                              g.away_valid))
+    near_phase, near_consistency, near_duty, _ = (np.asarray(x) for x in gaps.pooled_footfalls(g.near_features,
+                                                                                                 g.near_valid))
+    away_phase, away_consistency, away_duty, _ = (np.asarray(x) for x in gaps.pooled_footfalls(g.away_features,
+                                                                                                 g.away_valid))
     np.testing.assert_allclose(np.minimum(near_phase, 1 - near_phase), 0.0, atol=1e-5)
     np.testing.assert_allclose(away_phase, [0.0, 0.5, 0.5, 0.0], atol=1e-5)
     np.testing.assert_allclose(np.r_[near_consistency, away_consistency], 1.0, atol=1e-5)
@@ -329,13 +329,15 @@ def test_pooled_footfalls_weights_windows_and_skips_legs_without_touchdowns():
     duty = jnp.array([[0.4] * 4, [0.6] * 4, [0.9] * 4])
     feats = GaitFeatures(duty_factor=duty, stride_period=jnp.full(3, 0.25), phase=phase, coherence=coherence,
                          n_strides=jnp.ones(3, jnp.int32))
-    p, c, d = (np.asarray(x) for x in gaps.pooled_footfalls(feats, jnp.array([True, True, False])))
+    p, c, d, n = (np.asarray(x) for x in gaps.pooled_footfalls(feats, jnp.array([True, True, False])))
+    np.testing.assert_array_equal(n, [2, 2, 0, 2])  # HL touched down in no valid window
     np.testing.assert_allclose(p[[1, 3]], [0.5, 0.1], atol=1e-5)
     np.testing.assert_allclose(c, [1.0, np.cos(0.2 * np.pi), 0.0, 1.0], atol=1e-5)
     assert d == pytest.approx(0.5)
     assert np.isnan(np.asarray(gaps.pooled_footfalls(feats, jnp.zeros(3, bool))[2]))
     row = gap_study.gait_row({}, "away", np.ones(6), 1, 2, gaps.pooled_footfalls(feats, jnp.array([True, True, False])))
     assert np.isnan(row["phase_HL"]) and row["consistency_HL"] == 0.0 and row["phase_FR"] == pytest.approx(0.5)
+    assert (row["phase_windows_FR"], row["phase_windows_HL"], row["phase_windows_HR"]) == (2, 0, 2)
 
 
 def test_main_gait_is_none_when_irregular_windows_dominate():

@@ -569,7 +569,7 @@ def classes_of(features: GaitFeatures) -> jax.Array:
     return jax.vmap(classify_features)(flat).reshape(lead)
 
 
-def pooled_footfalls(features: GaitFeatures, valid: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+def pooled_footfalls(features: GaitFeatures, valid: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
     """Touchdown phases and duty factor pooled over the valid windows (any leading shape).
 
     Args:
@@ -582,6 +582,8 @@ def pooled_footfalls(features: GaitFeatures, valid: jax.Array) -> tuple[jax.Arra
       consistency: (4,) mean resultant length of those per-window phases in [0, 1] (1: the same
         phase in every window); 0 where no window counts.
       duty: () mean duty factor (all legs) of the valid windows; NaN without one.
+      counted: (4,) int, the valid windows each leg's phase rests on (those where it touched down inside an FL
+        stride); far fewer than the valid windows when strides are longer than the windows.
     """
     valid = jnp.asarray(valid)
     has = (valid[..., None] & (features.coherence > 0)).reshape(-1, 4)
@@ -589,7 +591,7 @@ def pooled_footfalls(features: GaitFeatures, valid: jax.Array) -> tuple[jax.Arra
     duty = jnp.mean(features.duty_factor, axis=-1).reshape(-1)
     num = jnp.sum(valid)
     mean_duty = jnp.where(num > 0, jnp.sum(jnp.where(valid.reshape(-1), duty, 0.0)) / jnp.maximum(num, 1), jnp.nan)
-    return phase, consistency, mean_duty
+    return phase, consistency, mean_duty, jnp.sum(has, axis=0)
 
 
 def gap_gaits(record: GapRecord, layouts: GapLayout, eval_cfg: GapEvalConfig, gait_cfg: GapGaitConfig,
