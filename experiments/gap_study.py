@@ -541,7 +541,7 @@ def plot_course(out: pathlib.Path, slug: str, trace: gaps.CourseTrace, example: 
              f"{trace.gaps_crossed} gap{'' if trace.gaps_crossed == 1 else 's'} crossed, {ending}")
     plots.plot_cpg_commands(trace.t, trace.cpg_freq, trace.cpg_amp, trace.foot_offset, out / f"course_cpg_{slug}.png",
                             shade=trace.feet_over_gap, title=title)
-    plots.plot_gait_diagram(trace.contact, float(trace.t[1] - trace.t[0]), out / f"course_footfalls_{slug}.png",
+    plots.plot_gait_diagram(trace.contact, trace.dt, out / f"course_footfalls_{slug}.png",
                             title=title, shade=trace.base_over_gap)
 
 
@@ -607,7 +607,6 @@ def run(args: argparse.Namespace, command: str) -> dict | None:
     for setting in settings:
         sp = loaded[setting]
         rows, g_rows, f_rows, summary, trace = evaluate_setting(sp, cfg)
-        out.mkdir(parents=True, exist_ok=True)
         plot_course(out, setting.slug, trace, summary["example_course"])
         study_rows += rows
         gait_rows += g_rows

@@ -178,7 +178,7 @@ def gap_rollout(env, policy: Policy, key: jax.Array, layouts: GapLayout, command
             rec = GapRecord(base_x=x, forward_speed=m["forward_speed"], contact=env.foot_contact(data),
                             peak_foot_force=m["peak_foot_force"], gaps_crossed=gaps_crossed(layout, x),
                             fall=m["fall"] > 0, live=live, power=m["power"], reward=state.reward,
-                            foot_x=data.geom_xpos[env.index.foot_geoms][:, 0], cpg_freq=omega / (2 * jnp.pi),
+                            foot_x=env.foot_positions(data)[:, 0], cpg_freq=omega / (2 * jnp.pi),
                             cpg_amp=mu, foot_offset=x_off)
             return (state, live & (state.done == 0)), rec
 
@@ -196,7 +196,7 @@ class CourseTrace:
     """One episode of a gap record, cut where it ended; T samples at the policy rate.
 
     Attributes:
-      t: (T,) time after the reset (s).
+      dt: sample period (s); sample k lies k * dt after the reset (``t``).
       contact: (T, 4) foot contact flags.
       base_over_gap: (T,) the base's x lies inside a gap.
       feet_over_gap: (T, 4) each foot's x lies inside a gap.
@@ -205,7 +205,7 @@ class CourseTrace:
       fell: the episode ended in a fall.
     """
 
-    t: np.ndarray
+    dt: float
     contact: np.ndarray
     base_over_gap: np.ndarray
     feet_over_gap: np.ndarray
@@ -214,6 +214,11 @@ class CourseTrace:
     foot_offset: np.ndarray
     gaps_crossed: int
     fell: bool
+
+    @property
+    def t(self) -> np.ndarray:
+        """(T,) time after the reset (s)."""
+        return np.arange(self.contact.shape[0]) * self.dt
 
 
 def course_trace(record: GapRecord, layouts: GapLayout, episode: int, dt: float) -> CourseTrace:
@@ -231,7 +236,7 @@ def course_trace(record: GapRecord, layouts: GapLayout, episode: int, dt: float)
     layout = jax.tree.map(lambda x: x[episode], layouts)
     end = int(rec.live.sum())  # the ending step is live, the steps after it are not
     cut = slice(0, end)
-    return CourseTrace(t=np.arange(end) * dt, contact=rec.contact[cut],
+    return CourseTrace(dt=dt, contact=rec.contact[cut],
                        base_over_gap=np.asarray(in_gap(layout, rec.base_x[cut])),
                        feet_over_gap=np.asarray(in_gap(layout, rec.foot_x[cut])),
                        cpg_freq=rec.cpg_freq[cut], cpg_amp=rec.cpg_amp[cut], foot_offset=rec.foot_offset[cut],

@@ -90,7 +90,7 @@ def _record(env: CpgEnv, state, action: jax.Array, alive: jax.Array) -> dict:
     mu, omega, x_off = pattern.split_action(action, env.config.ranges)
     return dict(
         base_pos=pos, base_quat=quat, base_lin_vel=lin, base_ang_vel=ang, rpy=env.roll_pitch_yaw(data),
-        com_pos=data.subtree_com[env.index.trunk_body], foot_pos=data.geom_xpos[env.index.foot_geoms],
+        com_pos=data.subtree_com[env.index.trunk_body], foot_pos=env.foot_positions(data),
         foot_force=foot_forces(data, env.index), contact=env.foot_contact(data),
         cpg_r=cpg.r, cpg_dr=cpg.dr, cpg_theta=cpg.theta, cpg_dtheta=cpg.dtheta, mu=mu, omega=omega, x_off=x_off,
         action=action, torque=data.ctrl, joint_vel=data.qvel[env.index.joint_dof], power=state.metrics["power"],

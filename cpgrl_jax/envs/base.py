@@ -409,6 +409,10 @@ class CpgEnv(Env):
         """(3,) base roll, pitch, yaw (rad)."""
         return bmath.quat_to_euler(self.base_pose(data)[1])
 
+    def foot_positions(self, data: mjx.Data) -> jax.Array:
+        """(4, 3) world positions of the foot-sphere centres (m), legs in LEG_NAMES order."""
+        return data.geom_xpos[self.index.foot_geoms]
+
     def foot_contact(self, data: mjx.Data) -> jax.Array:
         """(4,) bool, foot normal force above the threshold."""
         return foot_forces(data, self.index) > self.config.contact_force_threshold

@@ -376,7 +376,7 @@ class GapEnv(CpgEnv):
     def _task_obs(self, data: mjx.Data, info: dict[str, Any]) -> jax.Array:
         pos, _ = self.base_pose(data)
         yaw = self.roll_pitch_yaw(data)[2]
-        feet_x = data.geom_xpos[self.index.foot_geoms][:, 0]
+        feet_x = self.foot_positions(data)[:, 0]
         return jnp.concatenate([info["command"][None], exteroception(self.config, info["layout"], pos, yaw, feet_x)])
 
     def _task_reward(self, data, prev_data, info, loop):
@@ -409,7 +409,7 @@ class GapEnv(CpgEnv):
         cfg, info = self.config, state.info
         data = state.pipeline_state
         pos = self.base_pose(data)[0]
-        xy = jnp.concatenate([data.geom_xpos[self.index.foot_geoms][:, :2], pos[None, :2]])
+        xy = jnp.concatenate([self.foot_positions(data)[:, :2], pos[None, :2]])
         xy = jnp.where(jnp.all(jnp.isfinite(xy)), xy, self._start_window_xy)
         ended = (done > 0) | (info["episode_step"] + 1 >= cfg.episode_length)
         update = {"window_xy": xy, "episode_step": jnp.where(ended, 0, info["episode_step"] + 1)}
