@@ -374,6 +374,16 @@ def test_train_gap_and_eval_gap_cli(tmp_path, capsys):
     assert eval_gap.main(["--policy", str(tmp_path / "missing")]) == 2
 
 
+def test_whole_range_phase_starts_only_with_time_for_its_first_interval():
+    from experiments.train_gap import time_for_next_phase
+
+    assert time_for_next_phase(None, 300.0, 90.0) is None  # no limit
+    assert time_for_next_phase(470.0, 330.0, 90.0) == 140.0  # 140 s left cover phase 1's first 90 s
+    assert time_for_next_phase(470.0, 452.0, 237.0) == 0.0  # 18 s left, the first interval took 237 s
+    assert time_for_next_phase(470.0, 480.0, None) == 0.0  # past the limit
+    assert time_for_next_phase(470.0, 100.0, None) == 370.0  # phase 1 trained nothing in this call
+
+
 @pytest.mark.slow
 @pytest.mark.xdist_group("gap_ppo")
 def test_train_gap_trains_on_over_the_whole_range_after_the_curriculum(tmp_path, capsys):

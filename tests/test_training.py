@@ -345,6 +345,7 @@ def test_time_limit_stops_at_a_checkpoint_and_resume_finishes(tmp_path):
     # Any interval is longer than 1 ms: the call stops right after the first checkpoint.
     first = train(PointMass(), TINY, run_dir, progress=False, env_name="point_mass", time_limit_s=1e-3)
     assert not first.complete and first.num_samples == 320
+    assert 0 < first.first_interval_s <= first.wall_time_s  # setup, compilation and the one interval
     assert [p.name for p in first.checkpoint_paths] == ["320"]
     with open(run_dir / "metrics.csv", newline="") as f:  # the stopped interval's metrics row is written
         assert [int(float(r["step"])) for r in csv.DictReader(f)] == [0, 320]

@@ -158,6 +158,10 @@ class TrainResult:
       params: final (normalizer_params, policy_params, value_params).
       complete: False when `time_limit_s` stopped the call before
         `num_timesteps` (the policy is then the last checkpoint's; resume to go on).
+      first_interval_s: wall time from the start of this call to its first
+        checkpoint (setup, compilation, the first evaluation and one training
+        interval), s; None when the call saved none. What another call of this
+        kind needs at least: the time limit is checked only after an interval.
     """
 
     run_dir: pathlib.Path
@@ -175,6 +179,7 @@ class TrainResult:
                                                         compare=False)
     params: ckpt.Params = dataclasses.field(repr=False, compare=False)
     complete: bool = True
+    first_interval_s: float | None = None
 
 
 def is_training_episode_report(metrics: Mapping[str, Any]) -> bool:
@@ -215,6 +220,7 @@ class _Session:
         self.action_size, self.keep = action_size, keep
         self.t0 = time.monotonic()
         self.time_limit_s, self.last_params_time = time_limit_s, self.t0
+        self.first_checkpoint_time: float | None = None  # monotonic time of this call's first checkpoint
         self.stop_params: ckpt.Params | None = None  # set when the time limit ends this call
         self.last_step = start.step
         self.last_report: tuple[int, float] | None = None
@@ -241,6 +247,8 @@ class _Session:
         ckpt.save_step(self.run_dir, params, self.metadata(self.last_step, params),
                        keep=self.keep)
         now = time.monotonic()
+        if self.first_checkpoint_time is None:
+            self.first_checkpoint_time = now
         interval, self.last_params_time = now - self.last_params_time, now
         if (self.time_limit_s is not None and self.last_step < self.cfg.num_timesteps
                 and now - self.t0 + 1.1 * interval > self.time_limit_s):
@@ -397,6 +405,7 @@ def _result(session: _Session, make_policy, params, t_call: float
                              params, session.metadata(session.last_step, params))
     rows = session.csv.rows
     final = {k: float(v) for k, v in rows[-1].items() if v != ""} if rows else {}
+    first = session.first_checkpoint_time
     return TrainResult(
         run_dir=run_dir, policy_path=policy_path,
         checkpoint_paths=ckpt.list_checkpoints(run_dir),
@@ -404,7 +413,8 @@ def _result(session: _Session, make_policy, params, t_call: float
         num_samples=session.last_step, start_step=session.start.step,
         wall_time_s=time.monotonic() - t_call,
         total_wall_time_s=session.wall_time(), resumed_from=session.start.path,
-        initialized_from=session.start.init_path, make_policy=make_policy, params=params)
+        initialized_from=session.start.init_path, make_policy=make_policy, params=params,
+        first_interval_s=None if first is None else first - t_call)
 
 
 def brax_kwargs(ppo_cfg: PPOConfig, start_step: int = 0,
