@@ -183,6 +183,19 @@ def train_and_summarize(args: argparse.Namespace, env: Any, env_name: str, env_c
     return result
 
 
+def time_for_next_call(time_limit: float | None, elapsed: float, first_interval_s: float | None) -> float | None:
+    """Seconds of ``time_limit`` left for another training call (None: no limit), or 0 when they would not cover it.
+
+    The training loop checks its limit only after an interval, so a call started with less time than its first
+    interval (setup, compilation, the first evaluation, one interval) overruns the limit; the call before it
+    measured that cost (``TrainResult.first_interval_s``; None when there was none or it trained nothing).
+    """
+    if time_limit is None:
+        return None
+    left = time_limit - elapsed
+    return left if left > 0 and left >= (first_interval_s or 0.0) else 0.0
+
+
 def write_rows(rows: Sequence[dict], out_dir: pathlib.Path, name: str, title: str) -> pathlib.Path:
     """Writes rows as ``<name>.csv`` and a Markdown table ``<name>.md``; returns the .md path."""
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -293,8 +293,8 @@ def ppo_config(args: argparse.Namespace) -> presets.PPOConfig:
 
 
 def train_setting(args: argparse.Namespace, setting: Setting, run_dir: pathlib.Path,
-                  time_left_s: float | None) -> pathlib.Path | None:
-    """Trains one setting (``train_gap.train``); None if stopped by the time limit."""
+                  time_left_s: float | None):
+    """Trains one setting (``train_gap.train``); its TrainResult, or None if stopped by the time limit."""
     episode_length = study_policies.QUICK_PPO["episode_length"] if args.quick else args.episode_length
     run_args = argparse.Namespace(**{**vars(args), "obs": setting.obs, "viability": setting.viability,
                                      "force": setting.force, "power": setting.power,
@@ -306,7 +306,7 @@ def train_setting(args: argparse.Namespace, setting: Setting, run_dir: pathlib.P
     except ValueError as err:
         hint = "" if args.resume else " (pass --resume to reuse or continue the runs in --out)"
         raise ValueError(f"training {setting.slug}: {err}{hint}") from err
-    return None if result is None else result.policy_path
+    return result
 
 
 # ----- evaluation ----------------------------------------------------------------------------------
@@ -593,16 +593,18 @@ def run(args: argparse.Namespace, command: str) -> dict | None:
     settings, given = plan_settings(args)
     out = pathlib.Path(args.out)
     loaded = {s: load_setting_policy(s, path) for s, path in given.items()}  # fail fast on bad checkpoints
+    first_interval_s = None  # of the last training call: what the next one needs at least
     for setting in settings:
         if setting in loaded:
             continue
-        left = None if args.time_limit is None else args.time_limit - (time.monotonic() - t0)
-        path = train_setting(args, setting, out / f"train_{setting.slug}", left) if left is None or left > 0 else None
-        if path is None:
+        left = common.time_for_next_call(args.time_limit, time.monotonic() - t0, first_interval_s)
+        result = train_setting(args, setting, out / f"train_{setting.slug}", left) if left != 0 else None
+        if result is None:
             _LOG.warning("stopped at --time_limit before %s finished training; rerun the same command with --resume "
                          "to go on (nothing evaluated yet)", setting.slug)
             return None
-        loaded[setting] = load_setting_policy(setting, path)
+        first_interval_s = result.first_interval_s
+        loaded[setting] = load_setting_policy(setting, result.policy_path)
     study_rows, gait_rows, fall_rows, summaries = [], [], [], []
     for setting in settings:
         sp = loaded[setting]

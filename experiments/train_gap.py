@@ -106,19 +106,6 @@ def default_out(args: argparse.Namespace) -> pathlib.Path:
     return pathlib.Path(f"runs/gap_{args.robot}_{args.obs}_v{args.viability}_f{args.force}_p{args.power}")
 
 
-def time_for_next_phase(time_limit: float | None, elapsed: float, first_interval_s: float | None) -> float | None:
-    """Seconds of ``time_limit`` left for the next phase (None: no limit), or 0 when they would not cover it.
-
-    The training loop checks its limit only after an interval, so a phase started with less time than its first
-    interval (setup, compilation, the first evaluation, one interval) overruns the limit; the phase before it
-    measured that cost (``TrainResult.first_interval_s``, None when that call trained nothing).
-    """
-    if time_limit is None:
-        return None
-    left = time_limit - elapsed
-    return left if left > 0 and left >= (first_interval_s or 0.0) else 0.0
-
-
 def train(args: argparse.Namespace, env_cfg: GapEnvConfig, ppo_cfg: PPOConfig, out: pathlib.Path):
     """Trains into ``out`` (``common.train_and_summarize``), then, with --full_range_timesteps, trains on from its
     policy with the curriculum off into ``out/FULL_RANGE_DIR`` (about the same checkpoint interval; --resume
@@ -145,11 +132,10 @@ def train(args: argparse.Namespace, env_cfg: GapEnvConfig, ppo_cfg: PPOConfig, o
     result = common.train_and_summarize(args, env, "gap", env_cfg, ppo_cfg, out, eval_env=full_env)
     if result is None or not extra:
         return result
-    time_left = time_for_next_phase(args.time_limit, time.monotonic() - t_start, result.first_interval_s)
+    time_left = common.time_for_next_call(args.time_limit, time.monotonic() - t_start, result.first_interval_s)
     if time_left == 0:
-        _LOG.info("too little of --time_limit left for the whole-range phase's first interval (about %s s, as "
-                  "the first phase's); rerun with --resume to go on", f"{result.first_interval_s:.0f}"
-                  if result.first_interval_s is not None else "?")
+        _LOG.info("too little of --time_limit left for the whole-range phase (its first interval takes about as "
+                  "long as the first phase's); rerun with --resume to go on")
         return None
     evals = max(2, round(ppo_cfg.num_evals * extra / ppo_cfg.num_timesteps))
     phase_args = argparse.Namespace(**{**vars(args), "init_from": str(result.policy_path), "time_limit": time_left})

@@ -375,13 +375,13 @@ def test_train_gap_and_eval_gap_cli(tmp_path, capsys):
 
 
 def test_whole_range_phase_starts_only_with_time_for_its_first_interval():
-    from experiments.train_gap import time_for_next_phase
+    from experiments.common import time_for_next_call
 
-    assert time_for_next_phase(None, 300.0, 90.0) is None  # no limit
-    assert time_for_next_phase(470.0, 318.0, 87.0) == 152.0  # 152 s left cover phase 1's first 87 s
-    assert time_for_next_phase(470.0, 452.0, 231.0) == 0.0  # 18 s left, the first interval took 231 s
-    assert time_for_next_phase(470.0, 480.0, None) == 0.0  # past the limit
-    assert time_for_next_phase(470.0, 100.0, None) == 370.0  # phase 1 trained nothing in this call
+    assert time_for_next_call(None, 300.0, 90.0) is None  # no limit
+    assert time_for_next_call(470.0, 318.0, 87.0) == 152.0  # 152 s left cover phase 1's first 87 s
+    assert time_for_next_call(470.0, 452.0, 231.0) == 0.0  # 18 s left, the first interval took 231 s
+    assert time_for_next_call(470.0, 480.0, None) == 0.0  # past the limit
+    assert time_for_next_call(470.0, 100.0, None) == 370.0  # phase 1 trained nothing in this call
 
 
 @pytest.mark.slow
