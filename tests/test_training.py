@@ -23,7 +23,8 @@ from brax import envs as brax_envs
 from cpgrl_jax.training import checkpoint as ckpt
 from cpgrl_jax.training import presets
 from cpgrl_jax.training.policy import load_policy
-from cpgrl_jax.training.train import RESET_RNG_KEY, train, wrap_for_training
+from cpgrl_jax.training.train import (_EVAL_TIME_KEY, RESET_RNG_KEY, _IntervalClock, train,
+                                      wrap_for_training)
 from toy_env import TINY, PointMass  # noqa: F401  (also imported from here by subprocesses)
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
@@ -348,7 +349,9 @@ def test_time_limit_stops_at_a_checkpoint_and_resume_finishes(tmp_path):
     assert 0 < first.first_interval_s <= first.wall_time_s  # setup, compilation and the one interval
     assert [p.name for p in first.checkpoint_paths] == ["320"]
     with open(run_dir / "metrics.csv", newline="") as f:  # the stopped interval's metrics row is written
-        assert [int(float(r["step"])) for r in csv.DictReader(f)] == [0, 320]
+        rows = list(csv.DictReader(f))
+    assert [int(float(r["step"])) for r in rows] == [0, 320]
+    assert float(rows[0][_EVAL_TIME_KEY]) > 0  # what the interval clock adds to the first interval
     _, meta = ckpt.load_checkpoint(first.policy_path)
     assert meta.step == 320
     obs = jnp.zeros((PointMass().observation_size,))
@@ -493,3 +496,17 @@ def test_corrupt_checkpoint_raises(trained, tmp_path):
             shutil.rmtree(path) if path.is_dir() else path.unlink()
     with pytest.raises(ValueError, match="bad_params.*could not be restored"):
         load_policy(bad_params)
+
+
+def test_interval_clock_leaves_the_setup_out_of_the_next_interval():
+    # A Go1 call on the H100 (s since its start): the initial evaluation (64.7 s, compilation included)
+    # ended at 98 s, the first checkpoint came at 207 s, later ones 38 s apart. The old estimate, 207 s
+    # from the call's start, stopped that call at 207 s of its 430 s limit; 207 + 1.1 x 173.7 s goes on.
+    clock = _IntervalClock(t0=0.0)
+    clock.initial_eval_s = 64.7
+    clock.training_starts(98.0)
+    assert clock.checkpoint(207.0) == pytest.approx(109.0 + 64.7)  # first epoch + the evaluation
+    assert clock.checkpoint(245.0) == pytest.approx(38.0)  # evaluation + epoch, measured
+    no_eval = _IntervalClock(t0=5.0)  # num_evals 1: no initial evaluation
+    no_eval.training_starts(12.0)
+    assert no_eval.checkpoint(30.0) == pytest.approx(18.0)

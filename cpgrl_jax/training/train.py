@@ -52,6 +52,7 @@ from cpgrl_jax.training.presets import PPOConfig
 METRICS_FILE = "metrics.csv"
 POLICY_DIR = "policy"
 _REWARD_KEY = "eval/episode_reward"
+_EVAL_TIME_KEY = "eval/epoch_eval_time"  # brax: one evaluation's wall time, s
 _DROPPED_METRICS = ("training/sps",)  # brax's value is off by num_resets_per_eval.
 _TRAIN_EPISODE_PREFIX = "episode/"  # brax's training-episode logger (PPOConfig.log_training_metrics)
 _TRAIN_EPISODE_RENAMES = {"sum_reward": "episode_reward", "length": "avg_episode_length"}
@@ -209,6 +210,33 @@ class _Start:
     init_path: pathlib.Path | None = None
 
 
+class _IntervalClock:
+    """How long the next training interval of a call will take, for the time limit.
+
+    brax runs: initial evaluation -> `policy_params_fn(0)` -> (training epoch ->
+    `policy_params_fn(step)` -> evaluation) per interval. An interval between two
+    checkpoints is one evaluation plus one training epoch. Before the second
+    checkpoint there is no such pair yet: the estimate is then the first training
+    epoch plus the initial evaluation, both with their compilation (the evaluator
+    compiles again at its second run) and without the call's setup, which comes only once.
+    Times are monotonic seconds.
+    """
+
+    def __init__(self, t0: float):
+        self.last = t0  # end of the previous interval
+        self.initial_eval_s = 0.0  # the initial evaluation's duration, added to the first interval
+
+    def training_starts(self, now: float) -> None:
+        """brax's `policy_params_fn` at step 0: the first training epoch starts now."""
+        self.last = now
+
+    def checkpoint(self, now: float) -> float:
+        """A checkpoint at `now`; returns the estimated next interval, s."""
+        interval = now - self.last + self.initial_eval_s
+        self.last, self.initial_eval_s = now, 0.0
+        return interval
+
+
 class _Session:
     """State shared by brax's callbacks during one `train` call."""
 
@@ -219,7 +247,7 @@ class _Session:
         self.env_name, self.env_config = env_name, env_config
         self.action_size, self.keep = action_size, keep
         self.t0 = time.monotonic()
-        self.time_limit_s, self.last_params_time = time_limit_s, self.t0
+        self.time_limit_s, self.clock = time_limit_s, _IntervalClock(self.t0)
         self.first_checkpoint_time: float | None = None  # monotonic time of this call's first checkpoint
         self.stop_params: ckpt.Params | None = None  # set when the time limit ends this call
         self.last_step = start.step
@@ -241,7 +269,10 @@ class _Session:
     def on_params(self, step: int, make_policy: Any, params: ckpt.Params) -> None:
         """brax `policy_params_fn`: checkpoint after every training interval."""
         del make_policy
-        if step == 0 or jax.process_index() != 0:  # nothing new / not the writer.
+        if jax.process_index() != 0:  # not the writer.
+            return
+        if step == 0:  # nothing new: brax's call after its initial evaluation.
+            self.clock.training_starts(time.monotonic())
             return
         self.last_step = self.start.step + int(step)
         ckpt.save_step(self.run_dir, params, self.metadata(self.last_step, params),
@@ -249,7 +280,7 @@ class _Session:
         now = time.monotonic()
         if self.first_checkpoint_time is None:
             self.first_checkpoint_time = now
-        interval, self.last_params_time = now - self.last_params_time, now
+        interval = self.clock.checkpoint(now)
         if (self.time_limit_s is not None and self.last_step < self.cfg.num_timesteps
                 and now - self.t0 + 1.1 * interval > self.time_limit_s):
             _LOG.info("time limit: another interval (~%.0f s) would end after %.0f s; stopping "
@@ -273,6 +304,8 @@ class _Session:
                     name = _TRAIN_EPISODE_RENAMES.get(name, f"episode_{name}")
                     self.train_metrics[f"train/{name}"] = float(value)
             return
+        if int(step) == 0:  # the initial evaluation, compilation included
+            self.clock.initial_eval_s = float(metrics.get(_EVAL_TIME_KEY, 0.0))
         step = self.start.step + int(step)
         wall = self.wall_time()
         rate = math.nan
@@ -480,8 +513,8 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
       keep_checkpoints: number of most recent checkpoints kept.
       randomization_fn: brax domain-randomisation function, or None.
       time_limit_s: stop this call at the last checkpoint after which another
-        training interval (as long as the previous one) would end past this
-        many seconds; the result then has `complete=False` and `policy/` holds
+        training interval (as long as the previous one; `_IntervalClock`) would
+        end past this many seconds; the result then has `complete=False` and `policy/` holds
         that checkpoint. Single-process runs only. None: no limit.
       init_from: a `policy/` or checkpoint directory of a compatible run (same
         networks, observation and action sizes, env_name) whose normaliser,
