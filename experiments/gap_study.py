@@ -59,6 +59,7 @@ from cpgrl_jax.analysis.gait import GAITS
 from cpgrl_jax.envs.gap import OBSERVATIONS, GapEnv, GapEnvConfig
 from cpgrl_jax.robots.spec import LEG_NAMES
 from cpgrl_jax.training import presets
+from cpgrl_jax.training.train import TrainResult
 from cpgrl_jax.viz import plots
 from experiments import common, study_policies, train_gap
 
@@ -293,7 +294,7 @@ def ppo_config(args: argparse.Namespace) -> presets.PPOConfig:
 
 
 def train_setting(args: argparse.Namespace, setting: Setting, run_dir: pathlib.Path,
-                  time_left_s: float | None):
+                  time_left_s: float | None) -> TrainResult | None:
     """Trains one setting (``train_gap.train``); its TrainResult, or None if stopped by the time limit."""
     episode_length = study_policies.QUICK_PPO["episode_length"] if args.quick else args.episode_length
     run_args = argparse.Namespace(**{**vars(args), "obs": setting.obs, "viability": setting.viability,

@@ -507,6 +507,7 @@ def test_interval_clock_leaves_the_setup_out_of_the_next_interval():
     clock.training_starts(98.0)
     assert clock.checkpoint(207.0) == pytest.approx(109.0 + 64.7)  # first epoch + the evaluation
     assert clock.checkpoint(245.0) == pytest.approx(38.0)  # evaluation + epoch, measured
+    assert clock.first == 207.0  # the call's first checkpoint (TrainResult.first_interval_s counts to it)
     no_eval = _IntervalClock(t0=5.0)  # num_evals 1: no initial evaluation
     no_eval.training_starts(12.0)
     assert no_eval.checkpoint(30.0) == pytest.approx(18.0)

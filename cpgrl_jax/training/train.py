@@ -225,6 +225,7 @@ class _IntervalClock:
     def __init__(self, t0: float):
         self.last = t0  # end of the previous interval
         self.initial_eval_s = 0.0  # the initial evaluation's duration, added to the first interval
+        self.first: float | None = None  # time of the call's first checkpoint
 
     def training_starts(self, now: float) -> None:
         """brax's `policy_params_fn` at step 0: the first training epoch starts now."""
@@ -234,6 +235,8 @@ class _IntervalClock:
         """A checkpoint at `now`; returns the estimated next interval, s."""
         interval = now - self.last + self.initial_eval_s
         self.last, self.initial_eval_s = now, 0.0
+        if self.first is None:
+            self.first = now
         return interval
 
 
@@ -248,7 +251,6 @@ class _Session:
         self.action_size, self.keep = action_size, keep
         self.t0 = time.monotonic()
         self.time_limit_s, self.clock = time_limit_s, _IntervalClock(self.t0)
-        self.first_checkpoint_time: float | None = None  # monotonic time of this call's first checkpoint
         self.stop_params: ckpt.Params | None = None  # set when the time limit ends this call
         self.last_step = start.step
         self.last_report: tuple[int, float] | None = None
@@ -278,8 +280,6 @@ class _Session:
         ckpt.save_step(self.run_dir, params, self.metadata(self.last_step, params),
                        keep=self.keep)
         now = time.monotonic()
-        if self.first_checkpoint_time is None:
-            self.first_checkpoint_time = now
         interval = self.clock.checkpoint(now)
         if (self.time_limit_s is not None and self.last_step < self.cfg.num_timesteps
                 and now - self.t0 + 1.1 * interval > self.time_limit_s):
@@ -438,7 +438,7 @@ def _result(session: _Session, make_policy, params, t_call: float
                              params, session.metadata(session.last_step, params))
     rows = session.csv.rows
     final = {k: float(v) for k, v in rows[-1].items() if v != ""} if rows else {}
-    first = session.first_checkpoint_time
+    first = session.clock.first
     return TrainResult(
         run_dir=run_dir, policy_path=policy_path,
         checkpoint_paths=ckpt.list_checkpoints(run_dir),
