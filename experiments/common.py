@@ -16,6 +16,16 @@ from cpgrl_jax.training import presets
 SHUTDOWN_TIMEOUT_S = 3600
 """How long a finished process of a multi-host run waits at exit for the others (JAX's default: 300 s)."""
 
+USAGE_ERRORS = (ValueError, FileNotFoundError)
+"""What bad input raises (unknown names, impossible ranges, wrong shapes, a missing or corrupt checkpoint, a used
+--out): the scripts print it as one ``error: ...`` line (``usage_error``) and exit with status 2."""
+
+
+def usage_error(err: Exception) -> int:
+    """Prints ``err`` to stderr as ``error: ...``; returns the exit status 2."""
+    print(f"error: {err}", file=sys.stderr)
+    return 2
+
 
 def setup(cache_dir: str | None = None) -> None:
     """Logging to stderr and JAX's persistent compilation cache (``$CPGRL_JAX_CACHE`` or ``~/.cache``).
@@ -146,8 +156,8 @@ def training_setup(args: argparse.Namespace, env_config_from_args: Callable[[arg
         init_distributed(args)
         setup()
         return env_config_from_args(args), ppo_config_from_args(args)
-    except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
+    except USAGE_ERRORS as err:
+        usage_error(err)
         return None
 
 

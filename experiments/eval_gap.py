@@ -51,7 +51,7 @@ def main(argv=None) -> int:
     common.setup()
     from cpgrl_jax.analysis.gaps import GapEvalConfig, evaluate_gap_crossing
     from cpgrl_jax.envs.gap import GapEnv, GapEnvConfig
-    from cpgrl_jax.training.policy import load_policy
+    from cpgrl_jax.training.policy import check_fits, load_policy
 
     policy_path = pathlib.Path(args.policy)
     try:
@@ -62,10 +62,11 @@ def main(argv=None) -> int:
         speeds = tuple(args.speeds) if args.speeds else (env_cfg.speed_range[1],)
         cfg = GapEvalConfig(widths=tuple(args.widths), speeds=speeds, courses=args.courses, seconds=args.seconds,
                             seed=args.seed)
-    except (FileNotFoundError, ValueError, TypeError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    rows, _ = evaluate_gap_crossing(GapEnv(env_cfg), policy, cfg)
+        env = GapEnv(env_cfg)
+        check_fits(meta, env, "gap", policy_path)
+    except (*common.USAGE_ERRORS, TypeError) as err:
+        return common.usage_error(err)
+    rows, _ = evaluate_gap_crossing(env, policy, cfg)
     out = pathlib.Path(args.out) if args.out else policy_path.resolve().parent
     actions = "sampled actions" if args.sampled else "the policy's mode"
     w = env_cfg.rewards

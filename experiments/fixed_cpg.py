@@ -181,9 +181,8 @@ def main(argv=None) -> int:
     common.setup()
     try:
         run(args)
-    except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    except common.USAGE_ERRORS as err:
+        return common.usage_error(err)
     return 0
 
 

@@ -353,9 +353,8 @@ def main(argv=None) -> int:
     common.setup()
     try:
         summary = run(args)
-    except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    except common.USAGE_ERRORS as err:
+        return common.usage_error(err)
     for c in summary["comparison"].values():
         _LOG.info("%s: %s", c["name"], _sentence(c))
     return 0

@@ -263,12 +263,12 @@ def load_setting_policy(setting: Setting, path: pathlib.Path) -> SettingPolicy:
       ValueError: not a gap policy, trained with another observation or weight levels, or sizes that
         do not fit the env.
     """
-    from cpgrl_jax.training import load_policy  # pylint: disable=import-outside-toplevel
+    from cpgrl_jax.training.policy import check_fits, load_policy  # pylint: disable=import-outside-toplevel
 
     fn, meta = load_policy(path)
-    if meta.env_name not in ("gap", ""):
-        raise ValueError(f"{path} holds a {meta.env_name!r} policy, not a gap policy (see experiments.train_gap)")
     env_cfg = GapEnvConfig.from_dict(dict(meta.env_config or {})).without_curriculum()
+    env = GapEnv(env_cfg)
+    check_fits(meta, env, "gap", path)
     trained = setting_of(env_cfg)
     if env_cfg.observation != setting.obs or trained not in (None, setting):
         found = trained.slug if trained else f"obs={env_cfg.observation} with other weights"
@@ -276,11 +276,6 @@ def load_setting_policy(setting: Setting, path: pathlib.Path) -> SettingPolicy:
     if trained is None:
         _LOG.warning("%s was trained with r2 weights %s, not levels of Table 4; reported as %s", path,
                      env_cfg.rewards, setting.slug)
-    env = GapEnv(env_cfg)
-    obs_size = tuple(np.atleast_1d(meta.observation_size).tolist())
-    if obs_size != (env.observation_size,) or meta.action_size != env.action_size:
-        raise ValueError(f"policy {path} takes obs {obs_size} -> action {meta.action_size}, but its gap env has "
-                         f"obs {env.observation_size} -> action {env.action_size}")
     return SettingPolicy(setting=setting, env=env, policy=fn, path=pathlib.Path(path))
 
 
@@ -642,9 +637,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     common.setup()
     try:
         summary = run(args, shlex.join(["python", "-m", "experiments.gap_study", *argv]))
-    except (ValueError, FileNotFoundError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    except common.USAGE_ERRORS as err:
+        return common.usage_error(err)
     if summary is not None:
         for line in summary["answer"]:
             _LOG.info("%s", line)

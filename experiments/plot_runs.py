@@ -17,6 +17,8 @@ import math
 import pathlib
 import sys
 
+from experiments import common
+
 DEFAULT_METRICS = ("eval/episode_reward", "eval/avg_episode_length", "eval/episode_fall",
                    "training/policy_dist_mean_std", "training/kl_mean", "training/learning_rate")
 """Columns plotted without --metrics (every training run writes them)."""
@@ -62,9 +64,8 @@ def main(argv=None) -> int:
             raise ValueError(f"labels must differ, got {labels} (pass --labels)")
         runs = {label: read_metrics(pathlib.Path(run)) for label, run in zip(labels, args.runs)}
         plot_training_curves(runs, args.metrics, args.out)
-    except (FileNotFoundError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    except common.USAGE_ERRORS as err:
+        return common.usage_error(err)
     print(f"wrote {args.out}")
     return 0
 

@@ -108,7 +108,7 @@ def gait_policy(args: argparse.Namespace, gait: str, out: pathlib.Path, speed: t
     Raises:
       ValueError: no policy path and no --train, or a policy whose sizes do not fit the env.
     """
-    from cpgrl_jax.training import load_policy  # pylint: disable=import-outside-toplevel
+    from cpgrl_jax.training.policy import check_fits, load_policy  # pylint: disable=import-outside-toplevel
 
     path = getattr(args, f"{gait}_policy")
     if path is None:
@@ -120,10 +120,6 @@ def gait_policy(args: argparse.Namespace, gait: str, out: pathlib.Path, speed: t
     if trained_gait not in (None, gait):
         _LOG.warning("%s was trained with the %s coupling; evaluating it as %s", path, trained_gait, gait)
     env = FlatEnv(eval_env_config(metadata, gait, args.robot))
-    obs_size = metadata.observation_size
-    if tuple(obs_size if isinstance(obs_size, (tuple, list)) else (obs_size,)) != (env.observation_size,) \
-            or metadata.action_size != env.action_size:
-        raise ValueError(f"policy {path} takes obs {obs_size} -> action {metadata.action_size}, but the flat env "
-                         f"has obs {env.observation_size} -> action {env.action_size}")
+    check_fits(metadata, env, "flat", path)
     return GaitPolicy(gait=gait, env=env, policy=policy, path=pathlib.Path(path),
                       metadata=metadata)

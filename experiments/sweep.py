@@ -245,9 +245,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args, passthrough = parse_args(argv)
         runs = plan_runs(args, passthrough)
-    except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    except common.USAGE_ERRORS as err:
+        return common.usage_error(err)
     if args.dry_run:
         print(f"{len(runs)} {args.task} runs into {args.out}:")
         for index, run in enumerate(runs, 1):
@@ -258,9 +257,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         common.init_distributed(args)  # once for all runs (train_flat's own call then does nothing).
         common.setup()
         return run_sweep(args, runs)
-    except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    except common.USAGE_ERRORS as err:
+        return common.usage_error(err)
 
 
 if __name__ == "__main__":

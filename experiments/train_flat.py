@@ -79,9 +79,8 @@ def main(argv=None) -> int:
     env = FlatEnv(env_cfg)
     try:
         result = common.train_and_summarize(args, env, "flat", env_cfg, ppo_cfg, out)
-    except (ValueError, FileNotFoundError) as err:  # e.g. a used --out, an incompatible --resume or --init_from
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    except common.USAGE_ERRORS as err:  # e.g. a used --out, an incompatible --resume or --init_from
+        return common.usage_error(err)
     if result is not None and args.eval_episodes > 0:
         speeds = args.eval_speeds or EVAL_SPEEDS.get(args.gait, EVAL_SPEEDS["trot"])
         evaluate(env, result.policy_path, speeds, args.eval_episodes, args.eval_seconds, out)

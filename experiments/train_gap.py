@@ -153,9 +153,8 @@ def main(argv=None) -> int:
     out = pathlib.Path(args.out) if args.out else default_out(args)
     try:
         result = train(args, env_cfg, ppo_cfg, out)
-    except (ValueError, FileNotFoundError) as err:  # e.g. a used --out, an incompatible --resume or --init_from
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    except common.USAGE_ERRORS as err:  # e.g. a used --out, an incompatible --resume or --init_from
+        return common.usage_error(err)
     if result is not None and args.eval_courses > 0:
         from experiments import eval_gap
 

@@ -30,6 +30,14 @@ def test_reset_and_step_shapes(flat_env):
     assert np.all((commands >= 0.5) & (commands <= 2.0)) and np.ptp(commands) > 0.1
 
 
+def test_bad_reset_overrides_are_named(flat_env):
+    env = flat_env[0]
+    with pytest.raises(ValueError, match=r"reset override 'command' must have shape \(\), got \(2,\)"):
+        env.reset(jax.random.PRNGKey(0), {"command": jnp.ones(2)})
+    with pytest.raises(ValueError, match=r"unknown reset override 'speed'.*'command'"):
+        env.reset(jax.random.PRNGKey(0), {"speed": 1.0})
+
+
 def test_no_nan_over_200_random_steps(flat_env):
     env, reset, step = flat_env
     state = reset(jax.random.split(jax.random.PRNGKey(1), N))

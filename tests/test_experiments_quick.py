@@ -229,6 +229,19 @@ def test_gap_study_policy_of_another_setting_is_refused(tiny_gap_policy_path, tm
     assert "trained as heightmap_vzero_flow_plow" in capsys.readouterr().err
 
 
+def test_a_policy_of_the_other_task_is_refused(tiny_policy_path, tiny_gap_policy_path, tmp_path, capsys):
+    from experiments import eval_gap
+
+    assert eval_gap.main(["--policy", str(tiny_policy_path), "--out", str(tmp_path)]) == 2
+    assert f"{tiny_policy_path} holds a 'flat' policy, not a 'gap' one" in capsys.readouterr().err
+    assert gap_study.main(["--quick", "--policy", f"heightmap_vhigh_flow_plow={tiny_policy_path}", "--out",
+                           str(tmp_path)]) == 2
+    assert "holds a 'flat' policy" in capsys.readouterr().err
+    assert fixed_cpg.main(["--quick", "--trot_policy", str(tiny_gap_policy_path), "--out", str(tmp_path)]) == 2
+    assert f"{tiny_gap_policy_path} holds a 'gap' policy, not a 'flat' one" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
 def test_gap_study_example_course_is_the_first_of_the_widest_width_at_the_first_speed():
     from cpgrl_jax.analysis import gaps  # pylint: disable=import-outside-toplevel
 

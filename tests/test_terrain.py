@@ -24,12 +24,12 @@ from cpgrl_jax.terrain import (
     in_gap,
     lidar_distances,
     next_gap_features,
+    parked_boxes,
     platform_window,
     platforms,
     sample_heightmap,
     sample_layout,
     terrain_height,
-    window_geoms_xml,
 )
 
 CFG = GapCourseConfig()
@@ -326,7 +326,10 @@ def test_window_boxes_collide_in_mjx_like_the_terrain():
     # A 5 cm ball whose centre is 4 cm above z = 0 touches a window box only over a platform.
     k = 3
     ball = '<body name="ball"><freejoint/><geom type="sphere" size="0.05"/></body>'
-    xml = f"<mujoco><worldbody>{window_geoms_xml(k, depth=DEPTH)}{ball}</worldbody></mujoco>"
+    pos, size = parked_boxes(k, depth=DEPTH, half_width=5.0)
+    boxes = "".join(f'<geom name="platform_{i}" type="box" pos="{" ".join(map(str, p))}" size="{" ".join(map(str, s))}"/>'
+                    for i, (p, s) in enumerate(zip(pos, size)))
+    xml = f"<mujoco><worldbody>{boxes}{ball}</worldbody></mujoco>"
     model = mujoco.MjModel.from_xml_string(xml)
     box_ids = np.array(
         [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"platform_{i}") for i in range(k)]
@@ -393,7 +396,9 @@ def test_invalid_calls_raise():
     with pytest.raises(ValueError, match="k must"):
         platform_window(TWO_GAPS, jnp.asarray(0.0), 0)
     with pytest.raises(ValueError, match="k must"):
-        window_geoms_xml(0)
+        parked_boxes(0, depth=DEPTH, half_width=5.0)
+    with pytest.raises(ValueError, match="depth and half_width"):
+        parked_boxes(2, depth=0.0, half_width=5.0)
 
 
 def test_configs_are_frozen_hashable_tuples():

@@ -6,6 +6,7 @@ turns on the JAX persistent compilation cache, which makes reruns faster.
 
 import csv
 import dataclasses
+import json
 import math
 import os
 import pathlib
@@ -376,6 +377,19 @@ def test_resume_refuses_another_network(trained, tmp_path):
         train(_WiderPointMass(), TINY, run_dir, resume=True, progress=False, env_name="point_mass")
 
 
+def test_train_refuses_an_env_with_another_episode_length(tmp_path):
+    """The gap env's curriculum counts episodes by its own config.episode_length; brax truncates at the PPO
+    config's. Differing, the course would be redrawn mid-episode (or never), so train refuses before compiling."""
+    class _Configured(PointMass):
+        config = dataclasses.make_dataclass("Cfg", [("episode_length", int)])(TINY.episode_length + 1)
+
+    with pytest.raises(ValueError, match=rf"episode_length \({TINY.episode_length + 1}\) differs.*\({TINY.episode_length}\)"):
+        train(_Configured(), TINY, tmp_path / "run", progress=False)
+    with pytest.raises(ValueError, match="episode_length"):
+        train(PointMass(), TINY, tmp_path / "run", progress=False, eval_env=_Configured())
+    assert not (tmp_path / "run" / "checkpoints").exists()
+
+
 class _WiderPointMass(PointMass):
     """PointMass claiming one more observation: only for the size checks, never trained."""
 
@@ -496,6 +510,21 @@ def test_corrupt_checkpoint_raises(trained, tmp_path):
             shutil.rmtree(path) if path.is_dir() else path.unlink()
     with pytest.raises(ValueError, match="bad_params.*could not be restored"):
         load_policy(bad_params)
+
+
+def test_checkpoint_metadata_errors_name_the_problem(trained, tmp_path):
+    good = json.loads((trained.policy_path / ckpt.METADATA_FILE).read_text())
+    cases = {"extra": ({**good, "colour": "red"}, r"unknown fields \['colour'\]"),
+             "missing": ({k: v for k, v in good.items() if k != "action_size"}, r"missing fields \['action_size'\]"),
+             "future": ({**good, "format_version": ckpt.FORMAT_VERSION + 1},
+                        rf"format version {ckpt.FORMAT_VERSION + 1}; this code reads version {ckpt.FORMAT_VERSION}")}
+    for name, (meta, message) in cases.items():
+        shutil.copytree(trained.policy_path, tmp_path / name)
+        (tmp_path / name / ckpt.METADATA_FILE).write_text(json.dumps(meta))
+        with pytest.raises(ValueError, match=f"{name}.*{message}"):
+            load_policy(tmp_path / name)
+    with pytest.raises(FileNotFoundError, match=rf"run directory, not a checkpoint: did you mean .*{ckpt.POLICY_DIR}\?"):
+        load_policy(trained.run_dir)
 
 
 def test_interval_clock_leaves_the_setup_out_of_the_next_interval():

@@ -41,12 +41,14 @@ class Trajectory:
       contact: (T, N, 4) foot contact booleans.
       cpg_r, cpg_dr, cpg_theta, cpg_dtheta: (T, N, 4) CPG state after the step.
       mu, omega, x_off: (T, N, 4) the CPG inputs the policy chose (x_off zero for flat).
-      action: (T, N, A) raw policy outputs in [-1, 1].
+      action: (T, N, A) the policy's outputs as the env got them: in [-1, 1] for brax's tanh
+        distribution, the Gaussian's mean (or a sample) for "normal", which the env clips to [-1, 1].
       torque: (T, N, 12) joint torques of the last physics substep (N m).
       joint_vel: (T, N, 12) joint velocities (rad/s).
       power: (T, N) substep-mean mechanical power sum |tau dq| (W).
       reward: (T, N) reward per step.
-      alive: (T, N) True until the first fall (inclusive of the falling step: False from then on).
+      alive: (T, N) False from the step that ended in the first fall on, that step included (gap
+        records' ``live`` instead keeps the ending step).
       command: (T, N) commanded forward speed (m/s) or NaN if the task has none.
       qpos: (T, N, nq) full MuJoCo generalized positions (free joint then leg joints), for replay
         and rendering (``cpgrl_jax.viz.video``).

@@ -13,6 +13,7 @@ with the CPG state, command and bookkeeping in ``State.info`` and per-step numbe
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any
 
 import jax
@@ -224,10 +225,17 @@ def trunk_touching(data: mjx.Data, index: ModelIndex) -> jax.Array:
     return jnp.any(dist < 0.0)
 
 
-def _cast_like(value, reference) -> jax.Array:
-    """``value`` as an array with the dtype and shape of ``reference`` (a reset override leaf)."""
+def _cast_like(name: str, value, reference) -> jax.Array:
+    """``value`` as an array with the dtype and shape of ``reference`` (a leaf of the reset override ``name``).
+
+    Raises:
+      ValueError: ``value`` has another number of elements (named with both shapes).
+    """
     reference = jnp.asarray(reference)
-    return jnp.asarray(value, dtype=reference.dtype).reshape(reference.shape)
+    value = jnp.asarray(value, dtype=reference.dtype)
+    if value.size != reference.size:
+        raise ValueError(f"reset override {name!r} must have shape {reference.shape}, got {value.shape}")
+    return value.reshape(reference.shape)
 
 
 class CpgEnv(Env):
@@ -336,7 +344,7 @@ class CpgEnv(Env):
         for name, value in (overrides or {}).items():
             if name not in info:
                 raise ValueError(f"unknown reset override {name!r}; this task's info has {sorted(info)}")
-            info[name] = jax.tree.map(_cast_like, value, info[name])  # arrays or pytrees (e.g. a GapLayout)
+            info[name] = jax.tree.map(functools.partial(_cast_like, name), value, info[name])  # or pytrees
         model = self._physics_model(info)
         data = mjx.forward(model, mjx.make_data(model).replace(qpos=qpos))
         obs = self._observation(data, info, k_next)
@@ -369,7 +377,8 @@ class CpgEnv(Env):
 
         Returns:
           (data, cpg, loop stats): loop stats hold the substep means of mechanical power (W),
-          the last torque (N m) and each foot's peak normal force over the substeps ((4,) N).
+          the last torque (N m) and each foot's normal force ((4,) N): the max over the substeps
+          with ``_track_peak_foot_force``, else the last substep's.
         """
         cfg, index = self.config, self.index
 

@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from cpgrl_jax.robots.spec import FLOOR_GEOM, LEG_NAMES, TRUNK_COLLISION_GEOM, RobotSpec, foot_geom_name
+from cpgrl_jax.terrain.mjcf_boxes import parked_boxes
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -179,16 +180,14 @@ def gap_scene(robot: RobotSpec, physics: PhysicsConfig, num_boxes: int = 2, dept
     Raises:
       ValueError: if num_boxes < 1 or depth / half_width is not positive.
     """
-    if num_boxes < 1:
-        raise ValueError(f"num_boxes must be >= 1, got {num_boxes}")
-    if depth <= 0.0 or half_width <= 0.0:
-        raise ValueError(f"depth and half_width must be > 0 m, got {depth}, {half_width}")
+    if isinstance(num_boxes, bool) or not isinstance(num_boxes, int) or num_boxes < 1:
+        raise ValueError(f"num_boxes must be an int >= 1, got {num_boxes!r}")
     spec = robot_spec(robot, physics)
     names = platform_geom_names(num_boxes, per_body, trunk_pairs)
-    for i, name in enumerate(names):
-        spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=[100.0 + 10.0 * i, 0.0, -0.5 * depth],
-                                size=[0.5, half_width, 0.5 * depth], rgba=[0.5, 0.6, 0.7, 1.0], contype=0,
-                                conaffinity=0)
+    pos, size = parked_boxes(len(names), depth=depth, half_width=half_width)
+    for name, p, s in zip(names, pos, size):
+        spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=p, size=s, rgba=[0.5, 0.6, 0.7, 1.0],
+                                contype=0, conaffinity=0)
     spec.worldbody.add_geom(name=FLOOR_GEOM, type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[0.0, 0.0, -depth],
                             size=[0, 0, 0.05], rgba=[0.3, 0.3, 0.35, 1.0], contype=0, conaffinity=0)
     if per_body:

@@ -26,8 +26,8 @@ from cpgrl_jax.terrain.mjcf_boxes import (
     PARK_DISTANCE,
     box_pos_size,
     platform_window,
+    parked_boxes,
     platforms,
-    window_geoms_xml,
 )
 
 __all__ = [
@@ -47,11 +47,11 @@ __all__ = [
     "next_gap_features",
     "off_course",
     "on_platform",
+    "parked_boxes",
     "platform_window",
     "platforms",
     "ray_pitches",
     "sample_heightmap",
     "sample_layout",
     "terrain_height",
-    "window_geoms_xml",
 ]

@@ -16,14 +16,15 @@ from typing import Tuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from cpgrl_jax.terrain.gaps import GapLayout
 
-# Unused window slots are parked this far (m) beyond the course end, spaced by _PARK_SPACING, so
+# Unused window slots are parked this far (m) beyond the course end, spaced by PARK_SPACING, so
 # that they never touch the robot (coincident duplicate boxes would double the contacts).
 PARK_DISTANCE = 100.0
-_PARK_SPACING = 10.0
-_PARK_HALF_LENGTH = 0.5
+PARK_SPACING = 10.0
+PARK_HALF_LENGTH = 0.5
 
 
 def platforms(layout: GapLayout) -> Tuple[jax.Array, jax.Array]:
@@ -69,9 +70,9 @@ def platform_window(
     centers = 0.5 * (starts[index] + ends[index])
     half_lengths = 0.5 * (ends[index] - starts[index])
     num_parked = k - num_real
-    parked = layout.course_end + PARK_DISTANCE + _PARK_SPACING * jnp.arange(num_parked)
+    parked = layout.course_end + PARK_DISTANCE + PARK_SPACING * jnp.arange(num_parked)
     centers = jnp.concatenate([centers, parked])
-    half_lengths = jnp.concatenate([half_lengths, jnp.full((num_parked,), _PARK_HALF_LENGTH)])
+    half_lengths = jnp.concatenate([half_lengths, jnp.full((num_parked,), PARK_HALF_LENGTH)])
     return centers, half_lengths
 
 
@@ -105,39 +106,21 @@ def box_pos_size(
     return pos, size
 
 
-def window_geoms_xml(
-    k: int = 3, *, depth: float = 0.7, half_width: float = 5.0, prefix: str = "platform"
-) -> str:
-    """MJCF snippet for a worldbody: K box geoms named ``{prefix}_{i}`` and a floor plane.
-
-    The boxes start parked far away (x = PARK_DISTANCE + 10 i); place them with ``box_pos_size``.
-    The floor plane ``{prefix}_floor`` (infinite, as MuJoCo planes collide) sits at z = -depth.
-
-    Args:
-      k: number of window boxes K.
-      depth: m gap depth.
-      half_width: m half-width of the boxes along y.
-      prefix: geom name prefix.
+def parked_boxes(k: int, *, depth: float, half_width: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Where the K window boxes of a scene start, before an env places them: parked at
+    x = PARK_DISTANCE + PARK_SPACING i (m), tops at z = 0.
 
     Returns:
-      XML text of K + 1 ``<geom>`` elements.
+      pos: (K, 3) m box centres, size: (K, 3) m half-extents, for the scene's box geoms.
 
     Raises:
       ValueError: if k < 1 or depth or half_width is not > 0.
     """
     if isinstance(k, bool) or not isinstance(k, int) or k < 1:
         raise ValueError(f"k must be an int >= 1, got {k!r}")
-    if not depth > 0.0:
-        raise ValueError(f"depth must be > 0, got {depth!r}")
-    if not half_width > 0.0:
-        raise ValueError(f"half_width must be > 0, got {half_width!r}")
-    boxes = [
-        f'<geom name="{prefix}_{i}" type="box" pos="{PARK_DISTANCE + _PARK_SPACING * i} 0 '
-        f'{-0.5 * depth}" size="{_PARK_HALF_LENGTH} {half_width} {0.5 * depth}"/>'
-        for i in range(k)
-    ]
-    floor = (
-        f'<geom name="{prefix}_floor" type="plane" pos="0 0 {-depth}" '
-        'size="0 0 1"/>'
-    )
-    return "\n".join(boxes + [floor])
+    if not (depth > 0.0 and half_width > 0.0):
+        raise ValueError(f"depth and half_width must be > 0 m, got {depth!r}, {half_width!r}")
+    ones = np.ones(k)
+    pos = np.stack([PARK_DISTANCE + PARK_SPACING * np.arange(k), 0.0 * ones, -0.5 * depth * ones], axis=-1)
+    size = np.stack([PARK_HALF_LENGTH * ones, half_width * ones, 0.5 * depth * ones], axis=-1)
+    return pos, size  # float64 for MjSpec (box_pos_size is the float32 JAX version the envs step with)

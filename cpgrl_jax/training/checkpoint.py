@@ -45,6 +45,7 @@ from cpgrl_jax.training import presets
 METADATA_FILE = "metadata.json"
 NETWORK_CONFIG_FILE = "ppo_network_config.json"
 CHECKPOINTS_DIR = "checkpoints"
+POLICY_DIR = "policy"  # a run's final policy, beside CHECKPOINTS_DIR
 _STAGING_PREFIX = ".staging-"
 FORMAT_VERSION = 1
 
@@ -87,8 +88,22 @@ class CheckpointMetadata:
 
     @classmethod
     def from_json(cls, text: str) -> CheckpointMetadata:
-        """Inverse of `to_json` (shapes come back as tuples)."""
+        """Inverse of `to_json` (shapes come back as tuples).
+
+        Raises:
+          ValueError: not JSON, unknown or missing fields, or another format version.
+        """
         data = json.loads(text)
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        missing = sorted(f.name for f in dataclasses.fields(cls)
+                         if f.name not in data and f.default is dataclasses.MISSING
+                         and f.default_factory is dataclasses.MISSING)
+        if unknown or missing:
+            raise ValueError(f"unknown fields {unknown} / missing fields {missing}")
+        version = data.get("format_version", FORMAT_VERSION)
+        if version != FORMAT_VERSION:
+            raise ValueError(f"format version {version}; this code reads version {FORMAT_VERSION}")
         data["observation_size"] = _shape_from_json(data["observation_size"])
         return cls(**data)
 
@@ -268,6 +283,8 @@ def load_metadata(path: str | os.PathLike) -> CheckpointMetadata:
     path = pathlib.Path(path)
     if not path.is_dir():
         raise FileNotFoundError(f"no checkpoint directory at {path}")
+    if not (path / METADATA_FILE).exists() and (path / POLICY_DIR / METADATA_FILE).exists():
+        raise FileNotFoundError(f"{path} is a run directory, not a checkpoint: did you mean {path / POLICY_DIR}?")
     try:
         return CheckpointMetadata.from_json((path / METADATA_FILE).read_text())
     except (OSError, ValueError, TypeError, KeyError) as err:

@@ -61,3 +61,15 @@ def load_policy(path: str | os.PathLike, deterministic: bool = True
         return action
 
     return jax.tree_util.Partial(jax.jit(inference_fn), params), metadata
+
+
+def check_fits(metadata: ckpt.CheckpointMetadata, env, env_name: str, path: str | os.PathLike) -> None:
+    """Raises ValueError unless the policy of `metadata` (loaded from `path`, named in the message) was
+    trained on an `env_name` env (or recorded none) and takes `env`'s observation and action sizes."""
+    if metadata.env_name not in (env_name, ""):
+        raise ValueError(f"{path} holds a {metadata.env_name!r} policy, not a {env_name!r} one")
+    obs = metadata.observation_size
+    obs = tuple(obs) if isinstance(obs, (tuple, list)) else (obs,)
+    if obs != (env.observation_size,) or metadata.action_size != env.action_size:
+        raise ValueError(f"policy {path} takes obs {obs} -> action {metadata.action_size}, but its {env_name} env "
+                         f"has obs {env.observation_size} -> action {env.action_size}")

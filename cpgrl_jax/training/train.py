@@ -50,7 +50,6 @@ from cpgrl_jax.training import policy as policy_lib
 from cpgrl_jax.training.presets import PPOConfig
 
 METRICS_FILE = "metrics.csv"
-POLICY_DIR = "policy"
 _REWARD_KEY = "eval/episode_reward"
 _EVAL_TIME_KEY = "eval/epoch_eval_time"  # brax: one evaluation's wall time, s
 _DROPPED_METRICS = ("training/sps",)  # brax's value is off by num_resets_per_eval.
@@ -334,6 +333,17 @@ def _check_devices(cfg: PPOConfig) -> None:
             f"{devices}.")
 
 
+def _check_episode_length(cfg: PPOConfig, *envs: Env | None) -> None:
+    """Raises ValueError when an env's own ``config.episode_length`` (its curriculum counts episodes by it)
+    differs from the one brax truncates episodes at."""
+    for env in envs:
+        own = getattr(getattr(env, "config", None), "episode_length", None)
+        if own is not None and own != cfg.episode_length:
+            raise ValueError(f"the env's config.episode_length ({own}) differs from the PPO config's "
+                             f"episode_length ({cfg.episode_length}), at which brax truncates its episodes; "
+                             "set both to the same number of policy steps")
+
+
 def _check_same_start(start: _Start, run_dir: pathlib.Path) -> None:
     """Raises ValueError (on every process) unless all resume from one step."""
     if jax.process_count() == 1:
@@ -432,7 +442,7 @@ def _result(session: _Session, make_policy, params, t_call: float
             ) -> TrainResult:
     """Saves the final policy and assembles the result."""
     run_dir = session.run_dir
-    policy_path = run_dir / POLICY_DIR
+    policy_path = run_dir / ckpt.POLICY_DIR
     if jax.process_index() == 0:
         ckpt.save_checkpoint(policy_path,
                              params, session.metadata(session.last_step, params))
@@ -526,13 +536,15 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
       TrainResult with paths, final metrics, sample count and wall times.
 
     Raises:
-      ValueError: bad device count, incompatible checkpoint (to resume or to
-        initialize from), or an env_config that cannot be stored as JSON.
+      ValueError: bad device count, an env whose config.episode_length is not
+        ppo_cfg's, incompatible checkpoint (to resume or to initialize from), or
+        an env_config that cannot be stored as JSON.
       FileNotFoundError: no checkpoint at `init_from`.
     """
     t_call = time.monotonic()
     compat.install()
     _check_devices(ppo_cfg)
+    _check_episode_length(ppo_cfg, env, eval_env)
     if time_limit_s is not None and (time_limit_s <= 0 or jax.process_count() > 1):
         raise ValueError(f"time_limit_s must be > 0 and needs a single-process run, got {time_limit_s} "
                          f"with {jax.process_count()} processes")
