@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 
 from cpgrl_jax.envs.gap import GapEnv, GapEnvConfig
+from cpgrl_jax.robots import ROBOTS
 from cpgrl_jax.training.autoreset import DEFAULT_RESET_CAPACITY, wrap_for_training
 
 
@@ -49,7 +50,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--num_envs", type=int, nargs="+", default=[64])
     parser.add_argument("--steps", type=int, default=40, help="policy steps per timed scan")
-    parser.add_argument("--robot", default="a1")
+    parser.add_argument("--robot", default="a1", choices=sorted(ROBOTS))
     args = parser.parse_args(argv)
     base = GapEnv(GapEnvConfig(robot=args.robot))
     print(f"device {jax.devices()[0].device_kind}, gap env ({args.robot})")

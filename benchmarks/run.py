@@ -56,6 +56,7 @@ from mujoco import mjx
 
 from cpgrl_jax.envs import scene
 from cpgrl_jax.envs.base import TRUNK_CONTACT_MODES, CpgEnv
+from cpgrl_jax.robots import ROBOTS
 from cpgrl_jax.training import compat, presets
 from cpgrl_jax.training.autoreset import DEFAULT_RESET_CAPACITY, wrap_for_training
 
@@ -286,7 +287,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--num_envs", type=int, nargs="+", default=None,
                         help="default: GPU 1024 4096 8192 16384, CPU 16 64")
     parser.add_argument("--steps", type=int, default=100, help="policy steps per timed run")
-    parser.add_argument("--robot", default="go1")
+    parser.add_argument("--robot", default="go1", choices=sorted(ROBOTS))
     defaults = scene.PhysicsConfig()
     parser.add_argument("--timestep", type=float, default=defaults.timestep, help="physics timestep (s)")
     parser.add_argument("--substeps", type=int, default=defaults.substeps, help="physics steps per policy step")

@@ -75,10 +75,18 @@ class FlatRewardWeights:
     power_mode: str = "mechanical"
 
     def __post_init__(self):
-        if self.power_mode not in POWER_MODES:
-            raise ValueError(f"power_mode must be one of {POWER_MODES}, got {self.power_mode!r}")
-        if self.progress_overshoot < 0.0:
-            raise ValueError("progress_overshoot must be >= 0")
+        _check_weights(self, penalties=("power", "orientation"))
+
+
+def _check_weights(weights, penalties: tuple[str, ...]) -> None:
+    """Raises ValueError for an unknown power_mode, a negative progress_overshoot or a positive penalty weight."""
+    if weights.power_mode not in POWER_MODES:
+        raise ValueError(f"power_mode must be one of {POWER_MODES}, got {weights.power_mode!r}")
+    if weights.progress_overshoot < 0.0:
+        raise ValueError(f"progress_overshoot must be >= 0, got {weights.progress_overshoot}")
+    for name in penalties:
+        if getattr(weights, name) > 0.0:
+            raise ValueError(f"{name} is a penalty weight and must be <= 0, got {getattr(weights, name)}")
 
 
 # ----- r2: gap crossing -------------------------------------------------------------------
@@ -132,15 +140,9 @@ class GapRewardWeights:
     only_positive: bool = True
 
     def __post_init__(self):
-        if self.power_mode not in POWER_MODES:
-            raise ValueError(f"power_mode must be one of {POWER_MODES}, got {self.power_mode!r}")
-        if self.progress_overshoot < 0.0:
-            raise ValueError("progress_overshoot must be >= 0")
+        _check_weights(self, penalties=("force", "power", "orientation"))
         if self.force_threshold < 0.0:
             raise ValueError(f"force_threshold must be >= 0 N, got {self.force_threshold}")
-        for name in ("force", "power", "orientation"):
-            if getattr(self, name) > 0.0:
-                raise ValueError(f"{name} is a penalty weight and must be <= 0, got {getattr(self, name)}")
 
 
 def gap_reward_weights(viability: str = "high", force: str = "low", power: str = "low",

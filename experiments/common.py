@@ -11,6 +11,7 @@ import pathlib
 import sys
 from typing import Any, Callable, Mapping, Sequence
 
+from cpgrl_jax.robots import ROBOTS
 from cpgrl_jax.training import presets
 
 SHUTDOWN_TIMEOUT_S = 3600
@@ -52,7 +53,7 @@ def add_training_args(parser: argparse.ArgumentParser, default_preset: str,
     """
     task_defaults = dict(task_defaults or {})
     parser.set_defaults(ppo_task_defaults=task_defaults)
-    parser.add_argument("--robot", default="go1", help="go1 or a1")
+    parser.add_argument("--robot", default="go1", choices=sorted(ROBOTS), help="robot (mjcf/<robot>/)")
     parser.add_argument("--preset", default=default_preset, choices=sorted(presets.PRESETS),
                         help="PPO hyperparameters: Supplementary Table 2 (pybullet) or 3 (isaacgym)"
                              + (f"; this task changes {task_defaults}" if task_defaults else ""))

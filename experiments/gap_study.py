@@ -365,7 +365,7 @@ def evaluate_setting(sp: SettingPolicy, cfg: StudyConfig
     eval_cfg = dataclasses.replace(cfg.evaluation, speeds=cfg.speeds or (env.config.speed_range[1],))
     rows, record = gaps.evaluate_gap_crossing(env, sp.policy, eval_cfg)
     layouts, _ = gaps.eval_courses(env.config.course, eval_cfg)
-    cot = np.asarray(gaps.block_cost_of_transport(record, eval_cfg, env.robot.total_mass, env.dt))
+    cot = np.asarray(gaps.block_cost_of_transport(record, eval_cfg, env.mass, env.dt))
     gait = jax.tree.map(np.asarray, gaps.gap_gaits(record, layouts, eval_cfg, cfg.gaits, env.dt))
     head = _head(sp.setting)
     keys = ("width", "speed", "courses", "success", "gaps_crossed", "mean_speed", "peak_force")

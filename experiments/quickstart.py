@@ -15,13 +15,15 @@ import argparse
 import pathlib
 import sys
 
+from cpgrl_jax.cpg import COUPLINGS
+from cpgrl_jax.robots import ROBOTS
 from experiments import common
 
 
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--robot", default="go1")
-    parser.add_argument("--gait", default="trot")
+    parser.add_argument("--robot", default="go1", choices=sorted(ROBOTS))
+    parser.add_argument("--gait", default="trot", choices=COUPLINGS)
     parser.add_argument("--num_envs", type=int, default=32)
     parser.add_argument("--num_timesteps", type=float, default=6e4)
     parser.add_argument("--out", default="runs/quickstart")

@@ -101,6 +101,8 @@ def test_config_validation():
         FlatEnvConfig(robot="anymal")
     with pytest.raises(ValueError, match="command_range"):
         FlatEnvConfig(command_range=(2.0, 1.0))
+    with pytest.raises(ValueError, match="contact_force_threshold must be >= 0 N, got -5"):
+        FlatEnvConfig(contact_force_threshold=-5.0)
     with pytest.raises(ValueError, match="cpg.dt"):
         cfg = FlatEnvConfig()
         dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, timestep=0.002))

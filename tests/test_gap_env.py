@@ -250,7 +250,7 @@ def test_window_follows_the_robot_and_carries_it(gap_env):
     # The robot stands on the landing 5 m down the course: the boxes there carry its weight.
     assert np.all(np.asarray(state.done) == 0.0)
     forces = jax.vmap(lambda d: foot_forces(d, env.index))(state.pipeline_state)
-    np.testing.assert_allclose(np.sum(forces, axis=1), env._mass * 9.81, rtol=0.15)
+    np.testing.assert_allclose(np.sum(forces, axis=1), env.mass * 9.81, rtol=0.15)
     np.testing.assert_allclose(state.metrics["gaps_crossed"], 0.0)  # none crossed in the last step
     assert np.all(np.asarray(jax.vmap(lambda q: gaps_crossed(layout, q[env.index.root_qpos]))(
         state.pipeline_state.qpos)) == 4)

@@ -39,3 +39,7 @@ def test_flat_weights_are_table4_and_validated():
     assert (w.progress, w.velocity, w.power, w.orientation) == (0.03, 0.03, -0.00001, -0.02)
     with pytest.raises(ValueError, match="power_mode"):
         rewards.FlatRewardWeights(power_mode="electrical")
+    with pytest.raises(ValueError, match="orientation is a penalty weight and must be <= 0, got 0.02"):
+        rewards.FlatRewardWeights(orientation=0.02)
+    with pytest.raises(ValueError, match="progress_overshoot must be >= 0, got -1"):
+        rewards.FlatRewardWeights(progress_overshoot=-1.0)

@@ -31,6 +31,7 @@ def test_alternative_physics_options_in_the_model():
 @pytest.mark.parametrize("field, value, message", [
     ("solver", "pgs", "solver"), ("integrator", "rk4", "integrator"), ("jacobian", "banded", "jacobian"),
     ("timestep", 0.0, "timestep"), ("substeps", 0, "substeps"), ("iterations", 0, "iterations"),
+    ("impl", "warp", "impl"),
 ])
 def test_bad_physics_options_are_named(field, value, message):
     with pytest.raises(ValueError, match=message):

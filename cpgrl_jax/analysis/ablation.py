@@ -194,7 +194,7 @@ def fixed_cpg_ablation(env: CpgEnv, policy: Policy, config: AblationConfig, key:
                  FREEZE_STEP: jnp.asarray(freeze, jnp.int32)}
     run = compile_rollout(freezable(env), policy, num_steps, action_hook=freeze_actions)
     rec = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), run(keys, overrides))
-    traj = Trajectory(**rec, dt=env.dt, mass=env._mass)  # pylint: disable=protected-access
+    traj = Trajectory(**rec, dt=env.dt, mass=env.mass)
     out = {k: v.reshape(shape + v.shape[1:]) for k, v in _outcomes(traj, freeze, shape).items()}
     labels = ("closed loop",) + tuple(f"frozen at {s * env.dt:.2f} s" for s in freeze_steps)
     return AblationResult(labels=labels, freeze_step=cases, trajectory=traj, **out)

@@ -31,6 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from cpgrl_jax.cpg.coupling import leg_phase_lags
 from cpgrl_jax.robots.spec import LEG_NAMES
 
 GAITS: tuple[str, ...] = ("walk", "trot", "pace", "bound", "pronk", "other")
@@ -40,10 +41,9 @@ WALK, TROT, PACE, BOUND, PRONK, OTHER = range(len(GAITS))
 
 _FL, _FR, _HL, _HR = (LEG_NAMES.index(name) for name in ("FL", "FR", "HL", "HR"))
 
-WALK_PHASES: tuple[float, ...] = tuple(
-    {"FL": 0.0, "FR": 0.5, "HL": 0.75, "HR": 0.25}[name] for name in LEG_NAMES
-)
-"""Lateral-sequence walk touchdown phases relative to FL (FL, HR, FR, HL a quarter cycle apart)."""
+WALK_PHASES: tuple[float, ...] = tuple(float(lag) for lag in leg_phase_lags("walk") / (2.0 * np.pi))
+"""Lateral-sequence walk touchdown phases relative to FL, in cycles (FL 0, FR 0.5, HL 0.75, HR 0.25: FL, HR, FR,
+HL a quarter cycle apart), from the walk coupling's phase lags (``cpg.coupling``)."""
 
 
 class GaitFeatures(NamedTuple):

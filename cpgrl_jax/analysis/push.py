@@ -292,7 +292,7 @@ def _run_chunk(run: Callable, env: CpgEnv, keys: jax.Array, per_episode: dict, e
     pad = jnp.concatenate([episodes, jnp.full(chunk_size - episodes.shape[0], episodes[-1])])
     rec = run(keys[pad], {name: value[pad] for name, value in per_episode.items()})
     rec = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1)[:, :episodes.shape[0]], rec)
-    return Trajectory(**rec, dt=env.dt, mass=env._mass)  # pylint: disable=protected-access
+    return Trajectory(**rec, dt=env.dt, mass=env.mass)
 
 
 def fell_below(traj: Trajectory, fall_height: float) -> jax.Array:

@@ -175,7 +175,7 @@ def rollout(env: CpgEnv, policy: Policy, key: jax.Array, num_envs: int, num_step
     overrides = {k: jnp.broadcast_to(jnp.asarray(v), (num_envs,) + jnp.shape(v)[1:]) for k, v in (overrides or {}).items()}
     rec = compile_rollout(env, policy, num_steps, action_hook)(jax.random.split(key, num_envs), overrides)
     rec = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), rec)
-    return Trajectory(**rec, dt=env.dt, mass=env._mass)
+    return Trajectory(**rec, dt=env.dt, mass=env.mass)
 
 
 def episode_summary(traj: Trajectory, warmup_s: float = 1.0) -> dict[str, jax.Array]:

@@ -113,6 +113,8 @@ class CpgEnvConfig:
             raise ValueError(f"episode_length must be >= 1, got {self.episode_length}")
         if self.obs_noise < 0.0 or self.init_joint_noise < 0.0:
             raise ValueError("obs_noise and init_joint_noise must be >= 0")
+        if self.contact_force_threshold < 0.0:
+            raise ValueError(f"contact_force_threshold must be >= 0 N, got {self.contact_force_threshold}")
         if abs(self.cpg.dt - self.physics.timestep) > 1e-12:
             raise ValueError(f"cpg.dt ({self.cpg.dt}) must equal physics.timestep ({self.physics.timestep}): "
                              "the CPG is integrated inside the physics loop")
@@ -260,7 +262,8 @@ class CpgEnv(Env):
         self._qpos0 = scene.standing_qpos(self.mj_model, self.robot, self._joint_qpos_index())
         self.index = build_index(self.mj_model, self.mjx_model, self._qpos0)
         self._torque_limit = jnp.asarray(self.robot.tiled(self.robot.torque_limit))
-        self._mass = float(np.sum(self.mj_model.body_mass))
+        self.mass = float(np.sum(self.mj_model.body_mass))
+        """Total mass of the compiled model (kg): what cost of transport and DCM divide by."""
         self._trunk_half_size = jnp.asarray(self.mj_model.geom_size[self.index.trunk_geom], jnp.float32)
 
     # ----- hooks for task envs -------------------------------------------------------------

@@ -18,6 +18,7 @@ import numpy as np
 
 from cpgrl_jax.robots.spec import FLOOR_GEOM, LEG_NAMES, TRUNK_COLLISION_GEOM, RobotSpec, foot_geom_name
 from cpgrl_jax.terrain.mjcf_boxes import parked_boxes
+from cpgrl_jax.validation import require_count
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -58,6 +59,9 @@ class PhysicsConfig:
             raise ValueError(f"PhysicsConfig.jacobian must be one of {sorted(_JACOBIANS)}, got {self.jacobian!r}")
         if self.iterations < 1 or self.ls_iterations < 1:
             raise ValueError("PhysicsConfig.iterations and ls_iterations must be >= 1")
+        if self.impl not in _IMPLS:
+            raise ValueError(f"PhysicsConfig.impl must be one of {list(_IMPLS)}, got {self.impl!r} (MJX's Warp "
+                             "implementation needs warp-lang and is not supported by these envs)")
 
     @property
     def control_dt(self) -> float:
@@ -65,6 +69,7 @@ class PhysicsConfig:
         return self.timestep * self.substeps
 
 
+_IMPLS = ("jax",)
 _SOLVERS = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG}
 _INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
 _JACOBIANS = {"auto": mujoco.mjtJacobian.mjJAC_AUTO, "dense": mujoco.mjtJacobian.mjJAC_DENSE,
@@ -180,8 +185,7 @@ def gap_scene(robot: RobotSpec, physics: PhysicsConfig, num_boxes: int = 2, dept
     Raises:
       ValueError: if num_boxes < 1 or depth / half_width is not positive.
     """
-    if isinstance(num_boxes, bool) or not isinstance(num_boxes, int) or num_boxes < 1:
-        raise ValueError(f"num_boxes must be an int >= 1, got {num_boxes!r}")
+    require_count("num_boxes", num_boxes)
     spec = robot_spec(robot, physics)
     names = platform_geom_names(num_boxes, per_body, trunk_pairs)
     pos, size = parked_boxes(len(names), depth=depth, half_width=half_width)

@@ -1,4 +1,4 @@
-"""Robot description shared by every module: leg order, link lengths, limits, gains, pose.
+"""Robot description shared by every module: leg order, link lengths, limits, mass, pose.
 
 The leg order FL, FR, HL, HR (Supplementary Eq. 19) is defined here and nowhere else.
 Per-leg arrays throughout the code have a leading axis of size 4 in this order; joint
@@ -64,10 +64,12 @@ class RobotSpec:
       joint_upper: (abduction, hip, knee) upper limits (rad).
       torque_limit: (abduction, hip, knee) motor torque limits (N m).
       standing_joints: (abduction, hip, knee) standing pose (rad).
-      standing_height: base height of the standing pose (m).
+      standing_height: base height of the standing pose as ROBOTS.md gives it (m); the exact
+        height of ``standing_joints`` follows from FK (Go1 0.288 m), and ``scene.standing_qpos`` uses that.
       nominal_foot_height: CPG pattern-formation height h, foot centre below the hip (m).
-      total_mass: expected total mass (kg), checked against the compiled model.
-      body_length: trunk length used for "gap = x% of body length" (m).
+      total_mass: expected total mass (kg), checked against the compiled model (envs use the
+        compiled model's, ``CpgEnv.mass``).
+      body_length: body length (m) against which the study quotes gap widths (0.30 m = 83% of the A1's).
     """
 
     name: str
@@ -101,11 +103,6 @@ class RobotSpec:
     def mjcf_path(self) -> pathlib.Path:
         """Absolute path of the robot's MJCF file."""
         return MJCF_DIR / self.mjcf_file
-
-    def hip_positions(self) -> np.ndarray:
-        """(4, 3) abduction-joint positions in the trunk frame (m)."""
-        x, y = self.hip_offset
-        return np.array([(f * x, s * y, 0.0) for f, s in zip(LEG_FRONT, LEG_SIDE)])
 
     def tiled(self, per_joint: tuple[float, float, float]) -> np.ndarray:
         """(12,) array repeating an (abduction, hip, knee) triple for the four legs."""

@@ -17,28 +17,13 @@ query points; use ``jax.vmap`` over layouts for a batch of environments.
 from __future__ import annotations
 
 import dataclasses
-from typing import Optional, Sequence, Tuple
+from typing import Optional, Tuple
 
 import jax
 import jax.numpy as jnp
 from flax import struct
 
-Range = Tuple[float, float]
-
-
-def _as_range(name: str, value: Sequence[float], *, min_low: float, strict: bool) -> Range:
-    """Validates a (low, high) pair and returns it as a tuple of floats."""
-    try:
-        low, high = (float(v) for v in value)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{name} must be a (low, high) pair of numbers, got {value!r}") from err
-    too_low = low <= min_low if strict else low < min_low
-    if too_low:
-        bound = ">" if strict else ">="
-        raise ValueError(f"{name}[0] must be {bound} {min_low}, got {value!r}")
-    if high < low:
-        raise ValueError(f"{name} must satisfy low <= high, got {value!r}")
-    return (low, high)
+from cpgrl_jax.validation import Range, as_range, require_count
 
 
 def _require_positive(name: str, value: float) -> None:
@@ -74,13 +59,9 @@ class GapCourseConfig:
     runup_start: float = -0.5
 
     def __post_init__(self):
-        count = self.num_gaps
-        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-            raise ValueError(f"num_gaps must be an int >= 1, got {self.num_gaps!r}")
-        widths = _as_range("gap_width_range", self.gap_width_range, min_low=0.0, strict=False)
-        landings = _as_range(
-            "landing_length_range", self.landing_length_range, min_low=0.0, strict=True
-        )
+        require_count("num_gaps", self.num_gaps)
+        widths = as_range("gap_width_range", self.gap_width_range, low_bound=0.0)
+        landings = as_range("landing_length_range", self.landing_length_range, low_bound=0.0, open_low=True)
         object.__setattr__(self, "gap_width_range", widths)
         object.__setattr__(self, "landing_length_range", landings)
         _require_positive("start_platform_length", self.start_platform_length)

@@ -16,27 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from cpgrl_jax.terrain.gaps import GapLayout, on_platform, terrain_height
-
-Range = Tuple[float, float]
-
-
-def _as_range(name: str, value, *, low_bound: float = -math.inf, high_bound: float = math.inf):
-    """Validates a (low, high) pair with low <= high inside [low_bound, high_bound]."""
-    try:
-        low, high = (float(v) for v in value)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{name} must be a (low, high) pair of numbers, got {value!r}") from err
-    if not low_bound <= low <= high <= high_bound:
-        raise ValueError(
-            f"{name} must satisfy {low_bound} <= low <= high <= {high_bound}, got {value!r}"
-        )
-    return (low, high)
-
-
-def _require_count(name: str, value) -> None:
-    """Raises ValueError unless value is an int >= 1."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+from cpgrl_jax.validation import Range, as_range, require_count
 
 
 def _yaw_rotate(points: jax.Array, yaw: jax.Array) -> jax.Array:
@@ -68,11 +48,11 @@ class HeightmapConfig:
     clip_range: Range = (-1.5, 1.0)
 
     def __post_init__(self):
-        _require_count("num_x", self.num_x)
-        _require_count("num_y", self.num_y)
-        object.__setattr__(self, "x_range", _as_range("x_range", self.x_range))
-        object.__setattr__(self, "y_range", _as_range("y_range", self.y_range))
-        clip = _as_range("clip_range", self.clip_range)
+        require_count("num_x", self.num_x)
+        require_count("num_y", self.num_y)
+        object.__setattr__(self, "x_range", as_range("x_range", self.x_range))
+        object.__setattr__(self, "y_range", as_range("y_range", self.y_range))
+        clip = as_range("clip_range", self.clip_range)
         if clip[0] == clip[1]:
             raise ValueError(f"clip_range must have low < high, got {self.clip_range!r}")
         object.__setattr__(self, "clip_range", clip)
@@ -144,7 +124,7 @@ class LidarConfig:
     max_range: float = 2.0
 
     def __post_init__(self):
-        _require_count("num_rays", self.num_rays)
+        require_count("num_rays", self.num_rays)
         try:
             offset = tuple(float(v) for v in self.origin_offset)
         except (TypeError, ValueError):
@@ -152,7 +132,7 @@ class LidarConfig:
         if len(offset) != 3:
             raise ValueError(f"origin_offset must be 3 numbers (m), got {self.origin_offset!r}")
         object.__setattr__(self, "origin_offset", offset)
-        pitch = _as_range("pitch_range_deg", self.pitch_range_deg, low_bound=0.0, high_bound=90.0)
+        pitch = as_range("pitch_range_deg", self.pitch_range_deg, low_bound=0.0, high_bound=90.0)
         object.__setattr__(self, "pitch_range_deg", pitch)
         if not 0.0 < float(self.max_range) < math.inf:
             raise ValueError(f"max_range must be a finite number > 0, got {self.max_range!r}")

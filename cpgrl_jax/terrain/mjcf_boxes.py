@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from cpgrl_jax.terrain.gaps import GapLayout
+from cpgrl_jax.validation import require_count
 
 # Unused window slots are parked this far (m) beyond the course end, spaced by PARK_SPACING, so
 # that they never touch the robot (coincident duplicate boxes would double the contacts).
@@ -60,8 +61,7 @@ def platform_window(
     Raises:
       ValueError: if k < 1.
     """
-    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
-        raise ValueError(f"k must be an int >= 1, got {k!r}")
+    require_count("k", k)
     starts, ends = platforms(layout)
     distance = jnp.maximum(jnp.maximum(starts - x, x - ends), 0.0)
     num_real = min(k, starts.shape[0])
@@ -116,8 +116,7 @@ def parked_boxes(k: int, *, depth: float, half_width: float) -> Tuple[np.ndarray
     Raises:
       ValueError: if k < 1 or depth or half_width is not > 0.
     """
-    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
-        raise ValueError(f"k must be an int >= 1, got {k!r}")
+    require_count("k", k)
     if not (depth > 0.0 and half_width > 0.0):
         raise ValueError(f"depth and half_width must be > 0 m, got {depth!r}, {half_width!r}")
     ones = np.ones(k)
