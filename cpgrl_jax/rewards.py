@@ -145,8 +145,12 @@ class GapRewardWeights:
             raise ValueError(f"force_threshold must be >= 0 N, got {self.force_threshold}")
 
 
-def gap_reward_weights(viability: str = "high", force: str = "low", power: str = "low",
-                       **overrides) -> GapRewardWeights:
+DEFAULT_LEVELS: dict[str, str] = {"viability": "high", "force": "low", "power": "low"}
+"""The r2 weight levels of a default gap run (``GapRewardWeights()`` holds their weights)."""
+
+
+def gap_reward_weights(viability: str = DEFAULT_LEVELS["viability"], force: str = DEFAULT_LEVELS["force"],
+                       power: str = DEFAULT_LEVELS["power"], **overrides) -> GapRewardWeights:
     """r2 weights at the levels of Supplementary Table 4.
 
     Args:

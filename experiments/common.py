@@ -162,7 +162,7 @@ def training_setup(args: argparse.Namespace, env_config_from_args: Callable[[arg
         return None
 
 
-def train_and_summarize(args: argparse.Namespace, env: Any, env_name: str, env_config: Any,
+def train_and_summarize(args: argparse.Namespace, env: Any, env_config: Any,
                         ppo_cfg: presets.PPOConfig, out: pathlib.Path, eval_env: Any = None):
     """Trains (``training.train``; brax evaluates in ``eval_env``, ``env`` if None), logs the totals and writes
     ``train_summary.json``.
@@ -174,8 +174,8 @@ def train_and_summarize(args: argparse.Namespace, env: Any, env_name: str, env_c
 
     from cpgrl_jax.training.train import train
 
-    log = logging.getLogger(f"train_{env_name}")
-    result = train(env, ppo_cfg, out, eval_env=eval_env, resume=args.resume, env_name=env_name,
+    log = logging.getLogger(f"train_{env.env_name}")
+    result = train(env, ppo_cfg, out, eval_env=eval_env, resume=args.resume, env_name=env.env_name,
                    env_config=dataclasses.asdict(env_config), time_limit_s=args.time_limit,
                    init_from=args.init_from)
     log.info("trained %d samples in %.1f s (this call %.1f s); policy at %s", result.num_samples,

@@ -21,6 +21,7 @@ import logging
 import pathlib
 import sys
 
+from cpgrl_jax.analysis.gaps import GapEvalConfig, evaluate_gap_crossing
 from cpgrl_jax.rewards import GAP_TERMS, WEIGHT_LEVELS, with_levels
 from experiments import common
 
@@ -30,11 +31,12 @@ _LOG = logging.getLogger("eval_gap")
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--policy", required=True, help="policy directory (RUN/policy or a checkpoint)")
-    parser.add_argument("--widths", type=float, nargs="+", default=[0.15, 0.25, 0.30], help="gap widths, m")
+    defaults = GapEvalConfig()
+    parser.add_argument("--widths", type=float, nargs="+", default=list(defaults.widths), help="gap widths, m")
     parser.add_argument("--speeds", type=float, nargs="+", default=None,
                         help="v_max values, m/s (default: the top of the training speed range)")
-    parser.add_argument("--courses", type=int, default=256, help="fixed courses per (width, speed)")
-    parser.add_argument("--seconds", type=float, default=12.0, help="episode duration, s")
+    parser.add_argument("--courses", type=int, default=defaults.courses, help="fixed courses per (width, speed)")
+    parser.add_argument("--seconds", type=float, default=defaults.seconds, help="episode duration, s")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help="output directory (default: the policy's run directory)")
     for term in GAP_TERMS:
@@ -49,7 +51,6 @@ def parse_args(argv=None) -> argparse.Namespace:
 def main(argv=None) -> int:
     args = parse_args(argv)
     common.setup()
-    from cpgrl_jax.analysis.gaps import GapEvalConfig, evaluate_gap_crossing
     from cpgrl_jax.envs.gap import GapEnv, GapEnvConfig
     from cpgrl_jax.training.policy import check_fits, load_policy
 
@@ -63,7 +64,7 @@ def main(argv=None) -> int:
         cfg = GapEvalConfig(widths=tuple(args.widths), speeds=speeds, courses=args.courses, seconds=args.seconds,
                             seed=args.seed)
         env = GapEnv(env_cfg)
-        check_fits(meta, env, "gap", policy_path)
+        check_fits(meta, env, policy_path)
     except (*common.USAGE_ERRORS, TypeError) as err:
         return common.usage_error(err)
     rows, _ = evaluate_gap_crossing(env, policy, cfg)

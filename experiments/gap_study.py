@@ -268,7 +268,7 @@ def load_setting_policy(setting: Setting, path: pathlib.Path) -> SettingPolicy:
     fn, meta = load_policy(path)
     env_cfg = GapEnvConfig.from_dict(dict(meta.env_config or {})).without_curriculum()
     env = GapEnv(env_cfg)
-    check_fits(meta, env, "gap", path)
+    check_fits(meta, env, path)
     trained = setting_of(env_cfg)
     if env_cfg.observation != setting.obs or trained not in (None, setting):
         found = trained.slug if trained else f"obs={env_cfg.observation} with other weights"

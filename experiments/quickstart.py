@@ -53,7 +53,7 @@ def main(argv=None) -> int:
                                         seed=args.seed, policy_hidden_layer_sizes=(128, 128),
                                         value_hidden_layer_sizes=(128, 128))
     env = FlatEnv(env_cfg)
-    result = train(env, ppo_cfg, out, resume=True, env_name="flat", env_config=env_cfg)
+    result = train(env, ppo_cfg, out, resume=True, env_name=env.env_name, env_config=env_cfg)
 
     policy, _ = load_policy(result.policy_path)
     rows, traj = evaluate_speeds(env, policy, (0.5, 1.0), episodes_per_speed=8,

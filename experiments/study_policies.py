@@ -82,7 +82,7 @@ def train_gait(args: argparse.Namespace, gait: str, run_dir: pathlib.Path, speed
     cpg = CPGParams(gait=gait, coupling_strength=args.train_coupling_strength)
     env_cfg = FlatEnvConfig(robot=args.robot, cpg=cpg, command_range=tuple(speed), episode_length=episode_length)
     _LOG.info("training a %s policy at %.2f-%.2f m/s into %s", gait, speed[0], speed[1], run_dir)
-    result = train(FlatEnv(env_cfg), _ppo_config(args), run_dir, resume=args.resume, env_name="flat",
+    result = train(FlatEnv(env_cfg), _ppo_config(args), run_dir, resume=args.resume, env_name=FlatEnv.env_name,
                    env_config=dataclasses.asdict(env_cfg), progress=not args.quick,
                    init_from=args.init_from)
     return result.policy_path
@@ -120,6 +120,6 @@ def gait_policy(args: argparse.Namespace, gait: str, out: pathlib.Path, speed: t
     if trained_gait not in (None, gait):
         _LOG.warning("%s was trained with the %s coupling; evaluating it as %s", path, trained_gait, gait)
     env = FlatEnv(eval_env_config(metadata, gait, args.robot))
-    check_fits(metadata, env, "flat", path)
+    check_fits(metadata, env, path)
     return GaitPolicy(gait=gait, env=env, policy=policy, path=pathlib.Path(path),
                       metadata=metadata)

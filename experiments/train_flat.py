@@ -78,7 +78,7 @@ def main(argv=None) -> int:
     out = pathlib.Path(args.out or f"runs/flat_{args.robot}_{args.gait}")
     env = FlatEnv(env_cfg)
     try:
-        result = common.train_and_summarize(args, env, "flat", env_cfg, ppo_cfg, out)
+        result = common.train_and_summarize(args, env, env_cfg, ppo_cfg, out)
     except common.USAGE_ERRORS as err:  # e.g. a used --out, an incompatible --resume or --init_from
         return common.usage_error(err)
     if result is not None and args.eval_episodes > 0:

@@ -23,15 +23,19 @@ import time
 import jax
 
 from cpgrl_jax import rewards
+from cpgrl_jax.analysis.gaps import GapEvalConfig
 from cpgrl_jax.envs.gap import OBSERVATIONS, GapCurriculumConfig, GapEnv, GapEnvConfig
+from cpgrl_jax.terrain.gaps import GapCourseConfig
 from cpgrl_jax.training.presets import PPOConfig
 from experiments import common
 
 _LOG = logging.getLogger("train_gap")
 
 
-DEFAULT_OBS = "heightmap"
+DEFAULT_OBS: str = GapEnvConfig.observation  # the field's default
 """Exteroception of a default run."""
+
+DEFAULT_LEVELS = rewards.DEFAULT_LEVELS
 
 GAP_PPO_DEFAULTS: dict[str, object] = {"distribution": "normal"}
 """PPOConfig fields of gap runs in place of the preset's. distribution "normal": with brax's tanh Gaussian
@@ -45,10 +49,6 @@ its policies crossed wide gaps less often than narrow ones; trained on after it 
 (curriculum off), the A1 heightmap policy went from 58.6% (scored on a CPU) to 99.6% success at 0.30 m in 7.2e7
 samples, the features policy from 47.7% to 97.7% in 2.5e7 (results/gap_a1_heightmap_ft_h100, results/gap_a1_features_ft_h100)."""
 
-DEFAULT_LEVELS: dict[str, str] = {"viability": "high", "force": "low", "power": "low"}
-"""r2 weight levels (Supplementary Table 4) of a default run."""
-
-
 def add_env_args(parser: argparse.ArgumentParser) -> None:
     """Gap env and curriculum arguments besides --obs and the weight levels: --power_mode, --signed_reward,
     --speed, --widths, --no_curriculum, --curriculum_steps, --full_range_timesteps."""
@@ -56,9 +56,9 @@ def add_env_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--signed_reward", action="store_true",
                         help="do not clip r2 at 0 from below (GapRewardWeights.only_positive)")
     parser.add_argument("--speed", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
-                        help="v_max range of the progress cap, m/s (default 1.0 1.3)")
+                        help="v_max range of the progress cap, m/s (default %g %g)" % GapEnvConfig.speed_range)
     parser.add_argument("--widths", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
-                        help="training gap width range, m (default 0.10 0.35)")
+                        help="training gap width range, m (default %g %g)" % GapCourseConfig.gap_width_range)
     parser.add_argument("--no_curriculum", action="store_true", help="draw every course from the full width range")
     defaults = GapCurriculumConfig()
     parser.add_argument("--curriculum_steps", type=float, nargs=2, default=(defaults.step_up, defaults.step_down),
@@ -80,9 +80,10 @@ def parse_args(argv=None) -> argparse.Namespace:
                             help=f"r2 {term} weight level (Supplementary Table 4, default {default})")
     add_env_args(parser)
     parser.add_argument("--eval_courses", type=int, default=64, help="courses per evaluation width (0: skip)")
-    parser.add_argument("--eval_widths", type=float, nargs="+", default=[0.15, 0.25, 0.30], help="m")
-    parser.add_argument("--eval_speeds", type=float, nargs="+", default=[1.3], help="m/s")
-    parser.add_argument("--eval_seconds", type=float, default=12.0)
+    evals = GapEvalConfig()
+    parser.add_argument("--eval_widths", type=float, nargs="+", default=list(evals.widths), help="m")
+    parser.add_argument("--eval_speeds", type=float, nargs="+", default=list(evals.speeds), help="m/s")
+    parser.add_argument("--eval_seconds", type=float, default=evals.seconds)
     return parser.parse_args(argv)
 
 
@@ -129,7 +130,7 @@ def train(args: argparse.Namespace, env_cfg: GapEnvConfig, ppo_cfg: PPOConfig, o
     env = GapEnv(env_cfg)
     full_cfg = env_cfg.without_curriculum()
     full_env = GapEnv(full_cfg) if env_cfg.curriculum.enabled else env  # evaluates phase 1, trains phase 2
-    result = common.train_and_summarize(args, env, "gap", env_cfg, ppo_cfg, out, eval_env=full_env)
+    result = common.train_and_summarize(args, env, env_cfg, ppo_cfg, out, eval_env=full_env)
     if result is None or not extra:
         return result
     time_left = common.time_for_next_call(args.time_limit, time.monotonic() - t_start, result.first_interval_s)
@@ -139,7 +140,7 @@ def train(args: argparse.Namespace, env_cfg: GapEnvConfig, ppo_cfg: PPOConfig, o
         return None
     evals = max(2, round(ppo_cfg.num_evals * extra / ppo_cfg.num_timesteps))
     phase_args = argparse.Namespace(**{**vars(args), "init_from": str(result.policy_path), "time_limit": time_left})
-    return common.train_and_summarize(phase_args, full_env, "gap", full_cfg,
+    return common.train_and_summarize(phase_args, full_env, full_cfg,
                                       dataclasses.replace(ppo_cfg, num_timesteps=extra, num_evals=evals),
                                       out / FULL_RANGE_DIR)
 

@@ -249,6 +249,8 @@ class CpgEnv(Env):
     ``trunk_pairs=self.config.termination.trunk_pairs``.
     """
 
+    env_name: str = ""
+    """Task name stored in checkpoints (``"flat"``, ``"gap"``): a policy is loaded only into its task's env."""
     _task_obs_size: int = 0
     _track_peak_foot_force: bool = False
     """True: loop stats' ``peak_foot_force`` is the max over the substeps (else the last substep's)."""

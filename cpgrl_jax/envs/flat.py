@@ -37,6 +37,7 @@ class FlatEnvConfig(CpgEnvConfig):
 class FlatEnv(CpgEnv):
     """Blind locomotion on a plane; the observation ends with the commanded speed (m/s)."""
 
+    env_name = "flat"
     _task_obs_size = 1
 
     def __init__(self, config: FlatEnvConfig | None = None):

@@ -305,6 +305,7 @@ def finish_x(layout: gaps.GapLayout, finish_distance: float) -> jax.Array:
 class GapEnv(CpgEnv):
     """Consecutive gaps with a per-env course, a moving window of collision boxes and reward r2."""
 
+    env_name = "gap"
     persistent_info_keys: tuple[str, ...] = ("layout", "width_scale")
     """Info entries describing the next episode's course, set in the terminal step (curriculum)."""
     _track_peak_foot_force = True  # r2 penalises landing impacts, which fall between policy steps

@@ -63,9 +63,10 @@ def load_policy(path: str | os.PathLike, deterministic: bool = True
     return jax.tree_util.Partial(jax.jit(inference_fn), params), metadata
 
 
-def check_fits(metadata: ckpt.CheckpointMetadata, env, env_name: str, path: str | os.PathLike) -> None:
+def check_fits(metadata: ckpt.CheckpointMetadata, env, path: str | os.PathLike) -> None:
     """Raises ValueError unless the policy of `metadata` (loaded from `path`, named in the message) was
-    trained on an `env_name` env (or recorded none) and takes `env`'s observation and action sizes."""
+    trained on `env`'s task (`env.env_name`; or recorded none) and takes `env`'s observation and action sizes."""
+    env_name = env.env_name
     if metadata.env_name not in (env_name, ""):
         raise ValueError(f"{path} holds a {metadata.env_name!r} policy, not a {env_name!r} one")
     obs = metadata.observation_size
