@@ -77,7 +77,7 @@ def test_standing_robot_has_four_feet_in_contact_and_carries_its_weight(flat_env
     from cpgrl_jax.envs.base import foot_forces
     forces = foot_forces(data, env.index)
     assert bool(jnp.all(env.foot_contact(data)))
-    assert float(jnp.sum(forces)) == pytest.approx(env._mass * 9.81, rel=0.1)
+    assert float(jnp.sum(forces)) == pytest.approx(env.mass * 9.81, rel=0.1)
 
 
 def test_a_tipped_over_robot_falls_and_nan_state_terminates(flat_env):
