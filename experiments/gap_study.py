@@ -33,8 +33,9 @@ speed), gap_gaits.csv/.md (one row per setting x width x speed x near_gaps/away:
 gait shares, and the windows' footfalls pooled: mean duty factor, each leg's touchdown phase after FL,
 its consistency across windows and the windows it rests on, ``gaps.pooled_footfalls``), gap_falls.csv/.md
 (falls per reached gap by the landing after it, ``gaps.fall_hazard_table``), gap_summary.csv/.md (one row per setting,
-pooled), success_vs_width.png, gait_shares.png, per setting course_cpg_<slug>.png and
-course_footfalls_<slug>.png (one example course, ``example_course``), report.md and summary.json.
+pooled), success_vs_width.png, gait_shares.png, per setting course_cpg_<slug>.png,
+course_footfalls_<slug>.png and course_orientation_<slug>.png (one example course, ``example_course``), report.md
+and summary.json.
 """
 
 from __future__ import annotations
@@ -370,8 +371,9 @@ def evaluate_setting(sp: SettingPolicy, cfg: StudyConfig
     head = _head(sp.setting)
     keys = ("width", "speed", "courses", "success", "gaps_crossed", "mean_speed", "peak_force")
     study_rows = [{**head, **{k: r[k] for k in keys}, "cot": float(c), "airborne_near_gaps": r["airborne_near_gaps"],
-                   "falls_near_gaps": r["falls_near_gaps"],
-                   "time_near_gaps": r["time_near_gaps"], "fall_rate": r["fall_rate"]} for r, c in zip(rows, cot)]
+                   "falls_near_gaps": r["falls_near_gaps"], "time_near_gaps": r["time_near_gaps"],
+                   **{k: r[k] for k in ("pitch_over_gaps", "pitch_elsewhere", "roll_over_gaps", "roll_elsewhere")},
+                   "fall_rate": r["fall_rate"]} for r, c in zip(rows, cot)]
     gait_rows, pooled = gait_tables(head, gait, gaps.eval_blocks(eval_cfg))
     fall_rows = [{**head, **r} for r in gaps.fall_hazard_table(record, layouts, eval_cfg,
                                                               env.config.course.landing_length_range)]
@@ -527,8 +529,9 @@ def plot_all(out: pathlib.Path, study_rows: list[dict], summaries: list[dict]) -
 
 
 def plot_course(out: pathlib.Path, slug: str, trace: gaps.CourseTrace, example: dict[str, Any]) -> None:
-    """course_cpg_<slug>.png (CPG inputs per leg, shaded while that foot is over a gap; Supplementary Fig. 8) and
-    course_footfalls_<slug>.png (stance bars, shaded while the base is over a gap) of one example course."""
+    """course_cpg_<slug>.png (CPG inputs per leg, shaded while that foot is over a gap; Supplementary Fig. 8),
+    course_footfalls_<slug>.png (stance bars) and course_orientation_<slug>.png (body roll and pitch; Supplementary
+    Fig. 7), both shaded while the base is over a gap, of one example course."""
     if trace.t.size < 2:
         _LOG.warning("%s: the example course ended after %d step(s); no course plots", slug, trace.t.size)
         return
@@ -539,6 +542,9 @@ def plot_course(out: pathlib.Path, slug: str, trace: gaps.CourseTrace, example: 
                             shade=trace.feet_over_gap, title=title)
     plots.plot_gait_diagram(trace.contact, trace.dt, out / f"course_footfalls_{slug}.png",
                             title=title, shade=trace.base_over_gap)
+    if trace.roll_pitch is not None:
+        plots.plot_orientation(trace.t, trace.roll_pitch[:, 0], trace.roll_pitch[:, 1],
+                               out / f"course_orientation_{slug}.png", shade=trace.base_over_gap, title=title)
 
 
 def device_line() -> str:
@@ -571,10 +577,11 @@ def write_report(out: pathlib.Path, command: str, cfg: StudyConfig, policies: di
              "- `gait_shares.png`: left, the share of each gait among the windows ending at gap crossings (left bar) "
              "and away from gaps (right bar, hatched) per setting; right, the share of samples with all four feet "
              "airborne near vs away from gaps.",
-             f"- `course_cpg_<setting>.png`, `course_footfalls_<setting>.png`: one course per setting, the first of "
-             f"the widest width ({max(e.widths):g} m) at the first v_max: the CPG inputs per leg (frequency, amplitude "
-             "mu, foot offset x_off; shaded while that foot is over a gap, as Supplementary Fig. 8) and the stance "
-             "bars per leg (shaded while the base is over a gap), until the episode ended.", "",
+             f"- `course_cpg_<setting>.png`, `course_footfalls_<setting>.png`, `course_orientation_<setting>.png`: one "
+             f"course per setting, the first of the widest width ({max(e.widths):g} m) at the first v_max: the CPG "
+             "inputs per leg (frequency, amplitude mu, foot offset x_off; shaded while that foot is over a gap, as "
+             "Supplementary Fig. 8), the stance bars per leg and the body roll and pitch (Supplementary Fig. 7; both "
+             "shaded while the base is over a gap), until the episode ended.", "",
              *((out / f"{name}.md").read_text() for name in ("gap_summary", "gap_study", "gap_gaits", "gap_falls"))]
     (out / "report.md").write_text("\n".join(text) + "\n")
 

@@ -184,7 +184,7 @@ def test_gap_study_quick_train_writes_everything(tiny_gap_policy_path, tmp_path)
                            "--out", str(tmp_path)]) == 0
     for name in ("gap_study.csv", "gap_study.md", "gap_gaits.csv", "gap_gaits.md", "gap_falls.csv", "gap_falls.md",
                  "gap_summary.csv", "gap_summary.md", "success_vs_width.png", "gait_shares.png", "report.md",
-                 "summary.json", *(f"course_{kind}_{slug}.png" for kind in ("cpg", "footfalls") for slug in (zero, high))):
+                 "summary.json", *(f"course_{kind}_{slug}.png" for kind in ("cpg", "footfalls", "orientation") for slug in (zero, high))):
         assert (tmp_path / name).stat().st_size > 0, name
     example = json.loads((tmp_path / "summary.json").read_text())["settings"][0]["example_course"]
     assert (example["width"], example["episode"]) == (0.3, 2)  # the first course of the widest width (2 per width)

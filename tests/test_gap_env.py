@@ -358,7 +358,8 @@ def test_train_gap_and_eval_gap_cli(tmp_path, capsys):
         rows = list(csv.DictReader(f))
     assert [float(r["width"]) for r in rows] == [0.15, 0.30]
     assert set(rows[0]) == {"width", "speed", "courses", "success", "gaps_crossed", "mean_speed", "peak_force",
-                            "airborne_near_gaps", "falls_near_gaps", "time_near_gaps", "episode_return", "fall_rate"}
+                            "airborne_near_gaps", "falls_near_gaps", "time_near_gaps", "episode_return", "fall_rate",
+                            "pitch_over_gaps", "pitch_elsewhere", "roll_over_gaps", "roll_elsewhere"}
     assert all(float(r["episode_return"]) >= 0.0 for r in rows)  # r2 clipped at 0 from below
     assert (tmp_path / "eval" / "gap_eval.md").read_text().startswith("## go1 gaps (heightmap, the policy's mode)")
     # Rescored without the progress term, the clipped r2 is 0 at every step.
@@ -442,6 +443,17 @@ def test_crossing_table_from_a_hand_made_record():
                        gaps_crossed=jnp.asarray(crossed), fall=jnp.asarray(fall), live=jnp.asarray(live),
                        reward=jnp.full((t, n), 0.5))
     rows = crossing_table(record, layouts, cfg, num_gaps=2, dt=0.01)
+    assert all(math.isnan(r[k]) for r in rows for k in ("pitch_over_gaps", "roll_elsewhere"))  # no roll_pitch
+    # Base over gap 0 (x in (1.0, 1.2) for the 0.2 m courses) at step 1 of episode 0; roll -2 / pitch 4 deg there,
+    # roll 1 / pitch -1 deg elsewhere.
+    over_x = base_x.copy()
+    over_x[1, 0] = 1.1
+    rp = np.broadcast_to(np.radians([1.0, -1.0]), (t, n, 2)).copy()
+    rp[1, 0] = np.radians([-2.0, 4.0])
+    tilted = crossing_table(record.replace(base_x=jnp.asarray(over_x), roll_pitch=jnp.asarray(rp)), layouts, cfg, 2, 0.01)
+    assert tilted[0]["pitch_over_gaps"] == pytest.approx(4.0) and tilted[0]["roll_over_gaps"] == pytest.approx(2.0)
+    assert tilted[0]["pitch_elsewhere"] == pytest.approx(-1.0) and tilted[0]["roll_elsewhere"] == pytest.approx(1.0)
+    assert math.isnan(tilted[1]["pitch_over_gaps"])  # the 0.3 m courses never have the base over a gap
     assert [(r["width"], r["speed"]) for r in rows] == [(0.2, 1.0), (0.3, 1.0)]
     assert rows[0]["success"] == 0.5 and rows[0]["fall_rate"] == 0.5 and rows[0]["gaps_crossed"] == 1.5
     assert rows[1]["success"] == 0.5 and rows[1]["gaps_crossed"] == 2.0
@@ -511,7 +523,8 @@ def test_course_trace_cuts_one_episode_and_marks_base_and_feet_over_gaps():
                        fall=jnp.asarray(fall), live=jnp.asarray(live), foot_x=jnp.asarray(foot_x),
                        cpg_freq=jnp.broadcast_to(jnp.asarray(legs), (t, n, 4)),
                        cpg_amp=jnp.broadcast_to(jnp.asarray(legs + 1.0), (t, n, 4)),
-                       foot_offset=jnp.broadcast_to(jnp.asarray(legs / 100.0), (t, n, 4)))
+                       foot_offset=jnp.broadcast_to(jnp.asarray(legs / 100.0), (t, n, 4)),
+                       roll_pitch=jnp.asarray(np.arange(t * n * 2, dtype=float).reshape(t, n, 2)))
     trace = course_trace(record, layouts, 0, dt=0.01)
     np.testing.assert_allclose(trace.t, [0.0, 0.01, 0.02, 0.03])  # through the falling step, not after it
     np.testing.assert_array_equal(trace.base_over_gap, [False, True, False, True])
@@ -520,6 +533,8 @@ def test_course_trace_cuts_one_episode_and_marks_base_and_feet_over_gaps():
     np.testing.assert_array_equal(trace.contact, np.asarray(record.contact)[:4, 0])
     np.testing.assert_allclose(trace.cpg_freq, np.tile(legs, (4, 1)))
     np.testing.assert_allclose(trace.foot_offset[0], legs / 100.0)
+    np.testing.assert_allclose(trace.roll_pitch, np.asarray(record.roll_pitch)[:4, 0])
+    assert course_trace(record.replace(roll_pitch=None), layouts, 0, dt=0.01).roll_pitch is None
     assert (trace.gaps_crossed, trace.fell) == (1, True)
     other = course_trace(record, layouts, 1, dt=0.01)  # the 0.1 m course, all steps live, base at x = 0
     assert other.t.shape == (5,) and not other.base_over_gap.any() and (other.gaps_crossed, other.fell) == (0, False)

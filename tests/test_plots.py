@@ -75,6 +75,13 @@ def test_orientation(tmp_path, series):
     np.testing.assert_allclose(fig.axes[0].lines[0].get_ydata(), np.degrees(0.1 * np.sin(t)))
     with pytest.raises(ValueError, match="roll"):
         P.plot_orientation(t, np.zeros(3), np.zeros(T), tmp_path / "bad.png")
+    over = np.zeros(T, bool)
+    over[10:20] = True
+    fig = P.plot_orientation(t, 0.1 * np.sin(t), 0.05 * np.cos(t), tmp_path / "gap.png", shade=over, title="course")
+    assert fig.axes[0].get_title() == "course" and "over a gap" in fig.axes[0].get_xlabel()
+    assert len(fig.axes[0].patches) == 1  # one shaded span
+    with pytest.raises(ValueError, match="shade"):
+        P.plot_orientation(t, np.zeros(T), np.zeros(T), tmp_path / "bad.png", shade=np.zeros(3, bool))
 
 
 def test_dcm_and_push(tmp_path):

@@ -21,6 +21,10 @@ override ``command``. One row per (width, speed):
   * ``episode_return``: mean over the episodes of the env's reward r2 summed over the live steps,
     under the env's own weights (``experiments.eval_gap --viability ...`` scores a policy under
     other weights);
+  * ``pitch_over_gaps`` / ``pitch_elsewhere``: mean base pitch (deg, positive nose down) over the live
+    samples after ``warmup_s`` with the base over a gap / not over one, and ``roll_over_gaps`` /
+    ``roll_elsewhere`` the mean |roll| (deg) of the same samples (Supplementary Fig. 7's question: does the
+    body tilt at the gaps?); NaN for records built without ``roll_pitch``;
   * ``fall_rate``, ``courses``.
 
 Where the falls happen: ``gap_falls`` (the gaps each episode reached, the one it fell at) and
@@ -108,6 +112,7 @@ class GapRecord:
       cpg_freq: (T, N, 4) oscillator frequency the policy chose, omega / 2 pi (Hz).
       cpg_amp: (T, N, 4) amplitude command mu the policy chose (-).
       foot_offset: (T, N, 4) foot x offset x_off the policy chose (m).
+      roll_pitch: (T, N, 2) base roll and pitch (rad); None in records built without it.
     """
 
     base_x: jax.Array
@@ -123,6 +128,7 @@ class GapRecord:
     cpg_freq: jax.Array | None = None
     cpg_amp: jax.Array | None = None
     foot_offset: jax.Array | None = None
+    roll_pitch: jax.Array | None = None
 
 
 def eval_layouts(course: GapCourseConfig, widths: tuple[float, ...], courses: int, key: jax.Array) -> GapLayout:
@@ -179,7 +185,7 @@ def gap_rollout(env, policy: Policy, key: jax.Array, layouts: GapLayout, command
                             peak_foot_force=m["peak_foot_force"], gaps_crossed=gaps_crossed(layout, x),
                             fall=m["fall"] > 0, live=live, power=m["power"], reward=state.reward,
                             foot_x=env.foot_positions(data)[:, 0], cpg_freq=omega / (2 * jnp.pi),
-                            cpg_amp=mu, foot_offset=x_off)
+                            cpg_amp=mu, foot_offset=x_off, roll_pitch=env.roll_pitch_yaw(data)[:2])
             return (state, live & (state.done == 0)), rec
 
         _, rec = jax.lax.scan(body, (state, jnp.array(True)), jax.random.split(k_run, num_steps))
@@ -201,6 +207,7 @@ class CourseTrace:
       base_over_gap: (T,) the base's x lies inside a gap.
       feet_over_gap: (T, 4) each foot's x lies inside a gap.
       cpg_freq, cpg_amp, foot_offset: (T, 4) the CPG inputs the policy chose (Hz, -, m).
+      roll_pitch: (T, 2) base roll and pitch (rad), or None when the record has none.
       gaps_crossed: gaps the base crossed.
       fell: the episode ended in a fall.
     """
@@ -212,6 +219,7 @@ class CourseTrace:
     cpg_freq: np.ndarray
     cpg_amp: np.ndarray
     foot_offset: np.ndarray
+    roll_pitch: np.ndarray | None
     gaps_crossed: int
     fell: bool
 
@@ -240,6 +248,7 @@ def course_trace(record: GapRecord, layouts: GapLayout, episode: int, dt: float)
                        base_over_gap=np.asarray(in_gap(layout, rec.base_x[cut])),
                        feet_over_gap=np.asarray(in_gap(layout, rec.foot_x[cut])),
                        cpg_freq=rec.cpg_freq[cut], cpg_amp=rec.cpg_amp[cut], foot_offset=rec.foot_offset[cut],
+                       roll_pitch=None if rec.roll_pitch is None else rec.roll_pitch[cut],
                        gaps_crossed=int(rec.gaps_crossed[cut].max(initial=0)),
                        fell=bool(np.any(rec.fall[cut])))
 
@@ -355,6 +364,12 @@ def at_fall(record: GapRecord, values: np.ndarray) -> np.ndarray:
     return np.where(fell_now.any(axis=0), np.asarray(values)[step, np.arange(step.shape[0])], np.inf)
 
 
+def masked_mean(values: np.ndarray, mask: np.ndarray) -> float:
+    """Mean of ``values`` over the True samples of ``mask`` (same shape); NaN without any."""
+    mask = np.asarray(mask)
+    return float(np.mean(np.asarray(values)[mask])) if mask.any() else math.nan
+
+
 def airborne_fraction(contact: np.ndarray, mask: np.ndarray) -> float:
     """Fraction of the masked samples (T, N) with all four feet airborne; NaN with < 2 samples."""
     samples = np.asarray(contact)[np.asarray(mask)]
@@ -371,8 +386,14 @@ def crossing_table(record: GapRecord, layouts: GapLayout, cfg: GapEvalConfig, nu
     near = (dist <= cfg.near_gap) & np.asarray(record.live)
     contact = np.asarray(record.contact)
     fall_near = at_fall(record, dist) <= cfg.near_gap
+    moving = np.asarray(record.live) & after_warmup(dist.shape[0], dt, cfg.warmup_s)
+    over = np.asarray(jax.vmap(in_gap, in_axes=(0, 1), out_axes=1)(layouts, jnp.asarray(record.base_x)))
+    nan = np.full(dist.shape, np.nan)
+    roll, pitch = ((np.degrees(np.asarray(record.roll_pitch[..., 0])), np.degrees(np.asarray(record.roll_pitch[..., 1])))
+                   if record.roll_pitch is not None else (nan, nan))
     rows = []
     for width, speed, sl in eval_blocks(cfg):
+        on_gap, off_gap = (moving & over)[:, sl], (moving & ~over)[:, sl]
         rows.append({
             "width": width, "speed": speed, "courses": cfg.courses,
             "success": float(np.mean(stats["success"][sl])),
@@ -384,6 +405,9 @@ def crossing_table(record: GapRecord, layouts: GapLayout, cfg: GapEvalConfig, nu
                                 if np.any(stats["fell"][sl]) else math.nan),
             "time_near_gaps": float(np.sum(near[:, sl]) / max(np.sum(np.asarray(record.live)[:, sl]), 1)),
             "episode_return": float(np.mean(stats["return"][sl])),
+            "pitch_over_gaps": masked_mean(pitch[:, sl], on_gap), "pitch_elsewhere": masked_mean(pitch[:, sl], off_gap),
+            "roll_over_gaps": masked_mean(np.abs(roll[:, sl]), on_gap),
+            "roll_elsewhere": masked_mean(np.abs(roll[:, sl]), off_gap),
             "fall_rate": float(np.mean(stats["fell"][sl])),
         })
     return rows

@@ -168,7 +168,7 @@ def plot_cpg_commands(t, freq, amp, offset, path, shade=None, title: str | None 
     return _save(fig, path)
 
 
-def plot_orientation(t, roll, pitch, path) -> Figure:
+def plot_orientation(t, roll, pitch, path, shade=None, title: str | None = None) -> Figure:
     """Body roll and pitch over time (Supplementary Fig. 7 style).
 
     Args:
@@ -176,6 +176,8 @@ def plot_orientation(t, roll, pitch, path) -> Figure:
       roll: (T,) roll angle (rad); drawn in degrees.
       pitch: (T,) pitch angle (rad); drawn in degrees.
       path: output PNG path.
+      shade: optional (T,) flags shaded grey (e.g. the base over a gap).
+      title: optional figure title.
 
     Returns:
       The figure (already written to ``path``).
@@ -186,9 +188,16 @@ def plot_orientation(t, roll, pitch, path) -> Figure:
         raise ValueError(f"roll {roll.shape} and pitch {pitch.shape} must have the shape of t {t.shape}")
     fig = Figure(figsize=(8, 3), layout="constrained")
     ax = fig.add_subplot()
+    if shade is not None:
+        shade = np.asarray(shade, dtype=bool)
+        if shade.shape != t.shape:
+            raise ValueError(f"shade must have the shape of t {t.shape}, got {shade.shape}")
+        _shade(ax, t, shade, color="tab:orange")
+    if title:
+        ax.set_title(title)
     ax.plot(t, np.degrees(roll), label="roll")
     ax.plot(t, np.degrees(pitch), label="pitch")
-    ax.set_xlabel("time (s)")
+    ax.set_xlabel("time (s)" + ("; shaded: base over a gap" if shade is not None else ""))
     ax.set_ylabel("angle (deg)")
     ax.legend()
     return _save(fig, path)
