@@ -137,6 +137,20 @@ def test_train_flag_trains_the_missing_gait_on_the_flat_env(tiny_policy_path, tm
     assert calls[-1][0].config.cpg.coupling_strength == 2.0 and calls[-1][0].config.cpg.gait == "trot"
 
 
+@pytest.mark.slow
+def test_quickstart_trains_evaluates_and_reports(tmp_path):
+    """README's main command, at a tinier size: every stage runs and writes its file."""
+    from experiments import quickstart
+
+    assert quickstart.main(["--num_envs", "8", "--num_timesteps", "800", "--out", str(tmp_path)]) == 0
+    for name in ("metrics.csv", "eval.csv", "eval.md", "speed_tracking.png", "gait_diagram.png", "cpg_states.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert (tmp_path / "policy").is_dir()
+    report = (tmp_path / "report.md").read_text()
+    assert report.startswith("# cpgrl-jax quickstart report") and "trot coupling" in report and "8 envs" in report
+    assert [float(r["command"]) for r in _rows(tmp_path / "eval.csv")] == [0.5, 1.0]
+
+
 @pytest.mark.parametrize("module", ["experiments.flat_gait_transition", "experiments.fixed_cpg",
                                     "experiments.gap_study"])
 def test_scripts_run_as_modules(module):
