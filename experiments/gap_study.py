@@ -82,9 +82,9 @@ class Setting:
     """
 
     obs: str = train_gap.DEFAULT_OBS
-    viability: str = train_gap.DEFAULT_LEVELS["viability"]
-    force: str = train_gap.DEFAULT_LEVELS["force"]
-    power: str = train_gap.DEFAULT_LEVELS["power"]
+    viability: str = rewards.DEFAULT_LEVELS["viability"]
+    force: str = rewards.DEFAULT_LEVELS["force"]
+    power: str = rewards.DEFAULT_LEVELS["power"]
 
     def __post_init__(self):
         if self.obs not in OBSERVATIONS:
@@ -372,7 +372,7 @@ def evaluate_setting(sp: SettingPolicy, cfg: StudyConfig
     keys = ("width", "speed", "courses", "success", "gaps_crossed", "mean_speed", "peak_force")
     study_rows = [{**head, **{k: r[k] for k in keys}, "cot": float(c), "airborne_near_gaps": r["airborne_near_gaps"],
                    "falls_near_gaps": r["falls_near_gaps"], "time_near_gaps": r["time_near_gaps"],
-                   **{k: r[k] for k in ("pitch_over_gaps", "pitch_elsewhere", "roll_over_gaps", "roll_elsewhere")},
+                   **{k: r[k] for k in gaps.ORIENTATION_COLUMNS},
                    "fall_rate": r["fall_rate"]} for r, c in zip(rows, cot)]
     gait_rows, pooled = gait_tables(head, gait, gaps.eval_blocks(eval_cfg))
     fall_rows = [{**head, **r} for r in gaps.fall_hazard_table(record, layouts, eval_cfg,
@@ -457,7 +457,7 @@ def viability_series(summaries: Sequence[dict]) -> list[dict]:
     groups: dict[tuple, list[dict]] = {}
     for s in summaries:
         groups.setdefault((s["obs"], s["force"], s["power"]), []).append(s)
-    default = (train_gap.DEFAULT_OBS, train_gap.DEFAULT_LEVELS["force"], train_gap.DEFAULT_LEVELS["power"])
+    default = (train_gap.DEFAULT_OBS, rewards.DEFAULT_LEVELS["force"], rewards.DEFAULT_LEVELS["power"])
     key = max(groups, key=lambda k: (len(groups[k]), k == default)) if groups else None
     series = groups.get(key, [])
     return sorted(series, key=lambda s: rewards.WEIGHT_LEVELS.index(s["viability"])) if len(series) > 1 else []
@@ -501,7 +501,7 @@ def answer(summaries: Sequence[dict], margin: float) -> list[str]:
         lines.append("- **Zero -> high weights: not answered** (no two settings that differ only in the viability "
                      "level).")
     variants = [s for s in summaries if (s["viability"], s["force"], s["power"]) ==
-                tuple(train_gap.DEFAULT_LEVELS[t] for t in TERMS)]
+                tuple(rewards.DEFAULT_LEVELS[t] for t in TERMS)]
     if len({s["obs"] for s in variants}) > 1:
         best = max(variants, key=lambda s: np.nan_to_num(s["success"], nan=-1.0))
         lines.append("- **Observation variants** (default weights): crossing success "

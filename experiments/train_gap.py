@@ -35,8 +35,6 @@ _LOG = logging.getLogger("train_gap")
 DEFAULT_OBS: str = GapEnvConfig.observation  # the field's default
 """Exteroception of a default run."""
 
-DEFAULT_LEVELS = rewards.DEFAULT_LEVELS
-
 GAP_PPO_DEFAULTS: dict[str, object] = {"distribution": "normal"}
 """PPOConfig fields of gap runs in place of the preset's. distribution "normal": with brax's tanh Gaussian
 the adaptive learning rate collapsed (A1 heightmap, H200, 1e7 samples: KL 1.97 per minibatch, learning
@@ -75,7 +73,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     common.add_training_args(parser, default_preset="isaacgym", task_defaults=GAP_PPO_DEFAULTS)
     parser.add_argument("--obs", default=DEFAULT_OBS, choices=OBSERVATIONS, help="exteroceptive observation")
-    for term, default in DEFAULT_LEVELS.items():
+    for term, default in rewards.DEFAULT_LEVELS.items():
         parser.add_argument(f"--{term}", default=default, choices=rewards.WEIGHT_LEVELS,
                             help=f"r2 {term} weight level (Supplementary Table 4, default {default})")
     add_env_args(parser)

@@ -364,6 +364,10 @@ def at_fall(record: GapRecord, values: np.ndarray) -> np.ndarray:
     return np.where(fell_now.any(axis=0), np.asarray(values)[step, np.arange(step.shape[0])], np.inf)
 
 
+ORIENTATION_COLUMNS = ("pitch_over_gaps", "pitch_elsewhere", "roll_over_gaps", "roll_elsewhere")
+"""``crossing_table``'s body-orientation columns (deg; see the module docstring)."""
+
+
 def masked_mean(values: np.ndarray, mask: np.ndarray) -> float:
     """Mean of ``values`` over the True samples of ``mask`` (same shape); NaN without any."""
     mask = np.asarray(mask)
@@ -388,9 +392,8 @@ def crossing_table(record: GapRecord, layouts: GapLayout, cfg: GapEvalConfig, nu
     fall_near = at_fall(record, dist) <= cfg.near_gap
     moving = np.asarray(record.live) & after_warmup(dist.shape[0], dt, cfg.warmup_s)
     over = np.asarray(jax.vmap(in_gap, in_axes=(0, 1), out_axes=1)(layouts, jnp.asarray(record.base_x)))
-    nan = np.full(dist.shape, np.nan)
-    roll, pitch = ((np.degrees(np.asarray(record.roll_pitch[..., 0])), np.degrees(np.asarray(record.roll_pitch[..., 1])))
-                   if record.roll_pitch is not None else (nan, nan))
+    roll, pitch = np.moveaxis(np.degrees(np.asarray(record.roll_pitch)) if record.roll_pitch is not None
+                              else np.full(dist.shape + (2,), np.nan), -1, 0)
     rows = []
     for width, speed, sl in eval_blocks(cfg):
         on_gap, off_gap = (moving & over)[:, sl], (moving & ~over)[:, sl]
@@ -405,9 +408,9 @@ def crossing_table(record: GapRecord, layouts: GapLayout, cfg: GapEvalConfig, nu
                                 if np.any(stats["fell"][sl]) else math.nan),
             "time_near_gaps": float(np.sum(near[:, sl]) / max(np.sum(np.asarray(record.live)[:, sl]), 1)),
             "episode_return": float(np.mean(stats["return"][sl])),
-            "pitch_over_gaps": masked_mean(pitch[:, sl], on_gap), "pitch_elsewhere": masked_mean(pitch[:, sl], off_gap),
-            "roll_over_gaps": masked_mean(np.abs(roll[:, sl]), on_gap),
-            "roll_elsewhere": masked_mean(np.abs(roll[:, sl]), off_gap),
+            **dict(zip(ORIENTATION_COLUMNS, (masked_mean(pitch[:, sl], on_gap), masked_mean(pitch[:, sl], off_gap),
+                                             masked_mean(np.abs(roll[:, sl]), on_gap),
+                                             masked_mean(np.abs(roll[:, sl]), off_gap)))),
             "fall_rate": float(np.mean(stats["fell"][sl])),
         })
     return rows

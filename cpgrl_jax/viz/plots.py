@@ -176,7 +176,7 @@ def plot_orientation(t, roll, pitch, path, shade=None, title: str | None = None)
       roll: (T,) roll angle (rad); drawn in degrees.
       pitch: (T,) pitch angle (rad); drawn in degrees.
       path: output PNG path.
-      shade: optional (T,) flags shaded grey (e.g. the base over a gap).
+      shade: optional (T,) bool, shaded where the base is over a gap.
       title: optional figure title.
 
     Returns:
