@@ -150,7 +150,8 @@ class TrainResult:
       num_samples: samples trained in total, resumed segments included.
       start_step: samples already trained when this call started (0 if fresh).
       wall_time_s: wall time of this call, s.
-      total_wall_time_s: training wall time over all segments, s.
+      total_wall_time_s: training wall time over all segments, s (earlier calls
+        counted up to the checkpoint this call resumed from).
       resumed_from: checkpoint this call resumed from, or None.
       initialized_from: policy/checkpoint whose parameters a fresh run started
         from (`train`'s `init_from`), or None.
