@@ -8,9 +8,11 @@ term as its own metric (``reward/<name>``).
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import jax
 import jax.numpy as jnp
+from flax import struct
 
 POWER_MODES = ("mechanical", "printed")
 """Power term definitions: "mechanical" = sum_j |tau_j * dq_j| (W; the authors' code and the
@@ -47,6 +49,17 @@ def orientation_deviation(roll: jax.Array, pitch: jax.Array, yaw: jax.Array | No
     """||o_base - o_zero||: norm of (roll, pitch[, yaw]) from level (rad)."""
     angles = [roll, pitch] if yaw is None else [roll, pitch, yaw]
     return jnp.sqrt(sum(jnp.square(a) for a in angles))
+
+
+def gravity_tilt(gravity_in_base: jax.Array) -> jax.Array:
+    """g_x^2 + g_y^2 of the unit gravity vector in the base frame (0 when level; the authors' "orientation")."""
+    return jnp.sum(jnp.square(gravity_in_base[..., :2]), axis=-1)
+
+
+def gravity_z_deviation(gravity_in_base: jax.Array) -> jax.Array:
+    """(g_z + 1)^2 of the unit gravity vector in the base frame: 0 when level, 4 upside down (the authors'
+    "orientation_yaw", a second tilt term despite its name)."""
+    return jnp.square(gravity_in_base[..., 2] + 1.0)
 
 
 def contact_force_excess(foot_forces: jax.Array, f_max: float) -> jax.Array:
@@ -105,6 +118,14 @@ GAP_LEVEL_WEIGHTS: dict[str, dict[str, float]] = {
 GAP_TERMS = tuple(GAP_LEVEL_WEIGHTS)
 """The r2 terms with Table 4 levels, ("viability", "force", "power")."""
 
+ORIENTATION_FORMS = ("angles", "gravity")
+"""The orientation penalty: "angles", ||(roll, pitch[, yaw])|| (Supplementary Method 2); "gravity",
+g_x^2 + g_y^2 of gravity in the base frame (the authors' code)."""
+
+FORCE_SAMPLINGS = ("peak", "last")
+"""Which foot force the force term sees: "peak" over the step's 10 substeps, or the "last" substep's (the
+authors' code, which reads the contact forces once after its 10 substeps)."""
+
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class GapRewardWeights:
@@ -121,12 +142,19 @@ class GapRewardWeights:
       force_threshold: F_c,max (N); 180 N in the study (flat trot at 1.2 m/s).
       progress_overshoot: extra penalty per m beyond d_max (0 = as printed; the authors' code uses one).
       power_mode: one of POWER_MODES ("mechanical" by default).
-      penalize_yaw: include yaw in the orientation deviation (the authors' gap code does).
+      penalize_yaw: include yaw in the "angles" orientation deviation.
       only_positive: clip r2 at 0 from below (legged_gym's ``only_positive_rewards``), so that
         ending an episode never pays. Every term but progress is a penalty: unclipped, PPO learns
         to fall within half a second (A1 heightmap, 4096 envs, 1e7 samples: episode length 152 ->
         58 steps, every eval episode a fall; benchmarks/NOTES.md 9). The metrics report each term
         unclipped. With viability "zero" (no progress term) the clipped reward is always 0.
+      orientation_form: one of ORIENTATION_FORMS.
+      gravity_z: weight on (g_z + 1)^2 (``gravity_z_deviation``; 0 = no such term).
+      velocity: weight on the velocity-tracking kernel exp(-|v_cmd - v_base,xy|^2 / 0.25) with the
+        command (v_cmd, 0) and the base-frame velocity (0 = no such term).
+      progress_cap_speed: v_max of the progress cap d_max = v_max * control_dt (m/s); None: the
+        episode's command (the observed v_max). The authors' code caps at a fixed 1.2 m/s.
+      force_sampling: one of FORCE_SAMPLINGS.
     """
 
     progress: float = 8.0
@@ -138,11 +166,45 @@ class GapRewardWeights:
     power_mode: str = "mechanical"
     penalize_yaw: bool = True
     only_positive: bool = True
+    orientation_form: str = "angles"
+    gravity_z: float = 0.0
+    velocity: float = 0.0
+    progress_cap_speed: float | None = None
+    force_sampling: str = "peak"
 
     def __post_init__(self):
-        _check_weights(self, penalties=("force", "power", "orientation"))
+        _check_weights(self, penalties=("force", "power", "orientation", "gravity_z"))
         if self.force_threshold < 0.0:
             raise ValueError(f"force_threshold must be >= 0 N, got {self.force_threshold}")
+        if self.orientation_form not in ORIENTATION_FORMS:
+            raise ValueError(f"orientation_form must be one of {ORIENTATION_FORMS}, got {self.orientation_form!r}")
+        if self.force_sampling not in FORCE_SAMPLINGS:
+            raise ValueError(f"force_sampling must be one of {FORCE_SAMPLINGS}, got {self.force_sampling!r}")
+        if not 0.0 <= self.velocity < math.inf:
+            raise ValueError(f"velocity is a bonus weight and must be a finite number >= 0, got {self.velocity!r}")
+        if self.progress_cap_speed is not None and not 0.0 < self.progress_cap_speed < math.inf:
+            raise ValueError(f"progress_cap_speed must be None or > 0 m/s, got {self.progress_cap_speed!r}")
+
+
+AUTHORS_CONTROL_DT = 0.01
+"""The authors' policy period (s): their code multiplies every reward scale by it."""
+
+
+def authors_gap_reward_weights() -> GapRewardWeights:
+    """The authors' gap reward (DeepTransition ``quadruped_config.py`` scales x dt = 0.01 s, ``quadruped.py`` terms).
+
+    Progress 800.723 x 0.01 per m, capped at 1.2 m/s x dt with 0.13 per m of overshoot; velocity tracking
+    0.01 x 0.01; orientation -20 x 0.01 on g_x^2 + g_y^2 and -30.003 x 0.01 on (g_z + 1)^2; energy -0.001 x 0.01
+    per W (sum |tau dq|); foot contact force -0.01 x 0.01 per N above 180 N, at the last substep (their 3-D force
+    norm; ours is the normal force); negative totals not clipped. Against Supplementary Table 4: progress at
+    "high", force and power 10x below "low".
+    """
+    dt = AUTHORS_CONTROL_DT
+    return GapRewardWeights(progress=800.723 * dt, force=-0.01 * dt, power=-0.001 * dt, orientation=-20.0 * dt,
+                            force_threshold=180.0, progress_overshoot=0.13, power_mode="mechanical",
+                            penalize_yaw=False, only_positive=False, orientation_form="gravity",
+                            gravity_z=-30.003 * dt, velocity=0.01 * dt, progress_cap_speed=1.2,
+                            force_sampling="last")
 
 
 DEFAULT_LEVELS: dict[str, str] = {"viability": "high", "force": "low", "power": "low"}
@@ -195,25 +257,51 @@ def gap_reward(weights: GapRewardWeights, terms: dict[str, jax.Array]) -> jax.Ar
     return jnp.maximum(total, 0.0) if weights.only_positive else total
 
 
-def gap_reward_terms(weights: GapRewardWeights, dx: jax.Array, d_max: jax.Array, foot_forces: jax.Array,
-                     power: jax.Array, rpy: jax.Array) -> dict[str, jax.Array]:
-    """The four weighted terms of r2, one metric each (``reward/<name>``); r2 is their sum.
+@struct.dataclass
+class GapStepMeasures:
+    """What r2 reads of one policy step (the gap env fills it from the physics loop and the state).
 
-    Args:
-      weights: r2 weights.
-      dx: forward (world x) progress over the last policy step (m).
+    Attributes:
+      dx: forward (world x) progress over the step (m).
       d_max: progress cap v_max * control_dt (m).
-      foot_forces: (4,) peak foot normal forces over the step (N).
-      power: the power term already chosen by ``weights.power_mode`` (W).
+      foot_forces: (4,) foot normal forces (N), sampled as ``GapRewardWeights.force_sampling`` says.
+      power: the power term already chosen by ``GapRewardWeights.power_mode`` (W).
       rpy: (3,) base roll, pitch, yaw (rad).
+      gravity_in_base: (3,) unit gravity vector in the base frame.
+      lin_vel_base: (3,) base linear velocity in the base frame (m/s).
+      command: () commanded forward speed (m/s).
+    """
+
+    dx: jax.Array
+    d_max: jax.Array
+    foot_forces: jax.Array
+    power: jax.Array
+    rpy: jax.Array
+    gravity_in_base: jax.Array
+    lin_vel_base: jax.Array
+    command: jax.Array
+
+
+def gap_reward_terms(weights: GapRewardWeights, m: GapStepMeasures) -> dict[str, jax.Array]:
+    """The weighted terms of r2, one metric each (``reward/<name>``); r2 is their sum.
 
     Returns:
-      {"reward/progress", "reward/force", "reward/power", "reward/orientation"} -> () weighted terms.
+      {"reward/progress", "reward/force", "reward/power", "reward/orientation"} -> () weighted terms, plus
+      "reward/gravity_z" and "reward/velocity" where their weights are non-zero.
     """
-    yaw = rpy[2] if weights.penalize_yaw else None
-    return {
-        "reward/progress": weights.progress * forward_progress(dx, d_max, weights.progress_overshoot),
-        "reward/force": weights.force * contact_force_excess(foot_forces, weights.force_threshold),
-        "reward/power": weights.power * power,
-        "reward/orientation": weights.orientation * orientation_deviation(rpy[0], rpy[1], yaw),
+    if weights.orientation_form == "gravity":
+        tilt = gravity_tilt(m.gravity_in_base)
+    else:
+        tilt = orientation_deviation(m.rpy[0], m.rpy[1], m.rpy[2] if weights.penalize_yaw else None)
+    terms = {
+        "reward/progress": weights.progress * forward_progress(m.dx, m.d_max, weights.progress_overshoot),
+        "reward/force": weights.force * contact_force_excess(m.foot_forces, weights.force_threshold),
+        "reward/power": weights.power * m.power,
+        "reward/orientation": weights.orientation * tilt,
     }
+    if weights.gravity_z:
+        terms["reward/gravity_z"] = weights.gravity_z * gravity_z_deviation(m.gravity_in_base)
+    if weights.velocity:
+        command = jnp.stack([m.command, jnp.zeros_like(m.command)])
+        terms["reward/velocity"] = weights.velocity * velocity_tracking(command, m.lin_vel_base[:2])
+    return terms

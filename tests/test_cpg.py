@@ -94,11 +94,11 @@ def test_pattern_formation():
     robot = get_robot("go1")
     params = PatternParams()
     theta = jnp.array([0.0, np.pi / 2, np.pi, 3 * np.pi / 2])
-    feet = foot_targets(jnp.full(4, 2.0), theta, jnp.zeros(4), robot, params, mu_low=1.0)
+    feet = foot_targets(jnp.full(4, 2.0), theta, jnp.zeros(4), robot, params, mu_range=(1.0, 2.0))
     d, h = params.step_length, robot.nominal_foot_height
     np.testing.assert_allclose(feet[:, 0], [-d, 0.0, d, 0.0], atol=1e-6)
     np.testing.assert_allclose(feet[:, 2], [-h, -h + params.ground_clearance, -h, -h - params.ground_penetration],
                                atol=1e-6)
     np.testing.assert_allclose(feet[:, 1], np.array([1, -1, 1, -1]) * robot.abduction_offset, atol=1e-7)
-    zero_stride = foot_targets(jnp.ones(4), theta, jnp.full(4, 0.05), robot, params, mu_low=1.0)
+    zero_stride = foot_targets(jnp.ones(4), theta, jnp.full(4, 0.05), robot, params, mu_range=(1.0, 2.0))
     np.testing.assert_allclose(zero_stride[:, 0], -0.05, atol=1e-6)  # only the offset remains

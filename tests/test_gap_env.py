@@ -109,23 +109,30 @@ def test_gap_weight_presets_are_table4():
         rewards.GapRewardWeights(orientation=0.1)
 
 
+def _measures(dx, d_max, forces, power, rpy):
+    return rewards.GapStepMeasures(dx=dx, d_max=d_max, foot_forces=forces, power=power, rpy=rpy,
+                                   gravity_in_base=jnp.array([0.0, 0.0, -1.0]), lin_vel_base=jnp.zeros(3),
+                                   command=jnp.array(1.0))
+
+
 def test_gap_reward_terms_by_hand():
     w = rewards.gap_reward_weights("high", "medium", "low")
     forces = jnp.array([100.0, 200.0, 250.0, 0.0])  # 20 + 70 N above 180 N
     rpy = jnp.array([0.3, 0.0, 0.4])
-    terms = rewards.gap_reward_terms(w, jnp.array(0.02), jnp.array(0.013), forces, jnp.array(50.0), rpy)
+    terms = rewards.gap_reward_terms(w, _measures(jnp.array(0.02), jnp.array(0.013), forces, jnp.array(50.0), rpy))
     assert float(terms["reward/progress"]) == pytest.approx(8.0 * 0.013)  # capped at d_max
     assert float(terms["reward/force"]) == pytest.approx(-0.005 * 90.0)
     assert float(terms["reward/power"]) == pytest.approx(-0.0001 * 50.0)
     assert float(terms["reward/orientation"]) == pytest.approx(-0.25 * 0.5)
-    no_yaw = rewards.gap_reward_terms(dataclasses.replace(w, penalize_yaw=False), jnp.array(0.005), jnp.array(0.013),
-                                      forces, jnp.array(50.0), rpy)
+    no_yaw = rewards.gap_reward_terms(dataclasses.replace(w, penalize_yaw=False),
+                                      _measures(jnp.array(0.005), jnp.array(0.013), forces, jnp.array(50.0), rpy))
     assert float(no_yaw["reward/orientation"]) == pytest.approx(-0.25 * 0.3)
     assert float(no_yaw["reward/progress"]) == pytest.approx(8.0 * 0.005)
     total = 8.0 * 0.013 - 0.005 * 90.0 - 0.0001 * 50.0 - 0.25 * 0.5  # < 0: clipped by default
     assert float(rewards.gap_reward(w, terms)) == 0.0
     assert float(rewards.gap_reward(dataclasses.replace(w, only_positive=False), terms)) == pytest.approx(total)
-    calm = rewards.gap_reward_terms(w, jnp.array(0.01), jnp.array(0.013), jnp.zeros(4), jnp.array(50.0), rpy * 0.1)
+    calm = rewards.gap_reward_terms(w, _measures(jnp.array(0.01), jnp.array(0.013), jnp.zeros(4), jnp.array(50.0),
+                                                 rpy * 0.1))
     assert float(rewards.gap_reward(w, calm)) == pytest.approx(8.0 * 0.01 - 0.0001 * 50.0 - 0.25 * 0.05)
 
 

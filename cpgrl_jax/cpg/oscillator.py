@@ -11,6 +11,7 @@ integrated semi-implicitly (velocity first, then position) with step ``dt``.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import jax
 import jax.numpy as jnp
@@ -20,6 +21,10 @@ from flax import struct
 from cpgrl_jax.cpg import coupling
 
 TWO_PI = 2.0 * np.pi
+
+AUTHORS_TROT_PHASES: tuple[float, float, float, float] = (float(np.pi), 0.0, 0.0, float(np.pi))
+"""Reset phases of the authors' gap code (FL, FR, HL, HR): its ``CPG_RL`` starts at the trot row of its phase
+matrix, 0 for FR and HL and pi for FL and HR (its arrays are in the order FR, FL, RR, RL)."""
 
 
 @struct.dataclass
@@ -48,19 +53,30 @@ class CPGParams:
       dt: integration step (s); 1 ms inside the physics loop.
       gait: coupling name from ``coupling.COUPLINGS`` ("none" = uncoupled).
       coupling_strength: w_ij for i != j (1/s per unit amplitude).
+      initial_phases: (4,) phases theta at reset (rad, leg order FL, FR, HL, HR); None: the gait's
+        phase lags, or uniformly random phases if uncoupled. The authors' gap code starts its
+        uncoupled oscillators in a trot, FR and HL at 0, FL and HR at pi (``AUTHORS_TROT_PHASES``).
     """
 
     convergence: float = 150.0
     dt: float = 0.001
     gait: str = "trot"
     coupling_strength: float = 1.0
+    initial_phases: tuple[float, float, float, float] | None = None
 
     def __post_init__(self):
-        if self.convergence <= 0.0:
+        if not 0.0 < self.convergence < math.inf:
             raise ValueError(f"convergence must be positive, got {self.convergence}")
         if not 0.0 < self.dt <= 0.01:
             raise ValueError(f"dt must be in (0, 0.01] s, got {self.dt}")
+        if not 0.0 <= self.coupling_strength < math.inf:
+            raise ValueError(f"coupling strength must be a finite number >= 0, got {self.coupling_strength!r}")
         coupling.coupling_weights(self.gait, self.coupling_strength)  # validates both
+        if self.initial_phases is not None:
+            phases = tuple(float(v) for v in self.initial_phases)
+            if len(phases) != 4 or not all(math.isfinite(v) for v in phases):
+                raise ValueError(f"initial_phases must be 4 finite phases (rad), got {self.initial_phases!r}")
+            object.__setattr__(self, "initial_phases", phases)
 
     @property
     def weights(self) -> np.ndarray:
@@ -109,10 +125,13 @@ def integrate(state: CPGState, mu: jax.Array, omega: jax.Array, params: CPGParam
 
 
 def initial_state(key: jax.Array, params: CPGParams, r_max: float = 0.1) -> CPGState:
-    """Reset state: r ~ U(0, r_max), dr = 0, theta at the gait's phase lags (random if uncoupled)."""
+    """Reset state: r ~ U(0, r_max), dr = 0, theta at ``params.initial_phases``, else at the gait's
+    phase lags (random if uncoupled)."""
     k_r, k_theta = jax.random.split(key)
     r = jax.random.uniform(k_r, (4,), minval=0.0, maxval=r_max)
-    if params.gait == "none":
+    if params.initial_phases is not None:
+        theta = jnp.mod(jnp.asarray(params.initial_phases, jnp.float32), TWO_PI)
+    elif params.gait == "none":
         theta = jax.random.uniform(k_theta, (4,), minval=0.0, maxval=TWO_PI)
     else:
         theta = jnp.mod(-jnp.asarray(coupling.leg_phase_lags(params.gait)), TWO_PI)

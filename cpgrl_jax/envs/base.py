@@ -26,7 +26,7 @@ from mujoco import mjx
 
 from cpgrl_jax import control, kinematics, rewards
 from cpgrl_jax.cpg import oscillator, pattern
-from cpgrl_jax.envs import scene
+from cpgrl_jax.envs import randomize, scene
 from cpgrl_jax.observations import PROPRIO_SIZE, add_noise, proprioception
 from cpgrl_jax.robots import get_robot
 from cpgrl_jax.robots.spec import (LEG_NAMES, TRUNK_BODY, TRUNK_COLLISION_GEOM, RobotSpec, foot_geom_name,
@@ -37,15 +37,27 @@ from cpgrl_jax.terrain import gaps
 TRUNK_CONTACT_MODES: tuple[str, ...] = ("terrain", "mjx", "off")
 """How a trunk-terrain contact (a fall) is detected, see ``TerminationConfig.trunk_contact``."""
 
+_RANDOMIZATION_SALT = 0xD0
+"""Folded into the reset key for the randomisation draws (the reset's other draws keep their keys)."""
+
+HEIGHT_REFERENCES: tuple[str, ...] = ("ground", "world")
+"""What ``TerminationConfig.min_base_height`` is measured from, see there."""
+
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class TerminationConfig:
     """When an episode ends early (a fall).
 
+    The authors' gap code ends an episode on a base contact or a base below z = 0.19 m, with no
+    tilt limit (``authors_termination``).
+
     Attributes:
-      min_base_height: base height above the ground under it below which the robot has fallen (m).
-      max_roll: |roll| above which the robot has fallen (rad).
-      max_pitch: |pitch| above which the robot has fallen (rad).
+      min_base_height: base height below which the robot has fallen (m), measured as
+        ``height_reference`` says.
+      height_reference: one of HEIGHT_REFERENCES: "ground", above the terrain under the base (over
+        a gap, the gap env's floor); "world", the base's world z (the authors' code).
+      max_roll: |roll| above which the robot has fallen (rad); pi disables the limit.
+      max_pitch: |pitch| above which the robot has fallen (rad); pi disables the limit.
       trunk_contact: the trunk touching the terrain ends the episode; one of TRUNK_CONTACT_MODES:
         "terrain" (default): tested once per policy step against the terrain geometry (trunk
         collision box vs the plane or the gap course, ``_trunk_touches_terrain``), and the trunk has
@@ -57,6 +69,7 @@ class TerminationConfig:
     """
 
     min_base_height: float = 0.15
+    height_reference: str = "ground"
     max_roll: float = 0.8
     max_pitch: float = 0.8
     trunk_contact: str = "terrain"
@@ -66,13 +79,21 @@ class TerminationConfig:
             object.__setattr__(self, "trunk_contact", "mjx" if self.trunk_contact else "off")
         if self.trunk_contact not in TRUNK_CONTACT_MODES:
             raise ValueError(f"trunk_contact must be one of {TRUNK_CONTACT_MODES}, got {self.trunk_contact!r}")
-        if self.min_base_height < 0.0 or self.max_roll <= 0.0 or self.max_pitch <= 0.0:
-            raise ValueError("TerminationConfig: heights must be >= 0 and angle limits positive")
+        if self.height_reference not in HEIGHT_REFERENCES:
+            raise ValueError(f"height_reference must be one of {HEIGHT_REFERENCES}, got {self.height_reference!r}")
+        if not (0.0 <= self.min_base_height < 1.0 and 0.0 < self.max_roll <= np.pi and 0.0 < self.max_pitch <= np.pi):
+            raise ValueError("TerminationConfig: min_base_height must be in [0, 1) m and the angle limits in (0, pi] rad")
 
     @property
     def trunk_pairs(self) -> bool:
         """Whether the trunk needs MJX contact pairs with the terrain."""
         return self.trunk_contact == "mjx"
+
+
+def authors_termination() -> TerminationConfig:
+    """Base contact or base z below 0.19 m, no tilt limit (DeepTransition ``check_termination``)."""
+    return TerminationConfig(min_base_height=0.19, height_reference="world", max_roll=float(np.pi),
+                             max_pitch=float(np.pi), trunk_contact="terrain")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -92,6 +113,7 @@ class CpgEnvConfig:
       obs_noise: amplitude of uniform observation noise (0 = none), in observation units.
       init_joint_noise: amplitude of uniform noise on the initial joint angles (rad).
       contact_force_threshold: normal force above which a foot counts as in contact (N).
+      randomization: per-episode domain randomisation (``envs.randomize``; none by default).
     """
 
     robot: str = "go1"
@@ -106,6 +128,7 @@ class CpgEnvConfig:
     obs_noise: float = 0.0
     init_joint_noise: float = 0.05
     contact_force_threshold: float = 1.0
+    randomization: randomize.RandomizationConfig = dataclasses.field(default_factory=randomize.RandomizationConfig)
 
     def __post_init__(self):
         get_robot(self.robot)  # raises on an unknown name
@@ -258,6 +281,8 @@ class CpgEnv(Env):
     def __init__(self, config: CpgEnvConfig):
         self.config = config
         self.robot: RobotSpec = get_robot(config.robot)
+        self._controller_robot: RobotSpec = config.pattern.controller_robot(self.robot)
+        """The robot as the controller's IK and foot targets see it (``PatternParams.ik_links``)."""
         self.mj_model = self._build_model()
         self.mjx_model = mjx.put_model(self.mj_model, impl=config.physics.impl)
         self._q_standing = self.robot.tiled(self.robot.standing_joints)
@@ -283,9 +308,13 @@ class CpgEnv(Env):
         """Returns (reward, {name: weighted term}, extra metrics)."""
         raise NotImplementedError
 
-    def _physics_model(self, info: dict[str, Any]) -> mjx.Model:
-        """The MJX model this env instance simulates (task envs may move terrain geoms)."""
+    def _terrain_model(self, info: dict[str, Any]) -> mjx.Model:
+        """The MJX model with this env instance's terrain (task envs may move terrain geoms)."""
         return self.mjx_model
+
+    def _physics_model(self, info: dict[str, Any]) -> mjx.Model:
+        """The MJX model this env instance simulates: its terrain, then its episode's randomisation."""
+        return randomize.apply(self._terrain_model(info), info.get("randomization", {}), self.index.trunk_body)
 
     def _ground_height(self, info: dict[str, Any], xy: jax.Array) -> jax.Array:
         """Terrain height (m) under the points xy (..., 2)."""
@@ -346,6 +375,9 @@ class CpgEnv(Env):
             "prev_dq": jnp.zeros(12),
             **self._task_reset(k_task),
         }
+        if self.config.randomization.enabled:
+            info["randomization"] = randomize.sample(jax.random.fold_in(rng, _RANDOMIZATION_SALT),
+                                                     self.config.randomization)
         for name, value in (overrides or {}).items():
             if name not in info:
                 raise ValueError(f"unknown reset override {name!r}; this task's info has {sorted(info)}")
@@ -390,8 +422,8 @@ class CpgEnv(Env):
         def substep(carry, _):
             data, cpg = carry
             cpg = oscillator.step(cpg, mu, omega, cfg.cpg)
-            feet = pattern.foot_targets(cpg.r, cpg.theta, x_off, self.robot, cfg.pattern, cfg.ranges.mu[0])
-            q_des = kinematics.leg_ik(feet, self.robot).reshape(12)
+            feet = pattern.foot_targets(cpg.r, cpg.theta, x_off, self._controller_robot, cfg.pattern, cfg.ranges.mu)
+            q_des = kinematics.leg_ik(feet, self._controller_robot).reshape(12)
             q, dq = data.qpos[index.joint_qpos], data.qvel[index.joint_dof]
             tau = control.pd_torque(q_des, q, dq, cfg.pd, self._torque_limit)
             data = mjx.step(model, data.replace(ctrl=tau))
@@ -452,7 +484,8 @@ class CpgEnv(Env):
         term = self.config.termination
         pos, _ = self.base_pose(data)
         rpy = self.roll_pitch_yaw(data)
-        low = pos[2] - self._ground_height(info, pos[:2]) < term.min_base_height
+        ground = self._ground_height(info, pos[:2]) if term.height_reference == "ground" else 0.0
+        low = pos[2] - ground < term.min_base_height
         tilted = (jnp.abs(rpy[0]) > term.max_roll) | (jnp.abs(rpy[1]) > term.max_pitch)
         trunk = self._trunk_touching(data, info)
         fall = low | tilted | trunk

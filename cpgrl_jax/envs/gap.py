@@ -10,7 +10,7 @@ trunk MJX contact pairs instead, with windows of its own). Default ``collision_w
 each foot has its own K = 2 boxes, the two platforms nearest to it (distance 0 for the platform
 under it), so 8 contact pairs. Once per 100 Hz policy step the env reads the feet's and the base's xy at the
 end of the previous step (``info["window_xy"]``, (5, 2), rows ``scene.WINDOW_BODIES``), picks
-each body's platforms and writes them into the model it steps (``_physics_model``, via
+each body's platforms and writes them into the model it steps (``_terrain_model``, via
 ``model.replace(geom_pos/geom_size)``), so the 1 kHz loop never recomputes the window. Why 2
 suffice for a foot: over a gap the two nearest platforms are the gap's edges; on a platform they
 are that platform and its nearer neighbour, and in the 10 ms until the next update a foot moves
@@ -99,6 +99,7 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+from brax import math as bmath
 from brax.envs.base import State
 from mujoco import mjx
 
@@ -107,12 +108,16 @@ from cpgrl_jax.cpg.oscillator import CPGParams
 from cpgrl_jax.cpg.pattern import ActionRanges
 from cpgrl_jax.envs import scene
 from cpgrl_jax.envs.base import CpgEnv, CpgEnvConfig
+from cpgrl_jax.observations import AUTHORS_OBS_SIZE, add_noise, authors_observation
 from cpgrl_jax.terrain import gaps, mjcf_boxes
 from cpgrl_jax.terrain import heightmap as hmap
 from cpgrl_jax.terrain.heightmap import HeightmapConfig, LidarConfig
 
 OBSERVATIONS: tuple[str, ...] = ("blind", "features", "heightmap", "heightmap_centered", "lidar")
 """Exteroceptive observation variants (Supplementary Table 1), see the module docstring."""
+
+OBS_LAYOUTS: tuple[str, ...] = ("ours", "authors")
+"""Observation layouts: ours (module docstring) or the authors' 128 values (``observations.AUTHORS_LAYOUT``)."""
 
 COLLISION_WINDOWS: tuple[str, ...] = ("per_body", "shared")
 """Ways to pick the platform boxes that collide (see the module docstring)."""
@@ -186,6 +191,8 @@ class GapEnvConfig(CpgEnvConfig):
         platform tops (m).
       finish_distance: the episode ends (success) when the base is this far past the last gap's
         far edge (m); must be shorter than the final platform.
+      obs_layout: one of OBS_LAYOUTS; "authors" needs the "heightmap" observation and measures
+        it on the authors' grid (``heightmap.AUTHORS_GRID_X/Y``).
     """
 
     cpg: CPGParams = dataclasses.field(default_factory=lambda: CPGParams(gait="none"))
@@ -205,9 +212,18 @@ class GapEnvConfig(CpgEnvConfig):
     box_half_width: float = 5.0
     gap_fall_margin: float = 0.05
     finish_distance: float = 1.0
+    obs_layout: str = "ours"
 
     def __post_init__(self):
         super().__post_init__()
+        if self.obs_layout not in OBS_LAYOUTS:
+            raise ValueError(f"obs_layout must be one of {OBS_LAYOUTS}, got {self.obs_layout!r}")
+        if self.obs_layout == "authors" and (self.observation != "heightmap" or not self.foot_offsets):
+            raise ValueError("obs_layout 'authors' is the authors' height-map observation with foot offsets: "
+                             f"it needs observation 'heightmap' and foot_offsets, got {self.observation!r}, "
+                             f"foot_offsets={self.foot_offsets}")
+        if self.course.repeat_unit is not None and self.curriculum.enabled:
+            raise ValueError("a fixed course (course.repeat_unit) has no widths to adapt: disable the curriculum")
         if self.observation not in OBSERVATIONS:
             raise ValueError(f"observation must be one of {OBSERVATIONS}, got {self.observation!r}")
         lo, hi = self.speed_range
@@ -308,7 +324,12 @@ class GapEnv(CpgEnv):
     env_name = "gap"
     persistent_info_keys: tuple[str, ...] = ("layout", "width_scale")
     """Info entries describing the next episode's course, set in the terminal step (curriculum)."""
-    _track_peak_foot_force = True  # r2 penalises landing impacts, which fall between policy steps
+
+    @property
+    def _track_peak_foot_force(self) -> bool:
+        """r2 penalises landing impacts, which fall between policy steps: the peak over the substeps, unless
+        the rewards sample the last substep as the authors' code does."""
+        return self.config.rewards.force_sampling == "peak"
 
     def __init__(self, config: GapEnvConfig | None = None):
         config = config or GapEnvConfig()
@@ -347,7 +368,7 @@ class GapEnv(CpgEnv):
         return mjcf_boxes.box_pos_size(centers.reshape(-1), halves.reshape(-1), depth=layout.gap_depth,
                                        half_width=self.config.box_half_width, y_center=y)
 
-    def _physics_model(self, info: dict[str, Any]) -> mjx.Model:
+    def _terrain_model(self, info: dict[str, Any]) -> mjx.Model:
         pos, size = self.box_window(info)
         model = self.mjx_model
         return model.replace(geom_pos=model.geom_pos.at[self.box_geoms].set(pos),
@@ -374,6 +395,25 @@ class GapEnv(CpgEnv):
             "episode_step": jnp.int32(0),
         }
 
+    @property
+    def observation_size(self) -> int:
+        return AUTHORS_OBS_SIZE if self.config.obs_layout == "authors" else super().observation_size
+
+    def _observation(self, data: mjx.Data, info: dict[str, Any], key: jax.Array) -> jax.Array:
+        if self.config.obs_layout != "authors":
+            return super()._observation(data, info, key)
+        pos, quat = self.base_pose(data)
+        lin_world, ang_base = self.base_velocity(data)
+        yaw = self.roll_pitch_yaw(data)[2]
+        obs = authors_observation(
+            lin_vel_base=bmath.inv_rotate(lin_world, quat), ang_vel_base=ang_base,
+            gravity_in_base=bmath.inv_rotate(jnp.array([0.0, 0.0, -1.0]), quat), command=info["command"], yaw=yaw,
+            q=data.qpos[self.index.joint_qpos], dq=data.qvel[self.index.joint_dof],
+            previous_action=info["last_action"], contact=self.foot_contact(data), cpg=info["cpg"],
+            mu_range=self.config.ranges.mu, base_z=pos[2],
+            terrain_heights=hmap.heights_at(info["layout"], pos, yaw, hmap.authors_grid_points()))
+        return add_noise(key, obs, self.config.obs_noise) if self.config.obs_noise > 0.0 else obs
+
     def _task_obs(self, data: mjx.Data, info: dict[str, Any]) -> jax.Array:
         pos, _ = self.base_pose(data)
         yaw = self.roll_pitch_yaw(data)[2]
@@ -383,11 +423,16 @@ class GapEnv(CpgEnv):
     def _task_reward(self, data, prev_data, info, loop):
         w, layout = self.config.rewards, info["layout"]
         x, x_prev = self.base_pose(data)[0][0], self.base_pose(prev_data)[0][0]
+        quat = self.base_pose(data)[1]
         tau, dq = loop["tau"], data.qvel[self.index.joint_dof]
         power = loop["power"] if w.power_mode == "mechanical" else rewards.printed_power(tau, dq, info["prev_dq"])
         forces = loop["peak_foot_force"]
-        terms = rewards.gap_reward_terms(w, x - x_prev, info["command"] * self.dt, forces, power,
-                                         self.roll_pitch_yaw(data))
+        cap = info["command"] if w.progress_cap_speed is None else w.progress_cap_speed
+        measures = rewards.GapStepMeasures(
+            dx=x - x_prev, d_max=cap * self.dt, foot_forces=forces, power=power, rpy=self.roll_pitch_yaw(data),
+            gravity_in_base=bmath.inv_rotate(jnp.array([0.0, 0.0, -1.0]), quat),
+            lin_vel_base=bmath.inv_rotate(self.base_velocity(data)[0], quat), command=info["command"])
+        terms = rewards.gap_reward_terms(w, measures)
         extras = {
             "forward_speed": self.base_velocity(data)[0][0],
             "gaps_crossed": (gaps.gaps_crossed(layout, x) - gaps.gaps_crossed(layout, x_prev)).astype(jnp.float32),

@@ -35,6 +35,14 @@ class PhysicsConfig:
       jacobian: constraint Jacobian and mass matrix layout, "auto" (MJX: dense below 60 dofs off
         TPU, so dense for our 18-dof robots), "dense" or "sparse".
       impl: MJX implementation ("jax").
+      joint_damping: passive damping of every leg joint (N m s/rad); None: the MJCF's (2, abduction 1).
+      joint_armature: armature of every leg joint (kg m^2); None: the MJCF's (0.01).
+      joint_frictionloss: dry friction of every leg joint (N m); None: the MJCF's (0.2). The authors'
+        A1 URDF has damping and friction 0 and their Isaac Gym asset armature 0 (``authors_physics``).
+      contact_timeconst: time constant of the foot-terrain contacts (s, MuJoCo solref[0] with damping
+        ratio 1); None: MuJoCo's default 0.02 s. Stiffer contacts come closer to PhysX's rigid ones:
+        the authors' policy survived 8 s of their course in 21% of 96 episodes at 0.02 s and in 97% at
+        0.005 s (``authors_physics``; results/deeptransition_policy).
     """
 
     timestep: float = 0.001
@@ -45,6 +53,10 @@ class PhysicsConfig:
     integrator: str = "euler"
     jacobian: str = "auto"
     impl: str = "jax"
+    joint_damping: float | None = None
+    joint_armature: float | None = None
+    joint_frictionloss: float | None = None
+    contact_timeconst: float | None = None
 
     def __post_init__(self):
         if not 0.0 < self.timestep <= 0.01:
@@ -62,6 +74,19 @@ class PhysicsConfig:
         if self.impl not in _IMPLS:
             raise ValueError(f"PhysicsConfig.impl must be one of {list(_IMPLS)}, got {self.impl!r} (MJX's Warp "
                              "implementation needs warp-lang and is not supported by these envs)")
+        for name in _PASSIVE_FIELDS:
+            value = getattr(self, name)
+            if value is not None and not 0.0 <= value < 100.0:
+                raise ValueError(f"PhysicsConfig.{name} must be None or in [0, 100), got {value!r}")
+        tc = self.contact_timeconst
+        if tc is not None and not 2.0 * self.timestep <= tc <= 1.0:
+            raise ValueError(f"PhysicsConfig.contact_timeconst must be None or in [2 timestep, 1] s (MuJoCo needs "
+                             f">= 2 timesteps), got {tc!r}")
+
+    @property
+    def pair_solref(self) -> list[float] | None:
+        """solref of the foot-terrain contact pairs, None for MuJoCo's default."""
+        return None if self.contact_timeconst is None else [self.contact_timeconst, 1.0]
 
     @property
     def control_dt(self) -> float:
@@ -69,6 +94,14 @@ class PhysicsConfig:
         return self.timestep * self.substeps
 
 
+def authors_physics() -> PhysicsConfig:
+    """1 ms physics with the passive joint terms of the authors' URDF and asset options (none) and stiff
+    foot contacts (time constant 5 ms)."""
+    return PhysicsConfig(joint_damping=0.0, joint_armature=0.0, joint_frictionloss=0.0, contact_timeconst=0.005)
+
+
+_PASSIVE_FIELDS = {"joint_damping": "damping", "joint_armature": "armature", "joint_frictionloss": "frictionloss"}
+"""PhysicsConfig field -> MjsJoint attribute set on every leg (hinge) joint."""
 _IMPLS = ("jax",)
 _SOLVERS = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG}
 _INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
@@ -89,6 +122,16 @@ def robot_spec(robot: RobotSpec, physics: PhysicsConfig) -> mujoco.MjSpec:
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
     spec.visual.global_.offwidth = 640
     spec.visual.global_.offheight = 480
+    for field, attribute in _PASSIVE_FIELDS.items():
+        value = getattr(physics, field)
+        if value is None:
+            continue
+        for joint in spec.joints:
+            if joint.type == mujoco.mjtJoint.mjJNT_HINGE:
+                if attribute == "damping":  # MjsJoint.damping holds (linear, higher-order terms)
+                    joint.damping = [value, 0.0, 0.0]
+                else:
+                    setattr(joint, attribute, value)
     return spec
 
 
@@ -109,12 +152,19 @@ TERRAIN_FRICTION = (0.8, 0.8, 0.02, 0.01, 0.01)
 """Friction of every robot-terrain pair: sliding (x2), torsional, rolling (x2)."""
 
 
-def add_terrain_pairs(spec: mujoco.MjSpec, terrain_geoms: tuple[str, ...], trunk_pairs: bool = False) -> None:
+def add_pair(spec: mujoco.MjSpec, physics: PhysicsConfig, body: str, terrain: str) -> None:
+    """Adds the contact pair of ``body``'s collision geom (a foot or the trunk) and a terrain geom."""
+    extra = {} if physics.pair_solref is None else {"solref": physics.pair_solref}
+    spec.add_pair(name=f"{body}_{terrain}", geomname1=_body_collision_geom(body), geomname2=terrain,
+                  condim=3, friction=list(TERRAIN_FRICTION), **extra)
+
+
+def add_terrain_pairs(spec: mujoco.MjSpec, physics: PhysicsConfig, terrain_geoms: tuple[str, ...],
+                      trunk_pairs: bool = False) -> None:
     """Adds foot-terrain (and with ``trunk_pairs`` trunk-terrain) contact pairs for every named terrain geom."""
     for terrain in terrain_geoms:
         for body in window_bodies(trunk_pairs):
-            spec.add_pair(name=f"{body}_{terrain}", geomname1=_body_collision_geom(body), geomname2=terrain,
-                          condim=3, friction=list(TERRAIN_FRICTION))
+            add_pair(spec, physics, body, terrain)
 
 
 def add_lighting(spec: mujoco.MjSpec) -> None:
@@ -127,7 +177,7 @@ def flat_scene(robot: RobotSpec, physics: PhysicsConfig, trunk_pairs: bool = Fal
     spec = robot_spec(robot, physics)
     spec.worldbody.add_geom(name=FLOOR_GEOM, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
                             rgba=[0.5, 0.6, 0.7, 1.0], contype=0, conaffinity=0)
-    add_terrain_pairs(spec, (FLOOR_GEOM,), trunk_pairs)
+    add_terrain_pairs(spec, physics, (FLOOR_GEOM,), trunk_pairs)
     add_lighting(spec)
     return spec.compile()
 
@@ -197,9 +247,8 @@ def gap_scene(robot: RobotSpec, physics: PhysicsConfig, num_boxes: int = 2, dept
     if per_body:
         for b, body in enumerate(window_bodies(trunk_pairs)):
             for name in names[b * num_boxes:(b + 1) * num_boxes]:
-                spec.add_pair(name=f"{body}_{name}", geomname1=_body_collision_geom(body), geomname2=name,
-                              condim=3, friction=list(TERRAIN_FRICTION))
+                add_pair(spec, physics, body, name)
     else:
-        add_terrain_pairs(spec, names, trunk_pairs)
+        add_terrain_pairs(spec, physics, names, trunk_pairs)
     add_lighting(spec)
     return spec.compile()

@@ -21,6 +21,7 @@ from typing import Optional, Tuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from cpgrl_jax.validation import Range, as_range, require_count
@@ -48,6 +49,9 @@ class GapCourseConfig:
       final_platform_length: m, flat platform after the last gap; the course ends after it.
       gap_depth: m, depth of the gap bottoms (and of the floor off the course) below the top z = 0.
       runup_start: m, world x where the run-up begins (the robot starts at x = 0 by convention).
+      repeat_unit: None (random courses), or a fixed course: ((gap width, platform after it) m, ...)
+        repeated from the first gap on for ``num_gaps`` gaps (the last gap is followed by the final
+        platform); the width and landing ranges are then unused (``authors_course``).
     """
 
     num_gaps: int = 8
@@ -57,9 +61,19 @@ class GapCourseConfig:
     final_platform_length: float = 3.0
     gap_depth: float = 0.7
     runup_start: float = -0.5
+    repeat_unit: Optional[Tuple[Tuple[float, float], ...]] = None
 
     def __post_init__(self):
         require_count("num_gaps", self.num_gaps)
+        if self.repeat_unit is not None:
+            try:
+                unit = tuple((float(w), float(p)) for w, p in self.repeat_unit)
+            except (TypeError, ValueError) as err:
+                raise ValueError(f"repeat_unit must be ((gap width, platform length) m, ...), got "
+                                 f"{self.repeat_unit!r}") from err
+            if not unit or not all(0.0 < v < 100.0 for pair in unit for v in pair):
+                raise ValueError(f"repeat_unit must hold at least one pair of lengths in (0, 100) m, got {unit!r}")
+            object.__setattr__(self, "repeat_unit", unit)
         widths = as_range("gap_width_range", self.gap_width_range, low_bound=0.0)
         landings = as_range("landing_length_range", self.landing_length_range, low_bound=0.0, open_low=True)
         object.__setattr__(self, "gap_width_range", widths)
@@ -75,6 +89,41 @@ class GapCourseConfig:
     def first_gap_x(self) -> float:
         """World x (m) of the first gap's near edge."""
         return self.runup_start + self.start_platform_length
+
+    def repeated_course(self) -> tuple[np.ndarray, np.ndarray]:
+        """(widths (G,), landings (G-1,)) m of the fixed ``repeat_unit`` course."""
+        if self.repeat_unit is None:
+            raise ValueError("this course config is random (repeat_unit is None)")
+        reps = -(-self.num_gaps // len(self.repeat_unit))
+        unit = np.tile(np.asarray(self.repeat_unit, np.float32), (reps, 1))
+        return unit[:self.num_gaps, 0], unit[:self.num_gaps - 1, 1]
+
+
+AUTHORS_COURSE_UNIT: Tuple[Tuple[float, float], ...] = (
+    (0.30, 0.10), (0.30, 0.10), (0.30, 0.10), (0.40, 0.15), (0.40, 0.15), (0.40, 3.30))
+"""One group of the authors' gap course as their simulator builds it (m): (gap, platform after it).
+
+Their height field (DeepTransition ``utils/terrain.py``, 0.05 m pixels, 6 m per sub-terrain) lowers 5, 5, 5, 7, 7,
+7 pixels by 0.7 m with 3, 3, 3, 4, 4 pixels between (the "0.25 / 0.35 m gaps, 0.15 / 0.20 m landings" of a pixel
+count), then 67 pixels of flat ground. Isaac Gym's ``convert_heightfield_to_trimesh`` (slope threshold 0.75) moves
+each low vertex next to a high one onto it to make the walls vertical, so in the mesh the robot touches, and in
+the heights the policy measures (the lowest of neighbouring samples), every gap is one pixel wider and every
+platform one pixel shorter: gaps 0.30 / 0.40 m, landings 0.10 / 0.15 m, 3.30 m to the next group."""
+
+AUTHORS_FIRST_GAP = 2.7872
+"""Distance (m) from the authors' start position to the first gap edge: the robot starts 1.3872 m before the
+centre of a 6 m sub-terrain (x = 1.6128 m), whose first gap opens at 4.40 m."""
+
+
+def authors_course(num_gaps: int = 30, final_platform_length: float = 3.0) -> GapCourseConfig:
+    """The authors' course (``AUTHORS_COURSE_UNIT`` repeated), the robot at x = 0 and the first gap 2.79 m ahead.
+
+    30 gaps (5 groups, 30 m) outlast the authors' 20 s episodes at their 1.2 m/s progress cap.
+    """
+    runup_start = -0.5
+    return GapCourseConfig(num_gaps=num_gaps, repeat_unit=AUTHORS_COURSE_UNIT, runup_start=runup_start,
+                           start_platform_length=AUTHORS_FIRST_GAP - runup_start,
+                           final_platform_length=final_platform_length, gap_depth=0.7)
 
 
 @struct.dataclass
@@ -134,8 +183,12 @@ def sample_layout(
 
     Returns:
       A ``GapLayout`` with G = cfg.num_gaps gaps; widths ~ U(width_range), landings ~
-      U(cfg.landing_length_range), run-up and final platform from cfg.
+      U(cfg.landing_length_range), run-up and final platform from cfg; the fixed course of
+      ``cfg.repeat_unit`` (key and width_range unused) if it has one.
     """
+    if cfg.repeat_unit is not None:
+        widths, landings = cfg.repeated_course()
+        return _build_layout(jnp.asarray(widths), jnp.asarray(landings), cfg)
     if width_range is None:
         width_range = cfg.gap_width_range
     width_range = jnp.asarray(width_range, jnp.float32)

@@ -85,6 +85,23 @@ def grid_points(cfg: HeightmapConfig) -> jax.Array:
     return jnp.asarray(np.stack([gx.ravel(), gy.ravel()], axis=-1), jnp.float32)
 
 
+AUTHORS_GRID_X: tuple[float, ...] = (0.13, 0.18, 0.23, 0.28, 0.32, 0.37, 0.43, 0.48, 0.52, 0.57, 0.62, 0.67)
+AUTHORS_GRID_Y: tuple[float, ...] = (-0.23, -0.15, 0.0, 0.15, 0.23)
+"""The authors' height-map points (m, base yaw frame; DeepTransition ``measured_points_x/y``), x-major."""
+
+
+def authors_grid_points() -> jax.Array:
+    """(60, 2) m, the authors' grid points, x-major (their ``torch.meshgrid(x, y)`` then ``flatten``)."""
+    gx, gy = np.meshgrid(np.asarray(AUTHORS_GRID_X), np.asarray(AUTHORS_GRID_Y), indexing="ij")
+    return jnp.asarray(np.stack([gx.ravel(), gy.ravel()], axis=-1), jnp.float32)
+
+
+def heights_at(layout: GapLayout, base_pos: jax.Array, base_yaw: jax.Array, points: jax.Array) -> jax.Array:
+    """(P,) m world terrain height at ``points`` (P, 2) of the base yaw frame, moved to the base xy."""
+    base_pos = jnp.asarray(base_pos, jnp.float32)
+    return terrain_height(layout, base_pos[:2] + _yaw_rotate(points, base_yaw))
+
+
 def sample_heightmap(
     layout: GapLayout, base_pos: jax.Array, base_yaw: jax.Array, cfg: HeightmapConfig
 ) -> jax.Array:
@@ -100,9 +117,7 @@ def sample_heightmap(
       (P,) m, terrain_height - base_z at the grid points rotated by yaw and moved to the base xy,
       clipped to cfg.clip_range (flat ground under a base at 0.3 m reads -0.3).
     """
-    base_pos = jnp.asarray(base_pos, jnp.float32)
-    world_xy = base_pos[:2] + _yaw_rotate(grid_points(cfg), base_yaw)
-    heights = terrain_height(layout, world_xy) - base_pos[2]
+    heights = heights_at(layout, base_pos, base_yaw, grid_points(cfg)) - jnp.asarray(base_pos, jnp.float32)[2]
     return jnp.clip(heights, *cfg.clip_range)
 
 

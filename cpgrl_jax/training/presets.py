@@ -97,9 +97,12 @@ from brax.training import types as brax_types
 from brax.training.acme import running_statistics
 from brax.training.agents.ppo import networks as ppo_networks
 
+from cpgrl_jax.training import networks
+
 LR_SCHEDULES = (None, "ADAPTIVE_KL")
-DISTRIBUTIONS = ("tanh_normal", "normal")
-"""Policy distributions (brax ``make_ppo_networks``'s ``distribution_type``), see PPOConfig.distribution."""
+DISTRIBUTIONS = ("tanh_normal", "normal", "fixed_normal")
+"""Policy distributions, see PPOConfig.distribution: brax ``make_ppo_networks``'s ``distribution_type``
+("tanh_normal", "normal") or ours with a constant std ("fixed_normal", ``training.networks``)."""
 ACTIVATIONS = ("tanh", "elu", "relu", "swish")
 
 _LOG = logging.getLogger(__name__)
@@ -141,7 +144,13 @@ class PPOConfig:
         rsl_rl (the authors' Isaac Gym trainer) does. brax's KL (for the adaptive learning rate)
         is that of the Gaussians before the tanh, so a tanh policy that saturates an action with a
         small std reports a large KL for a loc change that changes no action
-        (``benchmarks/NOTES.md`` 9).
+        (``benchmarks/NOTES.md`` 9). "fixed_normal": Gaussian with the constant std ``fixed_std``, never
+        learned (rsl_rl's actor as the authors ran it, ``training.networks``); entropy_cost then has no
+        effect.
+      fixed_std: the std of "fixed_normal" (on the raw action, before the env's action_scale).
+      vf_loss_coefficient: weight of the value loss (brax's default 0.5; rsl_rl's value_loss_coef 1.0).
+      clipping_epsilon_value: clip of the value update around the rollout's values (rsl_rl's
+        use_clipped_value_loss with clip_param 0.2), or None for no value clipping (brax's default).
       policy_obs_key: observation entry the policy reads if obs is a dict.
       value_obs_key: observation entry the critic reads if obs is a dict (e.g.
         'privileged_state').
@@ -184,6 +193,9 @@ class PPOConfig:
     value_hidden_layer_sizes: tuple[int, ...] = (256, 256)
     activation: str = "tanh"
     distribution: str = "tanh_normal"
+    fixed_std: float = 1.0
+    vf_loss_coefficient: float = 0.5
+    clipping_epsilon_value: float | None = None
     policy_obs_key: str = "state"
     value_obs_key: str = "state"
     num_evals: int = 21
@@ -208,7 +220,14 @@ class PPOConfig:
         return self.batch_size * self.unroll_length
 
     def network_factory(self) -> functools.partial:
-        """Returns brax's `make_ppo_networks` bound to our sizes and activation."""
+        """Returns brax's `make_ppo_networks` (ours for "fixed_normal") bound to our sizes and activation."""
+        if self.distribution == "fixed_normal":
+            return functools.partial(
+                networks.make_fixed_std_ppo_networks,
+                policy_hidden_layer_sizes=self.policy_hidden_layer_sizes,
+                value_hidden_layer_sizes=self.value_hidden_layer_sizes,
+                activation=brax_networks.ACTIVATION[self.activation],
+                policy_obs_key=self.policy_obs_key, value_obs_key=self.value_obs_key, fixed_std=self.fixed_std)
         return functools.partial(
             ppo_networks.make_ppo_networks,
             policy_hidden_layer_sizes=self.policy_hidden_layer_sizes,
@@ -237,6 +256,7 @@ class PPOConfig:
                  "batch_size", "num_minibatches", "num_updates_per_batch",
                  "learning_rate", "learning_rate_schedule", "desired_kl",
                  "entropy_cost", "discounting", "gae_lambda", "clipping_epsilon",
+                 "clipping_epsilon_value", "vf_loss_coefficient",
                  "max_grad_norm", "reward_scaling", "normalize_observations",
                  "num_evals", "num_eval_envs", "deterministic_eval", "log_training_metrics", "seed")
         kwargs = {name: getattr(self, name) for name in names}
@@ -301,6 +321,11 @@ def _validate(cfg: PPOConfig) -> None:
            f"max_grad_norm must be None or > 0, got {cfg.max_grad_norm}")
     _check(cfg.reward_scaling > 0, f"reward_scaling must be > 0, got "
            f"{cfg.reward_scaling}")
+    _check(0 < cfg.fixed_std < math.inf, f"fixed_std must be a finite number > 0, got {cfg.fixed_std!r}")
+    _check(0 < cfg.vf_loss_coefficient < math.inf,
+           f"vf_loss_coefficient must be a finite number > 0, got {cfg.vf_loss_coefficient!r}")
+    _check(cfg.clipping_epsilon_value is None or 0 < cfg.clipping_epsilon_value < math.inf,
+           f"clipping_epsilon_value must be None or > 0, got {cfg.clipping_epsilon_value!r}")
     for name in ("deterministic_eval", "log_training_metrics"):
         _check(isinstance(getattr(cfg, name), bool), f"{name} must be a bool, got {getattr(cfg, name)!r}")
     _check(cfg.activation in ACTIVATIONS, f"activation must be one of "
@@ -347,7 +372,14 @@ PRESETS: dict[str, PPOConfig] = {
         value_hidden_layer_sizes=(512, 256, 128), activation="elu",
         num_evals=41, num_eval_envs=128, seed=0),
 }
-"""The two presets of Supplementary Tables 2 and 3 (see module docstring)."""
+PRESETS["authors"] = dataclasses.replace(
+    PRESETS["isaacgym"], episode_length=2000, distribution="fixed_normal", fixed_std=1.0,
+    vf_loss_coefficient=1.0, clipping_epsilon_value=0.2, normalize_observations=False)
+"""The presets of Supplementary Tables 2 and 3 (see module docstring), and "authors": Table 3 as the authors'
+rsl_rl config ran it (DeepTransition ``quadruped_config.py`` ``LeggedRobotCfgPPO``): 20 s episodes, a Gaussian of
+fixed std 1.0 (``networks``), value loss coefficient 1.0 with value clipping at 0.2, no observation normaliser.
+Left as brax does it: advantages normalised per minibatch (rsl_rl: per update), GAE recomputed per minibatch,
+trajectory-wise minibatches, brax's lecun-uniform initialisation (torch's ``Linear`` default differs)."""
 
 
 def make_ppo_config(preset: str, **overrides: Any) -> PPOConfig:

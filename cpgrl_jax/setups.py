@@ -1,0 +1,194 @@
+"""Named setups: the authors' training choices, each one switch, and all of them at once.
+
+``"ours"`` is every config's default. ``"authors"`` is what the study's authors ran for the gap task
+(MiladShafiee/DeepTransition: ``legged_gym/envs/base/{quadruped.py, quadruped_config.py, CPG.py}``,
+``utils/terrain.py``, ``rsl_rl/modules/actor_critic.py``; read there, the code being the authority):
+``authors_gap_config`` and the PPO preset ``"authors"``. ``GAP_SWITCHES`` names each of its choices with the function
+that turns that one choice back to our default, so an ablation is one flag (``revert``):
+
+================  =====================================================  =============================================
+switch            authors                                                ours (the default)
+================  =====================================================  =============================================
+action_noise      Gaussian of fixed std 1 on the raw action, x 0.25      learned std ("normal"), no scaling
+                  before the clip ("fixed_normal", ``action_scale``)
+cpg_ranges        mu in [1, 16], r -> sqrt(mu) in [1, 4]; stride         mu in [1, 2], stride 0.18 m (r - 1); the
+                  0.01 m (r - 1) (<= 0.03 m), r clipped; h 0.30 m        robot's h
+ik_links          IK and foot y with 0.0838 / 0.213 / 0.213 m            the robot's links (A1 0.085 / 0.2 / 0.2 m)
+reset_phases      uncoupled oscillators reset to a trot                  uniformly random phases
+reward            their scales x dt (``rewards.authors_gap_reward_       r2 at Table 4 high / low / low, clipped at 0
+                  weights``), not clipped
+observation       their 128 values (``observations.AUTHORS_LAYOUT``)     ours (``envs.gap`` docstring)
+course            their fixed course repeated (``terrain.gaps.           random courses, width curriculum
+                  authors_course``), no curriculum
+randomization     friction U(0.2, 1.5) averaged with 1.0, base mass      none
+                  +U(-1, 6) kg, per episode
+episode           20 s; fall = base contact or base z < 0.19 m           10 s; base < 0.15 m above the ground,
+                                                                         |roll|, |pitch| > 0.8 rad, trunk contact
+passive_joints    no joint damping, friction loss or armature            the MJCF's (2 / 0.2 / 0.01)
+contacts          foot contacts of time constant 5 ms (PhysX's are       MuJoCo's default 20 ms
+                  rigid)
+ppo               value loss 1.0, value clip 0.2, no obs normaliser      brax's 0.5, no value clip, normaliser
+================  =====================================================  =============================================
+
+The contacts are no choice of the authors but of their simulator: their policy, run in ours, survived 8 s of their
+course in 21% of 96 episodes with MuJoCo's default contacts and in 97% with 5 ms ones (results/deeptransition_policy).
+
+Commands: both draw the observed forward command per episode, the authors' U(1.0, 1.243) m/s (their progress cap
+is a fixed 1.2 m/s, part of the reward switch); the authors resample it every 5 s, we do not. Not matched: their
+shins (calf boxes) collide with the terrain, ours do not (feet only); PhysX's contact model and its joint speed
+limit (21 rad/s in their URDF); their trunk inertia (URDF) vs ours (MuJoCo Menagerie).
+
+For the flat task the authors' PyBullet code is not public: ``"authors"`` there is the noise model only
+(``authors_flat_overrides``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Iterable
+from typing import Any
+
+from cpgrl_jax import rewards
+from cpgrl_jax.cpg import oscillator, pattern
+from cpgrl_jax.envs import randomize, scene
+from cpgrl_jax.envs.base import TerminationConfig, authors_termination
+from cpgrl_jax.envs.gap import GapCurriculumConfig, GapEnvConfig, gap_action_ranges
+from cpgrl_jax.terrain import gaps
+
+SETUPS: tuple[str, ...] = ("ours", "authors")
+"""Named setups (``--setup``)."""
+
+AUTHORS_SPEED_RANGE = (1.0, 1.243)
+"""The authors' forward command range (m/s)."""
+
+AUTHORS_EPISODE_LENGTH = 2000
+"""The authors' episodes: 20 s at 100 Hz."""
+
+PPOOverrides = dict[str, Any]
+Switch = Callable[[GapEnvConfig, PPOOverrides], tuple[GapEnvConfig, PPOOverrides]]
+
+
+def authors_gap_config(robot: str = "a1", **overrides: Any) -> GapEnvConfig:
+    """The gap env as the authors trained it (every switch of GAP_SWITCHES on); ``overrides`` replace fields."""
+    fields = dict(
+        robot=robot,
+        cpg=oscillator.CPGParams(gait="none", initial_phases=oscillator.AUTHORS_TROT_PHASES),
+        ranges=pattern.authors_gap_ranges(),
+        pattern=pattern.authors_gap_pattern(),
+        physics=scene.authors_physics(),
+        observation="heightmap",
+        obs_layout="authors",
+        rewards=rewards.authors_gap_reward_weights(),
+        course=gaps.authors_course(),
+        curriculum=GapCurriculumConfig(enabled=False),
+        randomization=randomize.authors_randomization(),
+        termination=authors_termination(),
+        episode_length=AUTHORS_EPISODE_LENGTH,
+        speed_range=AUTHORS_SPEED_RANGE,
+        init_joint_noise=0.0,
+    )
+    fields.update(overrides)
+    return GapEnvConfig(**fields)
+
+
+def authors_ppo_overrides() -> PPOOverrides:
+    """PPOConfig fields of the authors' setup on top of the "authors" preset (none: the preset is theirs)."""
+    return {}
+
+
+def authors_flat_overrides() -> tuple[dict[str, Any], PPOOverrides]:
+    """(FlatEnvConfig fields, PPOConfig fields) of ``--setup authors`` on flat ground: the noise model only.
+
+    The action is scaled by 0.25 before the clip and the policy is a Gaussian of fixed std 1 (the authors' gap
+    code; their flat PyBullet code is not public).
+    """
+    return {"ranges": pattern.ActionRanges(action_scale=0.25)}, {"distribution": "fixed_normal", "fixed_std": 1.0}
+
+
+# ----- the switches: each turns one of the authors' choices back to our default ---------------------------------
+def _revert_action_noise(env: GapEnvConfig, ppo: PPOOverrides):
+    return (dataclasses.replace(env, ranges=dataclasses.replace(env.ranges, action_scale=1.0)),
+            {**ppo, "distribution": "normal"})
+
+
+def _revert_cpg_ranges(env: GapEnvConfig, ppo: PPOOverrides):
+    ours, kept = gap_action_ranges(), env.ranges
+    ranges = dataclasses.replace(ours, action_scale=kept.action_scale)
+    default = pattern.PatternParams()
+    pat = dataclasses.replace(env.pattern, height=default.height, step_length=default.step_length,
+                              ground_clearance=default.ground_clearance,
+                              ground_penetration=default.ground_penetration, clip_amplitude=default.clip_amplitude)
+    return dataclasses.replace(env, ranges=ranges, pattern=pat), ppo
+
+
+def _revert_ik_links(env: GapEnvConfig, ppo: PPOOverrides):
+    return dataclasses.replace(env, pattern=dataclasses.replace(env.pattern, ik_links=None)), ppo
+
+
+def _revert_reset_phases(env: GapEnvConfig, ppo: PPOOverrides):
+    return dataclasses.replace(env, cpg=dataclasses.replace(env.cpg, initial_phases=None)), ppo
+
+
+def _revert_reward(env: GapEnvConfig, ppo: PPOOverrides):
+    return dataclasses.replace(env, rewards=rewards.gap_reward_weights()), ppo
+
+
+def _revert_observation(env: GapEnvConfig, ppo: PPOOverrides):
+    return dataclasses.replace(env, obs_layout="ours"), ppo
+
+
+def _revert_course(env: GapEnvConfig, ppo: PPOOverrides):
+    return dataclasses.replace(env, course=gaps.GapCourseConfig(), curriculum=GapCurriculumConfig()), ppo
+
+
+def _revert_randomization(env: GapEnvConfig, ppo: PPOOverrides):
+    return dataclasses.replace(env, randomization=randomize.RandomizationConfig()), ppo
+
+
+def _revert_episode(env: GapEnvConfig, ppo: PPOOverrides):
+    length = GapEnvConfig.episode_length
+    return (dataclasses.replace(env, termination=TerminationConfig(), episode_length=length),
+            {**ppo, "episode_length": length})
+
+
+def _revert_passive_joints(env: GapEnvConfig, ppo: PPOOverrides):
+    physics = dataclasses.replace(env.physics, joint_damping=None, joint_armature=None, joint_frictionloss=None)
+    return dataclasses.replace(env, physics=physics), ppo
+
+
+def _revert_contacts(env: GapEnvConfig, ppo: PPOOverrides):
+    return dataclasses.replace(env, physics=dataclasses.replace(env.physics, contact_timeconst=None)), ppo
+
+
+def _revert_ppo(env: GapEnvConfig, ppo: PPOOverrides):
+    return env, {**ppo, "vf_loss_coefficient": 0.5, "clipping_epsilon_value": None, "normalize_observations": True}
+
+
+GAP_SWITCHES: dict[str, Switch] = {
+    "action_noise": _revert_action_noise,
+    "cpg_ranges": _revert_cpg_ranges,
+    "ik_links": _revert_ik_links,
+    "reset_phases": _revert_reset_phases,
+    "reward": _revert_reward,
+    "observation": _revert_observation,
+    "course": _revert_course,
+    "randomization": _revert_randomization,
+    "episode": _revert_episode,
+    "passive_joints": _revert_passive_joints,
+    "contacts": _revert_contacts,
+    "ppo": _revert_ppo,
+}
+"""The authors' gap choices (module docstring's table): name -> the function turning that choice back to ours."""
+
+
+def revert(env: GapEnvConfig, ppo: PPOOverrides, switches: Iterable[str]) -> tuple[GapEnvConfig, PPOOverrides]:
+    """The authors' setup ``(env, ppo)`` with ``switches`` turned back to our defaults.
+
+    Raises:
+      ValueError: an unknown switch name.
+    """
+    for name in switches:
+        if name not in GAP_SWITCHES:
+            raise ValueError(f"unknown switch {name!r}; switches: {sorted(GAP_SWITCHES)}")
+        env, ppo = GAP_SWITCHES[name](env, ppo)
+    return env, ppo
