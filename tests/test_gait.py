@@ -218,3 +218,124 @@ def test_circular_mean_by_hand():
     mean, r = G.circular_mean(phases, axis=0)
     np.testing.assert_allclose(np.asarray(mean), [0.2, 0.5], atol=1e-5)
     np.testing.assert_allclose(np.asarray(r), [1.0, 1.0], atol=1e-5)
+
+
+# ----------------------------------------------------------------------------- gait from CPG phases
+PHASE_DT = 0.01  # s, the policy rate
+
+
+def cpg_phases(lags, n=60, freq=2.0, noise=0.15, seed=0):
+    """(n, 4) phases (rad, wrapped): leg i runs lags[i] cycles behind FL at ``freq`` Hz, a random common phase,
+    Gaussian phase noise of ``noise`` rad per leg and sample."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n)[:, None] * PHASE_DT
+    behind = 2 * np.pi * np.array([lags[name] for name in LEG_NAMES])
+    theta = rng.uniform(0, 2 * np.pi) + 2 * np.pi * freq * t - behind + rng.normal(0.0, noise, (n, 4))
+    return np.mod(theta, 2 * np.pi)
+
+
+def phase_label(theta, **kw):
+    return G.GAITS[int(G.classify_phases(theta, G.PhaseGaitConfig(**kw)).gait)]
+
+
+@pytest.mark.parametrize("name", sorted(PATTERNS))
+def test_each_gait_of_phases_gets_its_label(name):
+    lags, _ = PATTERNS[name]  # a gait's touchdown phases after FL are its oscillators' lags behind FL
+    for seed in range(4):
+        out = G.classify_phases(cpg_phases(lags, seed=seed))
+        assert G.GAITS[int(out.gait)] == name, seed
+        d = np.mod(np.asarray(out.lag) - [lags[n] for n in LEG_NAMES] + 0.5, 1.0) - 0.5
+        np.testing.assert_allclose(d, 0.0, atol=0.03)
+        # Two legs' independent noise of 0.15 rad: locking exp(-2 * 0.15**2 / 2) = 0.978 for the legs after FL.
+        np.testing.assert_allclose(np.asarray(out.locking)[1:], np.exp(-0.15**2), atol=0.02)
+
+
+def test_phase_lags_follow_the_coupling_sign_convention():
+    """Coupled oscillators from random phases lock leg i ``lag_i`` BEHIND FL; the classifier names that gait."""
+    from cpgrl_jax.cpg import CPGParams, CPGState, integrate
+
+    for name in sorted(PATTERNS):
+        theta0 = jax.random.uniform(jax.random.PRNGKey(len(name)), (4,), maxval=2 * np.pi)
+        start = CPGState(r=jnp.full(4, 1.5), dr=jnp.zeros(4), theta=theta0, dtheta=jnp.zeros(4))
+        params = CPGParams(gait=name, coupling_strength=5.0)
+        _, traj = integrate(start, jnp.full(4, 1.5), jnp.full(4, 2 * np.pi * 2.0), params, 3000)
+        theta = traj.theta[-500::10]  # the last 0.5 s at 100 Hz
+        assert phase_label(theta) == name
+
+
+def test_drifting_phases_are_other_with_the_dirichlet_locking():
+    n, freqs = 80, np.array([2.0, 2.9, 3.7, 1.3])  # Hz: no fixed phase difference
+    t = np.arange(n)[:, None] * PHASE_DT
+    theta = np.mod(2 * np.pi * freqs * t, 2 * np.pi)
+    out = G.classify_phases(theta)
+    assert G.GAITS[int(out.gait)] == "other"
+    # |mean_t exp(i 2 pi df t)| over n samples: |sin(pi df n dt) / (n sin(pi df dt))|.
+    df = freqs - freqs[0]
+    expected = np.ones(4)
+    expected[1:] = np.abs(np.sin(np.pi * df[1:] * n * PHASE_DT) / (n * np.sin(np.pi * df[1:] * PHASE_DT)))
+    np.testing.assert_allclose(np.asarray(out.locking), expected, atol=1e-4)
+
+
+def test_phase_tolerance_and_locking_thresholds():
+    loose = {"FL": 0.0, "FR": 0.5, "HL": 0.39, "HR": 0.0}  # a trot with HL 0.11 cycles off
+    assert phase_label(cpg_phases(loose, noise=0.0)) == "other"
+    assert phase_label(cpg_phases(loose, noise=0.0), phase_tol=0.125) == "trot"
+    noisy = cpg_phases(PATTERNS["trot"][0], noise=0.7)  # locking exp(-0.49) = 0.61 < 0.8
+    assert phase_label(noisy) == "other"
+    assert phase_label(noisy, min_locking=0.4) == "trot"
+    with pytest.raises(ValueError, match="phase_tol"):
+        G.PhaseGaitConfig(phase_tol=0.2)  # walk and trot would both be within it
+    with pytest.raises(ValueError, match="min_locking"):
+        G.PhaseGaitConfig(min_locking=1.5)
+    with pytest.raises(ValueError, match=r"\(\.\.\., T, 4\)"):
+        G.classify_phases(np.zeros((10, 3)))
+    with pytest.raises(ValueError, match="T >= 2"):
+        G.classify_phases(np.zeros((1, 4)))
+
+
+def test_classify_phases_over_windows_and_episodes():
+    names = sorted(PATTERNS)
+    windows = np.stack([cpg_phases(PATTERNS[n][0], seed=k) for k, n in enumerate(names)])  # (5, T, 4)
+    batch = np.stack([windows, windows[::-1]])  # (2, 5, T, 4)
+    out = G.classify_phases(batch)
+    assert out.lag.shape == (2, 5, 4) and out.locking.shape == (2, 5, 4) and out.gait.shape == (2, 5)
+    assert [[G.GAITS[int(c)] for c in row] for row in out.gait] == [names, names[::-1]]
+
+
+# ----------------------------------------------------------------------------- flight events
+def test_flight_events_keep_only_flights_of_at_least_50_ms():
+    dt = 0.01  # 100 Hz
+    contacts = np.ones((100, 4), bool)
+    contacts[10:13] = False  # a 30 ms flight
+    contacts[40:48] = False  # an 80 ms flight
+    contacts[70:80, :3] = False  # HR stays down: no flight
+    np.testing.assert_allclose(G.flight_events(contacts, dt), [[0.40, 0.48]], atol=1e-9)
+    mask = np.asarray(G.flight_mask(contacts, dt))
+    assert mask.shape == (100,) and np.flatnonzero(mask).tolist() == list(range(40, 48))
+    np.testing.assert_allclose(G.flight_events(contacts, dt, min_duration=0.03), [[0.10, 0.13], [0.40, 0.48]],
+                               atol=1e-9)
+    np.testing.assert_allclose(G.flight_events(contacts, dt, min_duration=0.08), [[0.40, 0.48]], atol=1e-9)
+    assert G.flight_events(contacts, dt, min_duration=0.09).shape == (0, 2)
+    contacts[95:] = False  # a flight cut by the end counts with its 50 ms inside
+    np.testing.assert_allclose(G.flight_events(contacts, dt)[-1], [0.95, 1.0], atol=1e-9)
+
+
+def test_flight_events_of_gaits():
+    """A pronk of duty 0.4 touching down at samples 30 + 250 k flies from 130 + 250 k to 280 + 250 k (0.3 s);
+    the flights cut by the sequence's ends count with their parts inside; a trot never has all four feet up."""
+    pronk, trot = footfalls(*PATTERNS["pronk"]), footfalls(*PATTERNS["trot"])
+    starts = np.r_[0, 130 + 250 * np.arange(6)]
+    ends = np.r_[30, 280 + 250 * np.arange(5), 6 * PERIOD]
+    np.testing.assert_allclose(G.flight_events(pronk, DT), np.stack([starts, ends], axis=1) * DT, atol=1e-9)
+    assert G.flight_events(trot, DT).shape == (0, 2)
+
+
+def test_flight_bad_arguments_raise():
+    with pytest.raises(ValueError, match="min_duration"):
+        G.flight_mask(np.ones((10, 4), bool), 0.01, min_duration=-0.05)
+    with pytest.raises(ValueError, match="min_duration"):
+        G.flight_events(np.ones((10, 4), bool), 0.01, min_duration=0.0)
+    with pytest.raises(ValueError, match="dt"):
+        G.flight_mask(np.ones((10, 4), bool), -0.01)
+    with pytest.raises(ValueError, match=r"\(T, 4\)"):
+        G.flight_mask(np.ones((10, 2), bool), 0.01)

@@ -1,12 +1,13 @@
-"""Gait classification from per-leg footfalls.
+"""Gait classification from per-leg footfalls and from the CPG phases; all-four-feet flight events.
 
-Input everywhere is ``contacts``: a (T, 4) boolean array, True while a foot touches the ground,
-legs in the order ``LEG_NAMES`` of ``cpgrl_jax.robots.spec`` (FL, FR, HL, HR), sampled every ``dt``
-seconds. All functions except :func:`transitions` are ``jax.numpy`` code with fixed shapes, so they
-work under ``jax.jit`` (``dt``, ``window_s`` and tolerances are static Python numbers) and under
-``jax.vmap`` over episodes, e.g. ``jax.vmap(classify_gait, in_axes=(0, None))(contacts_NT4, dt)``.
-Called eagerly, the feature and classification kernels run as one compiled function each (compiled
-once per input shape and static arguments), not primitive by primitive.
+Input of the footfall functions is ``contacts``: a (T, 4) boolean array, True while a foot touches
+the ground, legs in the order ``LEG_NAMES`` of ``cpgrl_jax.robots.spec`` (FL, FR, HL, HR), sampled
+every ``dt`` seconds. All functions except :func:`transitions` and :func:`flight_events` are
+``jax.numpy`` code with fixed shapes, so they work under ``jax.jit`` (``dt``, ``window_s`` and
+tolerances are static Python numbers) and under ``jax.vmap`` over episodes, e.g.
+``jax.vmap(classify_gait, in_axes=(0, None))(contacts_NT4, dt)``. Called eagerly, the feature and
+classification kernels run as one compiled function each (compiled once per input shape and static
+arguments), not primitive by primitive.
 
 Debouncing: simulated contacts flicker (a foot that grazes the ground for one sample during swing,
 or loses contact for one sample during stance). Every feature function first removes stance and
@@ -19,10 +20,20 @@ it, ``phase = (t - t_FL_prev) / (t_FL_next - t_FL_prev)`` in [0, 1) cycles, so v
 frequency is handled. The per-leg phase is the circular mean over its touchdowns, and the length of
 the mean resultant (``coherence`` in [0, 1]) says how regular it is: a random footfall sequence has
 low coherence and is classified "other".
+
+Gait from the oscillator phases (:func:`classify_phases`): from CPG phases ``theta`` (T, 4) rad over a
+window, each leg's phase lag behind FL (circular mean of ``theta_FL - theta_leg``, in cycles, the same
+convention as the touchdown phases) and its locking (the mean resultant length); the class is the gait
+of ``cpg.coupling`` with the nearest lags, when within a tolerance and phase locked. A window needs no
+complete stride, only the phases, so short windows in front of a gap get a class.
+
+Flight events (:func:`flight_mask`, :func:`flight_events`): runs of samples with all four feet off the
+ground that last at least a minimum duration (raw contacts, not debounced).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import numbers
 from typing import NamedTuple
@@ -447,3 +458,157 @@ def all_feet_airborne_fraction(contacts) -> jnp.ndarray:
       () fraction in [0, 1].
     """
     return jnp.mean(~jnp.any(_check_contacts(contacts), axis=-1))
+
+
+# ----- gait from the oscillator phases ------------------------------------------------------------
+GAIT_LAGS: np.ndarray = np.stack([leg_phase_lags(name) for name in GAITS[:OTHER]]) / (2.0 * np.pi)
+"""(len(GAITS) - 1, 4) phase lag of each leg behind FL (cycles) of each regular gait, rows in ``GAITS`` order,
+from the couplings of ``cpg.coupling`` (coupled oscillators lock at ``theta_i = theta_FL - 2 pi lag_i``)."""
+
+
+def _gait_separation() -> float:
+    """Smallest distance between two gaits' lag patterns: the largest circular distance of any leg (cycles)."""
+    d = np.mod(GAIT_LAGS[:, None] - GAIT_LAGS[None], 1.0)
+    d = np.max(np.minimum(d, 1.0 - d), axis=-1)
+    return float(np.min(d[~np.eye(len(GAIT_LAGS), dtype=bool)]))
+
+
+PHASE_TOL_MAX: float = 0.5 * _gait_separation()
+"""Largest ``PhaseGaitConfig.phase_tol`` (cycles): half the smallest distance between two gaits' lags (walk and
+trot or pace differ by a quarter cycle in two legs), so at most one gait lies within the tolerance."""
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class PhaseGaitConfig:
+    """Rules of :func:`classify_phases`.
+
+    Attributes:
+      phase_tol: largest circular distance (cycles) of any leg's mean phase lag behind FL from the gait's, in
+        (0, ``PHASE_TOL_MAX``].
+      min_locking: least phase locking (mean resultant length of the phase difference to FL over the window) of
+        every leg, in [0, 1]; drifting, unlocked oscillators fall below it.
+    """
+
+    phase_tol: float = 0.1
+    min_locking: float = 0.8
+
+    def __post_init__(self):
+        if not 0.0 < self.phase_tol <= PHASE_TOL_MAX:
+            raise ValueError(f"phase_tol must be in (0, {PHASE_TOL_MAX:g}] cycles so that at most one gait is within "
+                             f"it, got {self.phase_tol}")
+        if not 0.0 <= self.min_locking <= 1.0:
+            raise ValueError(f"min_locking must be in [0, 1], got {self.min_locking}")
+
+
+class PhaseGait(NamedTuple):
+    """Gait of oscillator phases over windows (a pytree); leading shape S of the windows.
+
+    Attributes:
+      lag: (S..., 4) circular mean phase lag of each leg behind FL over the window, in [0, 1) cycles (FL 0);
+        the same convention as the footfalls' touchdown phases and ``GAIT_LAGS``.
+      locking: (S..., 4) mean resultant length of exp(i (theta_leg - theta_FL)) over the window, in [0, 1]
+        (FL 1): 1 for a constant phase difference, ~0 for oscillators drifting at different frequencies.
+      gait: (S...) int32 index into ``GAITS``.
+    """
+
+    lag: jnp.ndarray
+    locking: jnp.ndarray
+    gait: jnp.ndarray
+
+
+def classify_phases(theta, cfg: PhaseGaitConfig = PhaseGaitConfig()) -> PhaseGait:
+    """Gait from CPG phases: the regular gait whose lags are nearest, if within tolerance and phase locked.
+
+    The window's phase lag of leg i behind FL is the circular mean of ``theta_FL - theta_i``; the nearest gait is
+    the one of ``GAIT_LAGS`` with the smallest largest-over-legs circular distance. The label is that gait when
+    the distance is at most ``cfg.phase_tol`` and every leg's locking is at least ``cfg.min_locking``, "other"
+    otherwise. With uncoupled oscillators the policy sets each leg's frequency, and the phase differences say the
+    gait it makes without needing a complete stride of footfalls inside the window.
+
+    Args:
+      theta: (S..., T, 4) oscillator phases (rad, any real numbers) of T >= 2 samples per window, legs in the
+        order of ``LEG_NAMES``; any leading shape S (windows, episodes).
+      cfg: tolerance and locking threshold.
+
+    Returns:
+      PhaseGait with leaves of leading shape S.
+    """
+    theta = jnp.asarray(theta, jnp.float32)
+    if theta.ndim < 2 or theta.shape[-1] != len(LEG_NAMES) or theta.shape[-2] < 2:
+        raise ValueError(f"theta must have shape (..., T, {len(LEG_NAMES)}) with T >= 2 and legs {LEG_NAMES}, "
+                         f"got {theta.shape}")
+    return _classify_phases(theta, cfg.phase_tol, cfg.min_locking)
+
+
+@functools.partial(jax.jit, static_argnames=("phase_tol", "min_locking"))
+def _classify_phases(theta: jnp.ndarray, phase_tol: float, min_locking: float) -> PhaseGait:
+    behind = (theta[..., _FL:_FL + 1] - theta) / (2.0 * jnp.pi)
+    lag, locking = circular_mean(behind, axis=-2)
+    distance = jnp.max(_phase_distance(lag[..., None, :], jnp.asarray(GAIT_LAGS, jnp.float32)), axis=-1)
+    nearest = jnp.argmin(distance, axis=-1)
+    ok = (jnp.min(distance, axis=-1) <= phase_tol) & jnp.all(locking >= min_locking, axis=-1)
+    return PhaseGait(lag=lag, locking=locking, gait=jnp.where(ok, nearest, OTHER).astype(jnp.int32))
+
+
+# ----- all-four-feet flight -----------------------------------------------------------------------
+MIN_FLIGHT_S: float = 0.05
+"""Default shortest all-four-feet flight that counts as a flight event (s): 5 samples at the 100 Hz policy rate."""
+
+
+def flight_samples(min_duration: float, dt: float) -> int:
+    """A flight duration (s) in whole samples of ``dt`` (rounded, at least 1).
+
+    Raises:
+      ValueError: ``min_duration`` is not a positive number of seconds, or ``dt`` not a positive Python number.
+    """
+    _check_dt(dt)
+    if isinstance(min_duration, bool) or not isinstance(min_duration, numbers.Real) or not min_duration > 0.0:
+        raise ValueError(f"min_duration must be a positive number of seconds, got {min_duration!r}")
+    return max(int(round(min_duration / dt)), 1)
+
+
+def _run_lengths(x: jnp.ndarray) -> jnp.ndarray:
+    """(T,) int length (samples) of the run of True values each sample belongs to; 0 where False."""
+    n = x.shape[0]
+    idx = jnp.arange(n)
+    prev_false = jax.lax.cummax(jnp.where(x, -1, idx))
+    next_false = jax.lax.cummin(jnp.where(x, n, idx), reverse=True)
+    return jnp.where(x, next_false - prev_false - 1, 0)
+
+
+def flight_mask(contacts, dt: float, min_duration: float = MIN_FLIGHT_S) -> jnp.ndarray:
+    """Samples inside an all-four-feet flight of at least ``min_duration``.
+
+    A flight is a run of consecutive samples with no foot in contact (raw contacts, not debounced: a one-sample
+    touch ends a flight); it lasts its number of samples times ``dt``. Runs cut by the ends of the sequence count
+    with the part inside it.
+
+    Args:
+      contacts: (T, 4) bool stance flags.
+      dt: sample period (s).
+      min_duration: shortest flight that counts (s), rounded to whole samples (``flight_samples``).
+
+    Returns:
+      (T,) bool, True at the samples of every flight of at least ``min_duration``.
+    """
+    min_samples = flight_samples(min_duration, dt)
+    return _run_lengths(~jnp.any(_check_contacts(contacts), axis=-1)) >= min_samples
+
+
+def flight_events(contacts, dt: float, min_duration: float = MIN_FLIGHT_S) -> np.ndarray:
+    """Start and end times of the all-four-feet flights of at least ``min_duration`` (see :func:`flight_mask`).
+
+    NumPy: the result has a data-dependent length.
+
+    Args:
+      contacts: (T, 4) bool stance flags, sample 0 at t = 0.
+      dt: sample period (s).
+      min_duration: shortest flight that counts (s).
+
+    Returns:
+      (K, 2) float: each flight's start (time of its first airborne sample) and end (start plus its duration,
+      the time of the next touchdown), in s, in time order.
+    """
+    mask = np.concatenate([[False], np.asarray(flight_mask(contacts, dt, min_duration)), [False]])
+    edges = np.flatnonzero(np.diff(mask.astype(np.int8)))
+    return edges.reshape(-1, 2) * dt
