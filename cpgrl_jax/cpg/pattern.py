@@ -76,9 +76,14 @@ class PatternParams:
                 raise ValueError(f"PatternParams.{name} must be >= 0, got {getattr(self, name)}")
 
 
+def clip_action(action: jax.Array) -> jax.Array:
+    """Policy actions clipped to their range [-1, 1] (what the env applies of a Gaussian policy's samples)."""
+    return jnp.clip(action, -1.0, 1.0)
+
+
 def rescale(action: jax.Array, low: float, high: float) -> jax.Array:
-    """Maps values in [-1, 1] linearly to [low, high]; inputs are clipped to [-1, 1] first."""
-    a = jnp.clip(action, -1.0, 1.0)
+    """Maps values in [-1, 1] linearly to [low, high]; inputs are clipped to [-1, 1] first (``clip_action``)."""
+    a = clip_action(action)
     return low + 0.5 * (a + 1.0) * (high - low)
 
 
