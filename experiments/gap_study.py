@@ -6,7 +6,9 @@ variant x r2 weight levels) one gap policy is evaluated on the same fixed course
 (``cpgrl_jax.analysis.gaps``: every (width, v_max, course) episode in one batched rollout):
 success, gaps crossed, mean speed, peak foot force, cost of transport (``analysis.cot``), the
 all-four-feet-airborne fraction near vs away from gaps, and the gait class (``analysis.gait``,
-debounced contacts) of short windows ending at each gap crossing vs windows far from every gap.
+debounced contacts) of short windows ending at each gap crossing vs windows far from every gap, the
+gait of the CPG phases in the same windows (``gait.classify_phases``), the share of them with an
+all-four-feet flight event, and the smoothness of the CPG inputs (``analysis.smoothness``).
 The report answers the question from these numbers.
 
 Settings are named ``obs=heightmap,v=high,f=low,p=low`` (omitted keys take the train_gap
@@ -29,9 +31,11 @@ Examples:
   python -m experiments.gap_study --quick --train --out /tmp/gap_quick   # CPU smoke run, a few minutes
 
 Writes into --out (default results/gap_study): gap_study.csv/.md (one row per setting x width x
-speed), gap_gaits.csv/.md (one row per setting x width x speed x near_gaps/away: airborne fraction,
-gait shares, and the windows' footfalls pooled: mean duty factor, each leg's touchdown phase after FL,
-its consistency across windows and the windows it rests on, ``gaps.pooled_footfalls``), gap_falls.csv/.md
+speed, with the CPG-input smoothness ``action_saturation`` and ``action_jump``), gap_gaits.csv/.md (one
+row per setting x width x speed x near_gaps/away: airborne fraction, gait shares, and the windows'
+footfalls pooled: mean duty factor, each leg's touchdown phase after FL, its consistency across windows
+and the windows it rests on, ``gaps.pooled_footfalls``; then the share of windows with a flight event,
+``flight``, and the gait shares of the CPG phases, ``cpg_<gait>``), gap_falls.csv/.md
 (falls per reached gap by the landing after it, ``gaps.fall_hazard_table``), gap_summary.csv/.md (one row per setting,
 pooled), success_vs_width.png, gait_shares.png, per setting course_cpg_<slug>.png,
 course_footfalls_<slug>.png and course_orientation_<slug>.png (one example course, ``example_course``), report.md
@@ -55,7 +59,7 @@ import jax
 import numpy as np
 
 from cpgrl_jax import rewards
-from cpgrl_jax.analysis import gaps
+from cpgrl_jax.analysis import gaps, smoothness
 from cpgrl_jax.analysis.gait import GAITS
 from cpgrl_jax.envs.gap import OBSERVATIONS, GapEnv, GapEnvConfig
 from cpgrl_jax.robots.spec import LEG_NAMES
@@ -191,7 +195,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--eval_speeds", type=float, nargs="+", default=None,
                         help="v_max values, m/s (default: the top of each policy's training range)")
     parser.add_argument("--eval_seconds", type=float, default=None, help="episode duration, s (default 12)")
-    parser.add_argument("--gait_window", type=float, default=None, help="gait window length, s (default 0.4)")
+    parser.add_argument("--gait_window", type=float, default=None, metavar="S",
+                        help=f"gait window length, s (default {gaps.GapGaitConfig().window_s:g}; "
+                             f"--quick {QUICK.gaits.window_s:g})")
+    parser.add_argument("--debounce", type=int, default=None, metavar="STEPS",
+                        help="debounce radius of the windows' footfalls: stance and flight runs of up to 2 x STEPS "
+                             f"samples are removed (default {gaps.GapGaitConfig().debounce}; 0: raw contacts)")
     parser.set_defaults(out="results/gap_study")
     return parser.parse_args(argv)
 
@@ -202,7 +211,9 @@ def study_config_from_args(args: argparse.Namespace) -> StudyConfig:
     overrides = {name: value for name, value in (("courses", args.eval_courses), ("seconds", args.eval_seconds),
                                                  ("widths", args.eval_widths and tuple(args.eval_widths)))
                  if value is not None}
-    gait_cfg = cfg.gaits if args.gait_window is None else dataclasses.replace(cfg.gaits, window_s=args.gait_window)
+    gait_overrides = {name: value for name, value in (("window_s", args.gait_window), ("debounce", args.debounce))
+                      if value is not None}
+    gait_cfg = dataclasses.replace(cfg.gaits, **gait_overrides)
     return dataclasses.replace(cfg, evaluation=dataclasses.replace(cfg.evaluation, **overrides), gaits=gait_cfg,
                                speeds=tuple(args.eval_speeds) if args.eval_speeds else None)
 
@@ -319,11 +330,17 @@ FOOTFALL_LEGS = ("FR", "HL", "HR")
 """Legs whose touchdown phase after FL the gap_gaits rows report (FL is 0 by definition)."""
 
 
+CPG_GAIT_COLUMNS = tuple(f"cpg_{g}" for g in GAITS)
+"""gap_gaits columns: the share of the windows of each gait of the CPG phases (``gait.classify_phases``)."""
+
+
 def gait_row(head: dict[str, Any], where: str, counts: np.ndarray, airborne: int, samples: int,
-             footfalls: tuple) -> dict[str, Any]:
+             footfalls: tuple, cpg_counts: np.ndarray, flights: int) -> dict[str, Any]:
     """One gap_gaits row: airborne fraction of ``samples``, window count, share of each gait, and from
     ``footfalls`` = ``gaps.pooled_footfalls(...)`` the pooled duty factor and touchdown phases, with the windows
-    each phase rests on (``phase_windows_<leg>``)."""
+    each phase rests on (``phase_windows_<leg>``); then the share of the same windows with an all-four-feet flight
+    event (``flight``, from ``flights`` of them) and of each gait of their CPG phases (``cpg_<gait>``, from
+    ``cpg_counts``)."""
     windows = int(np.sum(counts))
     phase, consistency, duty, counted = (np.asarray(x) for x in footfalls)
     row = {**head, "where": where, "samples": int(samples), "airborne": _share(airborne, samples),
@@ -333,6 +350,8 @@ def gait_row(head: dict[str, Any], where: str, counts: np.ndarray, airborne: int
         row[f"phase_{leg}"] = float(phase[i]) if consistency[i] > 0 else math.nan
         row[f"consistency_{leg}"] = float(consistency[i])
         row[f"phase_windows_{leg}"] = int(counted[i])
+    row["flight"] = _share(flights, windows)
+    row.update({col: _share(c, windows) for col, c in zip(CPG_GAIT_COLUMNS, cpg_counts)})
     return row
 
 
@@ -342,10 +361,13 @@ def gait_tables(head: dict[str, Any], g: gaps.GapGaits, blocks) -> tuple[list[di
     def rows(sl: slice, extra: dict) -> dict[str, dict]:
         return {where: gait_row({**head, **extra}, where, np.asarray(gaps.gait_counts(cls[sl], valid[sl])),
                                 int(np.sum(air[sl])), int(np.sum(num[sl])),
-                                gaps.pooled_footfalls(jax.tree.map(lambda x: x[sl], feats), valid[sl]))
-                for where, cls, valid, feats, air, num in (
-                    ("near_gaps", g.near_class, g.near_valid, g.near_features, g.airborne_near, g.samples_near),
-                    ("away", g.away_class, g.away_valid, g.away_features, g.airborne_away, g.samples_away))}
+                                gaps.pooled_footfalls(jax.tree.map(lambda x: x[sl], feats), valid[sl]),
+                                np.asarray(gaps.gait_counts(cpg[sl], valid[sl])), int(np.sum(fly[sl] & valid[sl])))
+                for where, cls, valid, feats, air, num, cpg, fly in (
+                    ("near_gaps", g.near_class, g.near_valid, g.near_features, g.airborne_near, g.samples_near,
+                     g.near_phase_class, g.near_flight),
+                    ("away", g.away_class, g.away_valid, g.away_features, g.airborne_away, g.samples_away,
+                     g.away_phase_class, g.away_flight))}
 
     table = [row for width, speed, sl in blocks for row in rows(sl, {"width": width, "speed": speed}).values()]
     return table, rows(slice(None), {})
@@ -373,7 +395,8 @@ def evaluate_setting(sp: SettingPolicy, cfg: StudyConfig
     study_rows = [{**head, **{k: r[k] for k in keys}, "cot": float(c), "airborne_near_gaps": r["airborne_near_gaps"],
                    "falls_near_gaps": r["falls_near_gaps"], "time_near_gaps": r["time_near_gaps"],
                    **{k: r[k] for k in gaps.ORIENTATION_COLUMNS},
-                   "fall_rate": r["fall_rate"]} for r, c in zip(rows, cot)]
+                   "fall_rate": r["fall_rate"], **{k: r[k] for k in gaps.SMOOTHNESS_COLUMNS}}
+                  for r, c in zip(rows, cot)]
     gait_rows, pooled = gait_tables(head, gait, gaps.eval_blocks(eval_cfg))
     fall_rows = [{**head, **r} for r in gaps.fall_hazard_table(record, layouts, eval_cfg,
                                                               env.config.course.landing_length_range)]
@@ -414,7 +437,10 @@ def summarize(setting: Setting, study_rows: list[dict], pooled: dict[str, dict],
             "pronk_near": near["pronk"], "pronk_away": away["pronk"], "trot_near": near["trot"],
             "trot_away": away["trot"], "main_gait_near": main_gait(near) or "-",
             "main_gait_away": main_gait(away) or "-", "trot_to_pronk": pronk_switch(near, away, margin),
-            "near": near, "away": away}
+            "flight_near": near["flight"], "flight_away": away["flight"],
+            **{f"{col}_{side}": row[col] for col in ("cpg_trot", "cpg_pronk", "cpg_other")
+               for side, row in (("near", near), ("away", away))},
+            **{k: mean(k) for k in gaps.SMOOTHNESS_COLUMNS}, "near": near, "away": away}
 
 
 # ----- the answer ----------------------------------------------------------------------------------
@@ -482,7 +508,10 @@ def answer(summaries: Sequence[dict], margin: float) -> list[str]:
                          f"windows vs {_pct(s['pronk_away'])} away); all four feet airborne in "
                          f"{_pct(s['airborne_near'])} of the samples near gaps vs {_pct(s['airborne_away'])} away; "
                          f"touchdowns after FL {footfalls_text(s['near'])} at gap crossings vs "
-                         f"{footfalls_text(s['away'])} away.")
+                         f"{footfalls_text(s['away'])} away. From the CPG phases: pronk {_pct(s['cpg_pronk_near'])} "
+                         f"of the windows at gap crossings vs {_pct(s['cpg_pronk_away'])} away, trot "
+                         f"{_pct(s['cpg_trot_near'])} vs {_pct(s['cpg_trot_away'])}; an all-four-feet flight event in "
+                         f"{_pct(s['flight_near'])} of the windows at gap crossings vs {_pct(s['flight_away'])} away.")
     else:
         lines.append("- **Trot -> pronk switching under high viability weight: not answered** (no v=high setting).")
     series = viability_series(summaries)
@@ -490,7 +519,9 @@ def answer(summaries: Sequence[dict], margin: float) -> list[str]:
         levels = " -> ".join(s["viability"] for s in series)
         group = f"obs={series[0]['obs']}, f={series[0]['force']}, p={series[0]['power']}"
         for key, name in (("success", "crossing success"), ("pronk_near", "pronk share at gap crossings"),
-                          ("airborne_near", "all-feet-airborne fraction near gaps")):
+                          ("airborne_near", "all-feet-airborne fraction near gaps"),
+                          ("cpg_pronk_near", "CPG-phase pronk share at gap crossings"),
+                          ("flight_near", "share of gap-crossing windows with a flight event")):
             shown = np.round(100 * np.array([s[key] for s in series], dtype=float))  # the trend of what is printed
             numbers = ", ".join(f"{s['viability']} {_pct(s[key])}" for s in series)
             lines.append(f"- **From {levels} viability weight ({group}), {name} {trend(shown)}:** {numbers}.")
@@ -566,11 +597,18 @@ def write_report(out: pathlib.Path, command: str, cfg: StudyConfig, policies: di
              f"{e.seconds:g} s per episode, seed {e.seed}. Near gaps: base within {e.near_gap:g} m of a gap; "
              f"away: farther, after the first {e.warmup_s:g} s. Gait windows: {g.window_s:g} s ending where the "
              f"base crosses each gap, vs windows every {g.hop_s:g} s with the base farther than "
-             f"{g.away_distance:g} m from every gap (debounced contacts, gait.classify_gait). Footfalls "
+             f"{g.away_distance:g} m from every gap (contacts debounced with radius {g.debounce} samples, "
+             "gait.classify_gait). Footfalls "
              "(gap_gaits `phase_<leg>`, `consistency_<leg>`, `phase_windows_<leg>`, `duty`): each leg's touchdown "
              "phase after FL in cycles, circular mean over the windows in which it touched down inside an FL stride "
              "(a trot has FR 0.5, HL 0.5, HR 0; a pronk all 0), its consistency across them (mean resultant length, "
-             "1 = the same every window), how many windows that was, mean duty factor.", "",
+             "1 = the same every window), how many windows that was, mean duty factor. The same windows' gait from "
+             "the CPG phases (gap_gaits `cpg_<gait>`, gait.classify_phases: each leg's circular mean phase lag behind "
+             f"FL within {g.phases.phase_tol:g} cycles of a gait's, phase locking at least {g.phases.min_locking:g}; "
+             "no complete stride needed) and the share of them holding an all-four-feet flight of at least "
+             f"{1000 * g.min_flight_s:g} ms (`flight`). CPG-input smoothness (gap_study `action_saturation`, "
+             "`action_jump`): the share of live steps and action components with |a| >= "
+             f"{smoothness.SmoothnessConfig().saturation:g} and the mean |a_t - a_(t-1)|.", "",
              "## Answer (computed from the tables)", "", *lines, "",
              "## Figures", "",
              "- `success_vs_width.png`: crossing success (% of courses) vs gap width (m), one curve per setting.",

@@ -207,11 +207,18 @@ def test_gap_study_quick_train_writes_everything(tiny_gap_policy_path, tmp_path)
     rows = _rows(tmp_path / "gap_study.csv")
     assert [(r["setting"], float(r["width"])) for r in rows] == [(zero, 0.15), (zero, 0.3), (high, 0.15), (high, 0.3)]
     assert {"viability", "speed", "success", "gaps_crossed", "mean_speed", "peak_force", "cot",
-            "airborne_near_gaps", "falls_near_gaps", "time_near_gaps", "fall_rate"} <= set(rows[0])
+            "airborne_near_gaps", "falls_near_gaps", "time_near_gaps", "fall_rate", "action_saturation",
+            "action_jump"} <= set(rows[0])
+    assert all(0.0 <= float(r["action_saturation"]) <= 1.0 and 0.0 <= float(r["action_jump"]) <= 2.0 for r in rows)
     gait_rows = _rows(tmp_path / "gap_gaits.csv")
     assert [(r["setting"], float(r["width"]), r["where"]) for r in gait_rows] == [
         (s, w, where) for s in (zero, high) for w in (0.15, 0.3) for where in ("near_gaps", "away")]
-    assert {"samples", "airborne", "windows", "walk", "trot", "pace", "bound", "pronk", "other"} <= set(gait_rows[0])
+    assert {"samples", "airborne", "windows", "walk", "trot", "pace", "bound", "pronk", "other", "flight",
+            *(f"cpg_{g}" for g in ("walk", "trot", "pace", "bound", "pronk", "other"))} <= set(gait_rows[0])
+    for r in gait_rows:  # the CPG-phase gait shares are of the same windows as the footfall ones
+        assert int(r["windows"]) == 0 or sum(float(r[f"cpg_{g}"]) for g in gap_study.GAITS) == pytest.approx(1.0)
+    assert {"flight_near", "flight_away", "cpg_pronk_near", "cpg_pronk_away", "action_saturation"} <= set(
+        _rows(tmp_path / "gap_summary.csv")[0])
     fall_rows = _rows(tmp_path / "gap_falls.csv")  # 5 landing bins and the final platform per block
     assert [(r["setting"], float(r["width"])) for r in fall_rows][::6] == [(zero, 0.15), (zero, 0.3), (high, 0.15),
                                                                           (high, 0.3)]
@@ -231,6 +238,7 @@ def test_gap_study_quick_train_writes_everything(tiny_gap_policy_path, tmp_path)
     (["--policy", "heightmap_vhigh_flow_plow=/nonexistent/policy"], "/nonexistent/policy"),
     (["--settings", "v=zero"], "give --policy SLUG=PATH or --train"),
     ([], "nothing to study"),
+    (["--debounce", "-1", "--train"], "debounce"),
 ])
 def test_gap_study_bad_input_is_a_usage_error(argv, message, tmp_path, capsys):
     assert gap_study.main(["--quick", "--out", str(tmp_path), *argv]) == 2
@@ -256,6 +264,16 @@ def test_a_policy_of_the_other_task_is_refused(tiny_policy_path, tiny_gap_policy
     assert not list(tmp_path.iterdir())
 
 
+def test_gap_study_gait_window_and_debounce_flags():
+    from cpgrl_jax.analysis import gaps  # pylint: disable=import-outside-toplevel
+
+    config = lambda argv: gap_study.study_config_from_args(gap_study.parse_args(argv)).gaits  # noqa: E731
+    assert config([]) == gaps.GapGaitConfig() and config(["--quick"]) == gap_study.QUICK.gaits  # defaults unchanged
+    assert (config([]).window_s, config([]).debounce) == (0.4, 1)
+    assert config(["--gait_window", "0.8", "--debounce", "3"]) == gaps.GapGaitConfig(window_s=0.8, debounce=3)
+    assert config(["--quick", "--debounce", "0"]) == dataclasses.replace(gap_study.QUICK.gaits, debounce=0)
+
+
 def test_gap_study_example_course_is_the_first_of_the_widest_width_at_the_first_speed():
     from cpgrl_jax.analysis import gaps  # pylint: disable=import-outside-toplevel
 
@@ -278,7 +296,8 @@ def test_gap_study_settings_names_and_plan():
 
 def _hand_made_gap_record(dt=0.01, steps=300):
     """One episode at 1 m/s over gaps [1.0, 1.2] and [2.2, 2.4] m: trot, but pronk in the 24 samples up to
-    each gap crossing (t = 120 and 240)."""
+    each gap crossing (t = 120 and 240), in the footfalls (4 samples of stance, 4 of flight) and the CPG phases
+    (FR and HL half a cycle behind FL, HR with it; all four together in the pronk)."""
     import jax.numpy as jnp
 
     from cpgrl_jax.analysis.gaps import GapRecord
@@ -293,10 +312,13 @@ def _hand_made_gap_record(dt=0.01, steps=300):
     pronk = jnp.repeat(((t % 8) < 4)[:, None], 4, axis=1)
     at_gap = ((t >= 97) & (t <= 120)) | ((t >= 217) & (t <= 240))
     contact = jnp.where(at_gap[:, None], pronk, trot)
+    theta_fl = 2 * jnp.pi * t[:, None] / 8
+    behind = jnp.where(at_gap[:, None], 0.0, jnp.pi * jnp.array([0.0, 1.0, 1.0, 0.0]))
     ones = jnp.ones((steps, 1))
     record = GapRecord(base_x=x[:, None], forward_speed=ones, contact=contact[:, None], peak_foot_force=ones,
                        gaps_crossed=gaps_crossed(layout, x)[:, None], fall=jnp.zeros((steps, 1), bool),
-                       live=jnp.ones((steps, 1), bool), power=ones)
+                       live=jnp.ones((steps, 1), bool), power=ones,
+                       cpg_phase=jnp.mod(theta_fl - behind, 2 * jnp.pi)[:, None])
     return record, jax.tree.map(lambda a: a[None], layout)
 
 
@@ -317,6 +339,15 @@ def test_gap_gaits_windows_near_and_away_from_gaps():
     starts = np.arange(g.away_valid.shape[1]) * 10
     assert starts[g.away_valid[0]].tolist() == [30, 40, 50, 140, 150, 160, 170, 260, 270]
     assert {GAITS[c] for c in g.away_class[0][g.away_valid[0]]} == {"trot"}
+    assert [GAITS[c] for c in g.near_phase_class[0]] == ["pronk", "pronk"]
+    assert {GAITS[c] for c in g.away_phase_class[0][g.away_valid[0]]} == {"trot"}
+    # The pronk's flights last 40 ms: no flight event at the default 50 ms, one in each crossing window at 40 ms.
+    assert not g.near_flight.any() and not g.away_flight.any()  # of every candidate window, valid or not
+    short = gaps.gap_gaits(record, layouts, eval_cfg, dataclasses.replace(gait_cfg, min_flight_s=0.04), dt=0.01)
+    assert np.asarray(short.near_flight).tolist() == [[True, True]]
+    assert not np.asarray(short.away_flight & short.away_valid).any()
+    with pytest.raises(ValueError, match="cpg_phase"):
+        gaps.gap_gaits(record.replace(cpg_phase=None), layouts, eval_cfg, gait_cfg, dt=0.01)
     x, t = np.asarray(record.base_x[:, 0]), np.arange(300)
     near = ((x >= 0.7) & (x <= 1.5)) | ((x >= 1.9) & (x <= 2.7))
     assert g.samples_near.tolist() == [near.sum()] and g.samples_away.tolist() == [(~near & (t >= 30)).sum()]
@@ -334,12 +365,19 @@ def test_gap_gaits_windows_near_and_away_from_gaps():
     assert near_duty == pytest.approx(0.5, abs=0.05) and away_duty == pytest.approx(0.5, abs=0.05)
     rows, pooled = gap_study.gait_tables(gap_study._head(gap_study.Setting()), g, gaps.eval_blocks(eval_cfg))
     assert [r["where"] for r in rows] == ["near_gaps", "away"] and pooled["near_gaps"]["pronk"] == 1.0
+    assert (pooled["near_gaps"]["cpg_pronk"], pooled["away"]["cpg_trot"], pooled["away"]["cpg_other"]) == (1.0, 1.0, 0.0)
+    assert pooled["near_gaps"]["flight"] == 0.0
+    short_rows, _ = gap_study.gait_tables({}, jax.tree.map(np.asarray, short), gaps.eval_blocks(eval_cfg))
+    assert [r["flight"] for r in short_rows] == [1.0, 0.0]
     assert [pooled["away"][f"phase_{leg}"] for leg in ("FR", "HL", "HR")] == pytest.approx([0.5, 0.5, 0.0], abs=1e-5)
     assert "FR 0.50 / HL 0.50 / HR 0.00 cycles (consistency 1.00 / 1.00 / 1.00)" in gap_study.footfalls_text(
         pooled["away"])
     summary = gap_study.summarize(gap_study.Setting(), [{"success": 1.0, "gaps_crossed": 2.0, "mean_speed": 1.0,
-                                                         "peak_force": 1.0, "cot": 1.0}], pooled, margin=0.1)
+                                                         "peak_force": 1.0, "cot": 1.0, "action_saturation": 0.25,
+                                                         "action_jump": 0.1}], pooled, margin=0.1)
     assert summary["trot_to_pronk"] and summary["main_gait_away"] == "trot" and summary["main_gait_near"] == "pronk"
+    assert (summary["cpg_pronk_near"], summary["cpg_trot_away"], summary["flight_near"]) == (1.0, 1.0, 0.0)
+    assert (summary["action_saturation"], summary["action_jump"]) == (0.25, 0.1)
 
 
 def test_pooled_footfalls_weights_windows_and_skips_legs_without_touchdowns():
@@ -362,8 +400,10 @@ def test_pooled_footfalls_weights_windows_and_skips_legs_without_touchdowns():
     np.testing.assert_allclose(c, [1.0, np.cos(0.2 * np.pi), 0.0, 1.0], atol=1e-5)
     assert d == pytest.approx(0.5)
     assert np.isnan(np.asarray(gaps.pooled_footfalls(feats, jnp.zeros(3, bool))[2]))
-    row = gap_study.gait_row({}, "away", np.ones(6), 1, 2, gaps.pooled_footfalls(feats, jnp.array([True, True, False])))
+    row = gap_study.gait_row({}, "away", np.ones(6), 1, 2, gaps.pooled_footfalls(feats, jnp.array([True, True, False])),
+                             np.array([0, 3, 0, 0, 1, 2]), 3)
     assert np.isnan(row["phase_HL"]) and row["consistency_HL"] == 0.0 and row["phase_FR"] == pytest.approx(0.5)
+    assert row["flight"] == 0.5 and (row["cpg_trot"], row["cpg_pronk"], row["cpg_other"]) == (0.5, 1 / 6, 1 / 3)
     assert (row["phase_windows_FR"], row["phase_windows_HL"], row["phase_windows_HR"]) == (2, 0, 2)
 
 
@@ -405,7 +445,9 @@ def test_gap_study_answer_from_hand_made_summaries():
                 "force": "low", "power": "low", "success": success, "pronk_near": pronk_near, "pronk_away": 0.0,
                 "trot_away": 0.8, "airborne_near": 0.1, "airborne_away": 0.0, "windows_near": 10,
                 "windows_away": 20, "main_gait_near": "pronk" if switch else "trot", "main_gait_away": "trot",
-                "trot_to_pronk": switch, "near": footfalls([0.0, 0.0, 0.0]), "away": footfalls([0.5, 0.5, 0.0])}
+                "trot_to_pronk": switch, "near": footfalls([0.0, 0.0, 0.0]), "away": footfalls([0.5, 0.5, 0.0]),
+                "cpg_pronk_near": pronk_near, "cpg_pronk_away": 0.0, "cpg_trot_near": 0.2, "cpg_trot_away": 0.9,
+                "flight_near": 0.5 if switch else 0.0, "flight_away": 0.0}
 
     def footfalls(phases):
         return {"duty": 0.4, **{f"phase_{leg}": p for leg, p in zip(("FR", "HL", "HR"), phases)},
@@ -418,6 +460,9 @@ def test_gap_study_answer_from_hand_made_summaries():
             "at gap crossings vs FR 0.50 / HL 0.50 / HR 0.00 cycles") in text
     assert "From zero -> high viability weight (obs=heightmap, f=low, p=low), crossing success rises" in text
     assert "appears at viability level(s) high" in text
+    assert ("From the CPG phases: pronk 60% of the windows at gap crossings vs 0% away, trot 20% vs 90%; an "
+            "all-four-feet flight event in 50% of the windows at gap crossings vs 0% away.") in text
+    assert "share of gap-crossing windows with a flight event rises:** zero 0%, high 50%." in text
     # Trends are those of the printed whole percents: 0.04% of pronk windows is "0%", as at zero.
     tiny = "\n".join(gap_study.answer([summary("zero", 0.0, 0.0, False), summary("high", 0.85, 0.0004, False)],
                                        margin=0.1))

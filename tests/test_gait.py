@@ -339,3 +339,28 @@ def test_flight_bad_arguments_raise():
         G.flight_mask(np.ones((10, 4), bool), -0.01)
     with pytest.raises(ValueError, match=r"\(T, 4\)"):
         G.flight_mask(np.ones((10, 2), bool), 0.01)
+
+
+# ----------------------------------------------------------------------------- footfall windows of gap_gaits
+def test_footfall_windows_of_each_gait_at_a_window_length_and_debounce():
+    """Windows of 2.4 strides with 3-sample flicker: debounce 2 (runs up to 4 samples removed) recovers each gait,
+    the default debounce 1 (up to 2 samples) does not."""
+    from cpgrl_jax.analysis import gaps
+
+    names = sorted(PATTERNS)
+    contact = np.stack([footfalls(*PATTERNS[n]) for n in names], axis=1)  # (T, 5, 4)
+    rng = np.random.default_rng(1)
+    for episode in range(len(names)):
+        for leg in range(4):
+            for t0 in rng.choice(np.arange(10, contact.shape[0] - 10), size=8, replace=False):
+                contact[t0:t0 + 3, episode, leg] = ~contact[t0, episode, leg]
+    window = int(2.4 * PERIOD)
+    starts = np.tile([0, 700], (len(names), 1))  # (N, K) first samples
+    for debounce, expected in ((2, [[n, n] for n in names]), (G.DEBOUNCE, [["other", "other"]] * len(names))):
+        features = gaps.window_features(jnp.asarray(contact), jnp.asarray(starts), window, DT, debounce)
+        assert features.n_strides.shape == (len(names), 2)
+        assert [[G.GAITS[int(c)] for c in row] for row in gaps.classes_of(features)] == expected, debounce
+    with pytest.raises(ValueError, match="debounce"):
+        gaps.GapGaitConfig(debounce=-1)
+    with pytest.raises(ValueError, match="min_flight_s"):
+        gaps.GapGaitConfig(min_flight_s=0.0)

@@ -444,6 +444,18 @@ def test_crossing_table_from_a_hand_made_record():
                        reward=jnp.full((t, n), 0.5))
     rows = crossing_table(record, layouts, cfg, num_gaps=2, dt=0.01)
     assert all(math.isnan(r[k]) for r in rows for k in ("pitch_over_gaps", "roll_elsewhere"))  # no roll_pitch
+    assert all(math.isnan(r[k]) for r in rows for k in ("action_saturation", "action_jump"))  # no actions
+    # Actions: the 0.2 m block's raw samples of 2.0 clip to 1.0 (saturated, no change; episode 1's zeros after its
+    # end left out); the 0.3 m block alternates +-1 in one component and holds 0 in the other.
+    action = np.full((t, n, 2), 2.0)
+    action[3:, 1] = 0.0
+    action[:, 2:, 0] = np.where(np.arange(t) % 2 == 0, 1.0, -1.0)[:, None]
+    action[:, 2:, 1] = 0.0
+    smooth = crossing_table(record.replace(action=jnp.asarray(action)), layouts, cfg, 2, 0.01)
+    assert (smooth[0]["action_saturation"], smooth[0]["action_jump"]) == (1.0, 0.0)
+    assert smooth[1]["action_saturation"] == pytest.approx(0.5) and smooth[1]["action_jump"] == pytest.approx(1.0)
+    np.testing.assert_equal([{k: r[k] for k in r if not k.startswith("action_")} for r in smooth],
+                            [{k: r[k] for k in r if not k.startswith("action_")} for r in rows])  # the others unchanged
     # Base over gap 0 (x in (1.0, 1.2) for the 0.2 m courses) at step 1 of episode 0; roll -2 / pitch 4 deg there,
     # roll 1 / pitch -1 deg elsewhere.
     over_x = base_x.copy()

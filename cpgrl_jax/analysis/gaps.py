@@ -25,7 +25,11 @@ override ``command``. One row per (width, speed):
     samples after ``warmup_s`` with the base over a gap / not over one, and ``roll_over_gaps`` /
     ``roll_elsewhere`` the mean |roll| (deg) of the same samples (Supplementary Fig. 7's question: does the
     body tilt at the gaps?); NaN for records built without ``roll_pitch``;
-  * ``fall_rate``, ``courses``.
+  * ``fall_rate``, ``courses``;
+  * ``action_saturation`` / ``action_jump``: smoothness of the CPG inputs (``smoothness.action_smoothness``
+    over all action components and live steps): the share of steps with |a| at least
+    ``SmoothnessConfig.saturation`` (0.99 by default) and the mean |a_t - a_{t-1}|; NaN for records
+    built without ``action``.
 
 Where the falls happen: ``gap_falls`` (the gaps each episode reached, the one it fell at) and
 ``fall_hazard_table`` (falls per reached gap by the length of the landing after it).
@@ -36,7 +40,10 @@ airborne samples near vs away from gaps, and the gait class (``gait.classify_gai
 per-window classifier of ``gait.classify_windows``) of short windows ending where the base crosses
 each gap vs windows that stay far from every gap, with the footfalls of those windows pooled
 (``pooled_footfalls``: each leg's touchdown phase after FL, its consistency across windows, and the
-duty factor), so an irregular gait still shows which legs move together. ``course_trace`` takes one
+duty factor), so an irregular gait still shows which legs move together. The same windows also get the
+gait of the CPG phases (``gait.classify_phases``: the oscillators' phase lags behind FL, which need no
+complete stride inside a short window) and whether they hold an all-four-feet flight of at least
+``GapGaitConfig.min_flight_s`` (``gait.flight_mask``). ``course_trace`` takes one
 episode of a record with the CPG inputs per leg and where the base and each foot were over a gap
 (Supplementary Fig. 8).
 """
@@ -53,11 +60,14 @@ import numpy as np
 from flax import struct
 
 from cpgrl_jax.analysis.cot import cost_of_transport
-from cpgrl_jax.analysis.gait import (GAITS, GaitFeatures, all_feet_airborne_fraction, circular_mean, classify_features,
-                                     gait_features)
+from cpgrl_jax.analysis.gait import (DEBOUNCE, GAITS, MIN_FLIGHT_S, GaitFeatures, PhaseGaitConfig,
+                                     all_feet_airborne_fraction, circular_mean, classify_features, classify_phases,
+                                     flight_mask, gait_features)
 from cpgrl_jax.analysis.rollout import Policy, as_argument
+from cpgrl_jax.analysis.smoothness import SmoothnessConfig, action_smoothness
 from cpgrl_jax.cpg import pattern
 from cpgrl_jax.terrain.gaps import GapCourseConfig, GapLayout, fixed_layout, gaps_crossed, in_gap
+from cpgrl_jax.validation import require_count
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -113,6 +123,10 @@ class GapRecord:
       cpg_amp: (T, N, 4) amplitude command mu the policy chose (-).
       foot_offset: (T, N, 4) foot x offset x_off the policy chose (m).
       roll_pitch: (T, N, 2) base roll and pitch (rad); None in records built without it.
+      cpg_phase: (T, N, 4) oscillator phases theta after the step (rad, in [0, 2 pi)); None in records built
+        without it.
+      action: (T, N, A) the policy's actions as the env got them (``pattern.clip_action`` gives what it applied);
+        None in records built without them.
     """
 
     base_x: jax.Array
@@ -129,6 +143,8 @@ class GapRecord:
     cpg_amp: jax.Array | None = None
     foot_offset: jax.Array | None = None
     roll_pitch: jax.Array | None = None
+    cpg_phase: jax.Array | None = None
+    action: jax.Array | None = None
 
 
 def eval_layouts(course: GapCourseConfig, widths: tuple[float, ...], courses: int, key: jax.Array) -> GapLayout:
@@ -185,7 +201,8 @@ def gap_rollout(env, policy: Policy, key: jax.Array, layouts: GapLayout, command
                             peak_foot_force=m["peak_foot_force"], gaps_crossed=gaps_crossed(layout, x),
                             fall=m["fall"] > 0, live=live, power=m["power"], reward=state.reward,
                             foot_x=env.foot_positions(data)[:, 0], cpg_freq=omega / (2 * jnp.pi),
-                            cpg_amp=mu, foot_offset=x_off, roll_pitch=env.roll_pitch_yaw(data)[:2])
+                            cpg_amp=mu, foot_offset=x_off, roll_pitch=env.roll_pitch_yaw(data)[:2],
+                            cpg_phase=state.info["cpg"].theta, action=action)
             return (state, live & (state.done == 0)), rec
 
         _, rec = jax.lax.scan(body, (state, jnp.array(True)), jax.random.split(k_run, num_steps))
@@ -367,6 +384,17 @@ def at_fall(record: GapRecord, values: np.ndarray) -> np.ndarray:
 ORIENTATION_COLUMNS = ("pitch_over_gaps", "pitch_elsewhere", "roll_over_gaps", "roll_elsewhere")
 """``crossing_table``'s body-orientation columns (deg; see the module docstring)."""
 
+SMOOTHNESS_COLUMNS = ("action_saturation", "action_jump")
+"""``crossing_table``'s CPG-input smoothness columns (see the module docstring)."""
+
+
+def smoothness_of(record: GapRecord, sl: slice, cfg: SmoothnessConfig) -> dict[str, float]:
+    """``SMOOTHNESS_COLUMNS`` of the episodes ``sl`` of a record over their live steps (NaN without actions)."""
+    if record.action is None:
+        return dict.fromkeys(SMOOTHNESS_COLUMNS, math.nan)
+    s = action_smoothness(jnp.asarray(record.action)[:, sl], jnp.asarray(record.live)[:, sl], cfg)
+    return dict(zip(SMOOTHNESS_COLUMNS, (float(s.saturated_all), float(s.jump_all))))
+
 
 def masked_mean(values: np.ndarray, mask: np.ndarray) -> float:
     """Mean of ``values`` over the True samples of ``mask`` (same shape); NaN without any."""
@@ -383,8 +411,9 @@ def airborne_fraction(contact: np.ndarray, mask: np.ndarray) -> float:
 
 
 def crossing_table(record: GapRecord, layouts: GapLayout, cfg: GapEvalConfig, num_gaps: int,
-                   dt: float) -> list[dict]:
-    """One row per (width, speed) block of a width-major, then speed-major, record (see module doc)."""
+                   dt: float, smoothness: SmoothnessConfig = SmoothnessConfig()) -> list[dict]:
+    """One row per (width, speed) block of a width-major, then speed-major, record (see module doc);
+    ``smoothness`` sets the saturation threshold of ``action_saturation``."""
     stats = episode_stats(record, num_gaps, dt, cfg.warmup_s)
     dist = np.asarray(gap_distance(layouts, record.base_x))
     near = (dist <= cfg.near_gap) & np.asarray(record.live)
@@ -412,6 +441,7 @@ def crossing_table(record: GapRecord, layouts: GapLayout, cfg: GapEvalConfig, nu
                                              masked_mean(np.abs(roll[:, sl]), on_gap),
                                              masked_mean(np.abs(roll[:, sl]), off_gap)))),
             "fall_rate": float(np.mean(stats["fell"][sl])),
+            **smoothness_of(record, sl, smoothness),
         })
     return rows
 
@@ -496,15 +526,24 @@ class GapGaitConfig:
       away_distance: a window is "away from gaps" when the base stays farther than this from every
         gap for the whole window (m); on the default courses it fits on the longest landings and
         the final platform.
+      debounce: debounce radius of the windows' footfalls (samples, ``gait.debounce_contacts``).
+      min_flight_s: shortest all-four-feet flight that makes a flight event (s, ``gait.flight_mask``).
+      phases: rules of the gait class from the CPG phases (``gait.classify_phases``).
     """
 
     window_s: float = 0.4
     hop_s: float = 0.1
     away_distance: float = 0.2
+    debounce: int = DEBOUNCE
+    min_flight_s: float = MIN_FLIGHT_S
+    phases: PhaseGaitConfig = dataclasses.field(default_factory=PhaseGaitConfig)
 
     def __post_init__(self):
         if self.window_s <= 0.0 or self.hop_s <= 0.0 or self.away_distance < 0.0:
             raise ValueError(f"window_s and hop_s must be > 0 s and away_distance >= 0 m, got {self}")
+        require_count("debounce (samples)", self.debounce, least=0)
+        if not self.min_flight_s > 0.0:
+            raise ValueError(f"min_flight_s must be a positive duration (s), got {self.min_flight_s}")
 
 
 @struct.dataclass
@@ -520,6 +559,11 @@ class GapGaits:
         than ``away_distance`` from every gap.
       near_features, away_features: the footfall features (``gait.GaitFeatures``, leaves (N, G, ...)
         and (N, W, ...)) of the same windows.
+      near_phase_class, away_phase_class: (N, G) and (N, W) int32 gait of the CPG phases of the same
+        windows (``gait.classify_phases``).
+      near_flight, away_flight: (N, G) and (N, W) bool, the window holds a sample of an all-four-feet
+        flight of at least ``min_flight_s`` (``gait.flight_mask`` over the episode's live samples, so a
+        flight across a window edge counts with its whole length).
       airborne_near, samples_near: (N,) int live samples within ``near_gap`` of a gap with all four
         feet airborne, and all of them.
       airborne_away, samples_away: (N,) int the same for live samples after the warm-up farther
@@ -532,6 +576,10 @@ class GapGaits:
     away_valid: jax.Array
     near_features: GaitFeatures
     away_features: GaitFeatures
+    near_phase_class: jax.Array
+    away_phase_class: jax.Array
+    near_flight: jax.Array
+    away_flight: jax.Array
     airborne_near: jax.Array
     samples_near: jax.Array
     airborne_away: jax.Array
@@ -576,7 +624,23 @@ def steady_window_starts(ok: jax.Array, window: int, hop: int) -> tuple[jax.Arra
     return jnp.broadcast_to(starts, valid.shape), valid
 
 
-def window_features(contact: jax.Array, starts: jax.Array, window: int, dt: float) -> GaitFeatures:
+def window_samples(x: jax.Array, starts: jax.Array, window: int) -> jax.Array:
+    """The windows [start, start + window) of each episode of a time-major array.
+
+    Args:
+      x: (T, N, ...) per-sample values.
+      starts: (N, K) int first samples (start + window <= T).
+      window: samples per window (static).
+
+    Returns:
+      (N, K, window, ...) the samples of each window.
+    """
+    idx = jnp.asarray(starts)[..., None] + jnp.arange(window)
+    return jnp.asarray(x)[idx, jnp.arange(idx.shape[0])[:, None, None]]
+
+
+def window_features(contact: jax.Array, starts: jax.Array, window: int, dt: float,
+                    debounce: int = DEBOUNCE) -> GaitFeatures:
     """Footfall features (debounced) of the windows [start, start + window) of each episode.
 
     Args:
@@ -584,14 +648,23 @@ def window_features(contact: jax.Array, starts: jax.Array, window: int, dt: floa
       starts: (N, K) int first samples (start + window <= T).
       window: samples per window (static).
       dt: sample period (s).
+      debounce: debounce radius (samples, ``gait.debounce_contacts``), each window on its own.
 
     Returns:
       ``gait.GaitFeatures`` with leaves of leading shape (N, K).
     """
-    idx = jnp.asarray(starts)[..., None] + jnp.arange(window)
-    windows = jnp.asarray(contact)[idx, jnp.arange(idx.shape[0])[:, None, None]]  # (N, K, window, 4)
-    features = jax.vmap(functools.partial(gait_features, dt=dt))(windows.reshape((-1,) + windows.shape[2:]))
-    return jax.tree.map(lambda x: x.reshape(idx.shape[:2] + x.shape[1:]), features)
+    windows = window_samples(contact, starts, window)  # (N, K, window, 4)
+    features = jax.vmap(functools.partial(gait_features, dt=dt, debounce=debounce))(
+        windows.reshape((-1,) + windows.shape[2:]))
+    return jax.tree.map(lambda x: x.reshape(windows.shape[:2] + x.shape[1:]), features)
+
+
+def live_flight(contact: jax.Array, live: jax.Array, dt: float, min_duration: float) -> jax.Array:
+    """(T, N) bool, samples inside an all-four-feet flight of at least ``min_duration`` (s) of the live samples
+    of each episode (``gait.flight_mask``; samples after the episode ended count as stance)."""
+    standing_after_end = jnp.where(jnp.asarray(live)[..., None], jnp.asarray(contact), True)
+    mask = functools.partial(flight_mask, dt=dt, min_duration=min_duration)
+    return jax.vmap(mask, in_axes=1, out_axes=1)(standing_after_end)
 
 
 def classes_of(features: GaitFeatures) -> jax.Array:
@@ -628,35 +701,45 @@ def pooled_footfalls(features: GaitFeatures, valid: jax.Array) -> tuple[jax.Arra
 
 def gap_gaits(record: GapRecord, layouts: GapLayout, eval_cfg: GapEvalConfig, gait_cfg: GapGaitConfig,
               dt: float) -> GapGaits:
-    """Airborne samples and gait windows near vs away from gaps (see :class:`GapGaits`).
+    """Airborne samples, gait windows (footfalls and CPG phases) and flight events near vs away from gaps
+    (see :class:`GapGaits`).
 
     Args:
-      record: (T, N) record of ``gap_rollout`` on ``layouts``.
+      record: (T, N) record of ``gap_rollout`` on ``layouts`` (with ``cpg_phase``).
       layouts: its N courses.
       eval_cfg: ``near_gap`` and ``warmup_s``.
-      gait_cfg: window length, hop and away distance.
+      gait_cfg: window length, hop, away distance, debounce, flight duration and phase rules.
       dt: sample period (s).
+
+    Raises:
+      ValueError: a window outside 2 samples to the rollout length, or a record without ``cpg_phase``.
     """
     live, contact = jnp.asarray(record.live), jnp.asarray(record.contact)
     window, hop = int(round(gait_cfg.window_s / dt)), max(int(round(gait_cfg.hop_s / dt)), 1)
     if not 2 <= window <= live.shape[0]:
         raise ValueError(f"window_s={gait_cfg.window_s} s is {window} samples; need 2 to {live.shape[0]} "
                          "(the rollout length)")
+    if record.cpg_phase is None:
+        raise ValueError("the record has no cpg_phase; collect it with gap_rollout")
     dist = gap_distance(layouts, record.base_x)
     settled = live & after_warmup(live.shape[0], dt, eval_cfg.warmup_s)
     near, away = live & (dist <= eval_cfg.near_gap), settled & (dist > eval_cfg.near_gap)
     flight = ~jnp.any(contact, axis=-1)
     near_start, near_valid = crossing_window_starts(record.gaps_crossed, live, layouts.num_gaps, window)
     away_start, away_valid = steady_window_starts(settled & (dist > gait_cfg.away_distance), window, hop)
-    features = window_features(contact, jnp.concatenate([near_start, away_start], axis=1), window, dt)
+    starts = jnp.concatenate([near_start, away_start], axis=1)
+    features = window_features(contact, starts, window, dt, gait_cfg.debounce)
+    phase_classes = classify_phases(window_samples(record.cpg_phase, starts, window), gait_cfg.phases).gait
+    flights = jnp.any(window_samples(live_flight(contact, live, dt, gait_cfg.min_flight_s), starts, window), axis=-1)
+    near_of = lambda x: x[:, :layouts.num_gaps]  # noqa: E731  the windows at gap crossings come first
+    away_of = lambda x: x[:, layouts.num_gaps:]  # noqa: E731
     classes = classes_of(features)
-    near_features, away_features = (jax.tree.map(lambda x, sl=sl: x[:, sl], features)
-                                    for sl in (slice(None, layouts.num_gaps), slice(layouts.num_gaps, None)))
     count = lambda mask: jnp.sum(mask, axis=0).astype(jnp.int32)  # noqa: E731
-    return GapGaits(near_class=classes[:, :layouts.num_gaps], near_valid=near_valid,
-                    away_class=classes[:, layouts.num_gaps:], away_valid=away_valid,
-                    near_features=near_features, away_features=away_features,
-                    airborne_near=count(near & flight), samples_near=count(near),
+    return GapGaits(near_class=near_of(classes), near_valid=near_valid, away_class=away_of(classes),
+                    away_valid=away_valid, near_features=jax.tree.map(near_of, features),
+                    away_features=jax.tree.map(away_of, features), near_phase_class=near_of(phase_classes),
+                    away_phase_class=away_of(phase_classes), near_flight=near_of(flights),
+                    away_flight=away_of(flights), airborne_near=count(near & flight), samples_near=count(near),
                     airborne_away=count(away & flight), samples_away=count(away))
 
 
