@@ -365,7 +365,8 @@ def test_gap_gaits_windows_near_and_away_from_gaps():
     assert near_duty == pytest.approx(0.5, abs=0.05) and away_duty == pytest.approx(0.5, abs=0.05)
     rows, pooled = gap_study.gait_tables(gap_study._head(gap_study.Setting()), g, gaps.eval_blocks(eval_cfg))
     assert [r["where"] for r in rows] == ["near_gaps", "away"] and pooled["near_gaps"]["pronk"] == 1.0
-    assert (pooled["near_gaps"]["cpg_pronk"], pooled["away"]["cpg_trot"], pooled["away"]["cpg_other"]) == (1.0, 1.0, 0.0)
+    assert (pooled["near_gaps"]["cpg_pronk"], pooled["away"]["cpg_trot"]) == (1.0, 1.0)
+    assert pooled["away"]["cpg_other"] == 0.0
     assert pooled["near_gaps"]["flight"] == 0.0
     short_rows, _ = gap_study.gait_tables({}, jax.tree.map(np.asarray, short), gaps.eval_blocks(eval_cfg))
     assert [r["flight"] for r in short_rows] == [1.0, 0.0]

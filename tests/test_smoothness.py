@@ -33,7 +33,8 @@ def test_raw_samples_are_clipped_and_dead_steps_left_out():
     s = action_smoothness(actions, live)
     assert float(s.saturated_all) == pytest.approx(2 / 4)  # 3.0 -> 1.0 and 0.995
     assert float(s.jump_all) == pytest.approx((1.5 + 1.495 + 0.995) / 3)
-    assert float(action_smoothness(actions, live, SmoothnessConfig(saturation=1.0)).saturated_all) == pytest.approx(1 / 4)
+    at_bound = action_smoothness(actions, live, SmoothnessConfig(saturation=1.0))
+    assert float(at_bound.saturated_all) == pytest.approx(1 / 4)  # only the clipped 3.0
 
 
 def test_pooled_over_episodes_and_nan_without_live_steps():
