@@ -12,7 +12,11 @@ import sys
 from typing import Any, Callable, Mapping, Sequence
 
 from cpgrl_jax.robots import ROBOTS
+from cpgrl_jax.setups import SETUPS
 from cpgrl_jax.training import presets
+
+DEFAULT_EPISODE_LENGTH = 1000
+"""Policy steps per episode of ``--setup ours`` (10 s at 100 Hz)."""
 
 SHUTDOWN_TIMEOUT_S = 3600
 """How long a finished process of a multi-host run waits at exit for the others (JAX's default: 300 s)."""
@@ -52,11 +56,15 @@ def add_training_args(parser: argparse.ArgumentParser, default_preset: str,
     GAP_PPO_DEFAULTS); --distribution and --ppo override them.
     """
     task_defaults = dict(task_defaults or {})
-    parser.set_defaults(ppo_task_defaults=task_defaults)
+    parser.set_defaults(ppo_task_defaults=task_defaults, default_preset=default_preset)
     parser.add_argument("--robot", default="go1", choices=sorted(ROBOTS), help="robot (mjcf/<robot>/)")
-    parser.add_argument("--preset", default=default_preset, choices=sorted(presets.PRESETS),
-                        help="PPO hyperparameters: Supplementary Table 2 (pybullet) or 3 (isaacgym)"
-                             + (f"; this task changes {task_defaults}" if task_defaults else ""))
+    parser.add_argument("--setup", default="ours", choices=SETUPS,
+                        help="named setup (cpgrl_jax.setups): ours (every config's default) or authors (the "
+                             "study authors' training choices, with the 'authors' PPO preset)")
+    parser.add_argument("--preset", default=None, choices=sorted(presets.PRESETS),
+                        help=f"PPO hyperparameters: Supplementary Table 2 (pybullet) or 3 (isaacgym), or the "
+                             f"authors' rsl_rl run of Table 3 (authors); default {default_preset}, with --setup "
+                             f"authors: authors" + (f"; this task changes {task_defaults}" if task_defaults else ""))
     parser.add_argument("--distribution", default=None, choices=presets.DISTRIBUTIONS,
                         help="policy distribution (default: "
                              + task_defaults.get("distribution", "the preset's, tanh_normal")
@@ -64,7 +72,8 @@ def add_training_args(parser: argparse.ArgumentParser, default_preset: str,
     parser.add_argument("--num_envs", type=int, default=None, help="parallel environments (default: the preset's)")
     parser.add_argument("--num_timesteps", type=float, default=None, help="training samples (default: the preset's)")
     parser.add_argument("--num_evals", type=int, default=None, help="checkpoints/progress reports (default: preset's)")
-    parser.add_argument("--episode_length", type=int, default=1000, help="policy steps per episode (100 Hz)")
+    parser.add_argument("--episode_length", type=int, default=None,
+                        help=f"policy steps per episode (100 Hz; default {DEFAULT_EPISODE_LENGTH}, the setup's)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--ppo", nargs="+", default=[], metavar="FIELD=VALUE",
                         help="other PPOConfig fields, e.g. --ppo entropy_cost=0.003 learning_rate=3e-4 "
@@ -134,18 +143,36 @@ def ppo_overrides(args: argparse.Namespace) -> dict[str, Any]:
     return {**overrides, **parsed}
 
 
+def preset_name(args: argparse.Namespace) -> str:
+    """--preset, else the script's default (``add_training_args``' default_preset, or a setup's)."""
+    return args.preset or args.default_preset
+
+
+def episode_length(args: argparse.Namespace, setup_default: int = DEFAULT_EPISODE_LENGTH) -> int:
+    """--episode_length, else the setup's episode length."""
+    return args.episode_length if args.episode_length is not None else setup_default
+
+
 def ppo_config_from_args(args: argparse.Namespace) -> presets.PPOConfig:
     """The preset with ``ppo_overrides`` and --num_envs/--num_timesteps/--num_evals/--seed/--episode_length
     applied (batches rescaled to --num_envs unless --ppo sets batch_size)."""
     overrides = ppo_overrides(args)
-    overrides.update(seed=args.seed, episode_length=args.episode_length)
+    overrides.update(seed=args.seed, episode_length=episode_length(args))
     if args.num_timesteps is not None:
         overrides["num_timesteps"] = int(args.num_timesteps)
     if args.num_evals is not None:
         overrides["num_evals"] = args.num_evals
     if args.num_envs is not None:
-        return presets.scale_to_num_envs(args.preset, args.num_envs, **overrides)
-    return presets.make_ppo_config(args.preset, **overrides)
+        return presets.scale_to_num_envs(preset_name(args), args.num_envs, **overrides)
+    return presets.make_ppo_config(preset_name(args), **overrides)
+
+
+def fixed_by_setup(parser: argparse.ArgumentParser, args: argparse.Namespace, names: Sequence[str]) -> None:
+    """Raises ValueError naming the first of ``names`` (argument dests) given a non-default value: flags that
+    a named setup fixes."""
+    for name in names:
+        if getattr(args, name) != parser.get_default(name):
+            raise ValueError(f"--{name} is fixed by --setup {args.setup}; leave it out (or use --setup ours)")
 
 
 def training_setup(args: argparse.Namespace, env_config_from_args: Callable[[argparse.Namespace], Any]):

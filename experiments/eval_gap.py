@@ -21,11 +21,15 @@ import logging
 import pathlib
 import sys
 
-from cpgrl_jax.analysis.gaps import GapEvalConfig, evaluate_gap_crossing
+from cpgrl_jax.analysis.gaps import (AUTHORS_EVAL_GAPS, EVAL_COURSES, GapEvalConfig, evaluate_gap_crossing,
+                                     with_eval_course)
 from cpgrl_jax.rewards import GAP_TERMS, WEIGHT_LEVELS, with_levels
 from experiments import common
 
 _LOG = logging.getLogger("eval_gap")
+
+AUTHORS_EVAL_SECONDS = 20.0
+"""Episode length on the authors' course: theirs (20 s)."""
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -36,7 +40,12 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--speeds", type=float, nargs="+", default=None,
                         help="v_max values, m/s (default: the top of the training speed range)")
     parser.add_argument("--courses", type=int, default=defaults.courses, help="fixed courses per (width, speed)")
-    parser.add_argument("--seconds", type=float, default=defaults.seconds, help="episode duration, s")
+    parser.add_argument("--course", default="random", choices=EVAL_COURSES,
+                        help="random courses of each --widths width, or the authors' course (its first "
+                             f"{AUTHORS_EVAL_GAPS} gaps; --widths unused; table gap_eval_authors_course)")
+    parser.add_argument("--seconds", type=float, default=None,
+                        help=f"episode duration, s (default {defaults.seconds:g}; {AUTHORS_EVAL_SECONDS:g} on the "
+                             "authors' course)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help="output directory (default: the policy's run directory)")
     for term in GAP_TERMS:
@@ -57,12 +66,14 @@ def main(argv=None) -> int:
     policy_path = pathlib.Path(args.policy)
     try:
         policy, meta = load_policy(policy_path, deterministic=not args.sampled)
-        env_cfg = GapEnvConfig.from_dict(dict(meta.env_config))
-        env_cfg = dataclasses.replace(env_cfg.without_curriculum(),
-                                      rewards=with_levels(env_cfg.rewards, **{t: getattr(args, t) for t in GAP_TERMS}))
+        env_cfg = with_eval_course(GapEnvConfig.from_dict(dict(meta.env_config)), args.course)
+        env_cfg = dataclasses.replace(env_cfg, rewards=with_levels(env_cfg.rewards,
+                                                                   **{t: getattr(args, t) for t in GAP_TERMS}))
         speeds = tuple(args.speeds) if args.speeds else (env_cfg.speed_range[1],)
-        cfg = GapEvalConfig(widths=tuple(args.widths), speeds=speeds, courses=args.courses, seconds=args.seconds,
-                            seed=args.seed)
+        authors = args.course == "authors"
+        seconds = args.seconds or (AUTHORS_EVAL_SECONDS if authors else GapEvalConfig.seconds)
+        cfg = GapEvalConfig(widths=() if authors else tuple(args.widths), speeds=speeds, courses=args.courses,
+                            seconds=seconds, seed=args.seed)
         env = GapEnv(env_cfg)
         check_fits(meta, env, policy_path)
     except (*common.USAGE_ERRORS, TypeError) as err:
@@ -73,7 +84,8 @@ def main(argv=None) -> int:
     w = env_cfg.rewards
     title = (f"{env_cfg.robot} gaps ({env_cfg.observation}, {actions}): crossing success vs width; return under "
              f"r2 weights progress {w.progress:g}, force {w.force:g}, power {w.power:g}")
-    path = common.write_rows(rows, out, "gap_eval_sampled" if args.sampled else "gap_eval", title)
+    name = "gap_eval" + ("_authors_course" if authors else "") + ("_sampled" if args.sampled else "")
+    path = common.write_rows(rows, out, name, title)
     for r in rows:
         _LOG.info("width %.2f m, v_max %.2f m/s: success %.1f%%, %.2f gaps, %.2f m/s, peak %.0f N, airborne %.2f, "
                   "return %.3f, falls %.0f%% (%.0f%% of them at a gap, %.0f%% of the time there)",

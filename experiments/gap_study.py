@@ -296,14 +296,14 @@ def ppo_config(args: argparse.Namespace) -> presets.PPOConfig:
     if not args.quick:
         return common.ppo_config_from_args(args)
     sizes = dict(study_policies.QUICK_PPO)
-    return presets.scale_to_num_envs(args.preset, sizes.pop("num_envs"), seed=args.seed,
+    return presets.scale_to_num_envs(common.preset_name(args), sizes.pop("num_envs"), seed=args.seed,
                                      **{**sizes, **common.ppo_overrides(args)})
 
 
 def train_setting(args: argparse.Namespace, setting: Setting, run_dir: pathlib.Path,
                   time_left_s: float | None) -> TrainResult | None:
     """Trains one setting (``train_gap.train``); its TrainResult, or None if stopped by the time limit."""
-    episode_length = study_policies.QUICK_PPO["episode_length"] if args.quick else args.episode_length
+    episode_length = study_policies.QUICK_PPO["episode_length"] if args.quick else common.episode_length(args)
     run_args = argparse.Namespace(**{**vars(args), "obs": setting.obs, "viability": setting.viability,
                                      "force": setting.force, "power": setting.power,
                                      "episode_length": episode_length, "time_limit": time_left_s})
@@ -384,13 +384,18 @@ def evaluate_setting(sp: SettingPolicy, cfg: StudyConfig
                      ) -> tuple[list[dict], list[dict], list[dict], dict[str, Any], gaps.CourseTrace]:
     """All courses of one setting in one batched rollout; returns (gap_study, gap_gaits, gap_falls rows, summary,
     the trace of the ``example_course``)."""
-    env = sp.env
+    return evaluate_policy(sp.env, sp.policy, _head(sp.setting), cfg)
+
+
+def evaluate_policy(env: GapEnv, policy: gaps.Policy, head: dict[str, Any], cfg: StudyConfig
+                    ) -> tuple[list[dict], list[dict], list[dict], dict[str, Any], gaps.CourseTrace]:
+    """``evaluate_setting`` for any policy and env (its curriculum off), with ``head`` (the label columns) in front
+    of every row."""
     eval_cfg = dataclasses.replace(cfg.evaluation, speeds=cfg.speeds or (env.config.speed_range[1],))
-    rows, record = gaps.evaluate_gap_crossing(env, sp.policy, eval_cfg)
+    rows, record = gaps.evaluate_gap_crossing(env, policy, eval_cfg)
     layouts, _ = gaps.eval_courses(env.config.course, eval_cfg)
     cot = np.asarray(gaps.block_cost_of_transport(record, eval_cfg, env.mass, env.dt))
     gait = jax.tree.map(np.asarray, gaps.gap_gaits(record, layouts, eval_cfg, cfg.gaits, env.dt))
-    head = _head(sp.setting)
     keys = ("width", "speed", "courses", "success", "gaps_crossed", "mean_speed", "peak_force")
     study_rows = [{**head, **{k: r[k] for k in keys}, "cot": float(c), "airborne_near_gaps": r["airborne_near_gaps"],
                    "falls_near_gaps": r["falls_near_gaps"], "time_near_gaps": r["time_near_gaps"],
@@ -400,7 +405,7 @@ def evaluate_setting(sp: SettingPolicy, cfg: StudyConfig
     gait_rows, pooled = gait_tables(head, gait, gaps.eval_blocks(eval_cfg))
     fall_rows = [{**head, **r} for r in gaps.fall_hazard_table(record, layouts, eval_cfg,
                                                               env.config.course.landing_length_range)]
-    summary = summarize(sp.setting, study_rows, pooled, cfg.switch_margin)
+    summary = summarize(head, study_rows, pooled, cfg.switch_margin)
     width, speed, episode = example_course(eval_cfg)
     trace = gaps.course_trace(record, layouts, episode, env.dt)
     summary["example_course"] = {"width": width, "speed": speed, "episode": episode,
@@ -422,15 +427,15 @@ def pronk_switch(near: dict[str, Any], away: dict[str, Any], margin: float) -> b
         near["pronk"] - np.nan_to_num(away["pronk"]) >= margin
 
 
-def summarize(setting: Setting, study_rows: list[dict], pooled: dict[str, dict], margin: float) -> dict[str, Any]:
-    """One gap_summary row: means over the widths and speeds, gaits pooled over all windows."""
+def summarize(head: dict[str, Any], study_rows: list[dict], pooled: dict[str, dict], margin: float) -> dict[str, Any]:
+    """One gap_summary row (``head`` in front): means over the widths and speeds, gaits pooled over all windows."""
     near, away = pooled["near_gaps"], pooled["away"]
 
     def mean(key: str) -> float:
         values = np.asarray([r[key] for r in study_rows], dtype=float)
         return float(np.mean(values[np.isfinite(values)])) if np.isfinite(values).any() else math.nan
 
-    return {**_head(setting), "success": mean("success"), "gaps_crossed": mean("gaps_crossed"),
+    return {**head, "success": mean("success"), "gaps_crossed": mean("gaps_crossed"),
             "mean_speed": mean("mean_speed"), "peak_force": mean("peak_force"), "cot": mean("cot"),
             "airborne_near": near["airborne"], "airborne_away": away["airborne"],
             "windows_near": near["windows"], "windows_away": away["windows"],

@@ -68,7 +68,7 @@ class GaitPolicy:
 
 def _ppo_config(args: argparse.Namespace) -> presets.PPOConfig:
     if args.quick:
-        return presets.scale_to_num_envs(args.preset, QUICK_PPO["num_envs"], seed=args.seed,
+        return presets.scale_to_num_envs(common.preset_name(args), QUICK_PPO["num_envs"], seed=args.seed,
                                          **({k: v for k, v in QUICK_PPO.items() if k != "num_envs"}
                                             | common.ppo_overrides(args)))
     return common.ppo_config_from_args(args)
@@ -78,7 +78,7 @@ def train_gait(args: argparse.Namespace, gait: str, run_dir: pathlib.Path, speed
     """Trains a flat-terrain policy for ``gait``; returns its policy directory."""
     from cpgrl_jax.training import train  # pylint: disable=import-outside-toplevel
 
-    episode_length = QUICK_PPO["episode_length"] if args.quick else args.episode_length
+    episode_length = QUICK_PPO["episode_length"] if args.quick else common.episode_length(args)
     cpg = CPGParams(gait=gait, coupling_strength=args.train_coupling_strength)
     env_cfg = FlatEnvConfig(robot=args.robot, cpg=cpg, command_range=tuple(speed), episode_length=episode_length)
     _LOG.info("training a %s policy at %.2f-%.2f m/s into %s", gait, speed[0], speed[1], run_dir)

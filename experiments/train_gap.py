@@ -2,6 +2,8 @@
 
 Examples:
   python -m experiments.train_gap --num_envs 4096
+  python -m experiments.train_gap --setup authors --robot a1 --num_envs 8192 --num_timesteps 1e8
+  python -m experiments.train_gap --setup authors --without action_noise --robot a1 --num_envs 8192
   python -m experiments.train_gap --obs features --viability high --force medium --power low
   python -m experiments.train_gap --robot a1 --obs lidar --out runs/gap_a1_lidar --resume
   python -m experiments.train_gap --num_envs 4096 --robot a1 --num_timesteps 1.83e8 --full_range_timesteps 7.2e7
@@ -22,7 +24,7 @@ import time
 
 import jax
 
-from cpgrl_jax import rewards
+from cpgrl_jax import rewards, setups
 from cpgrl_jax.analysis.gaps import GapEvalConfig
 from cpgrl_jax.envs.gap import OBSERVATIONS, GapCurriculumConfig, GapEnv, GapEnvConfig
 from cpgrl_jax.terrain.gaps import GapCourseConfig
@@ -77,17 +79,49 @@ def parse_args(argv=None) -> argparse.Namespace:
         parser.add_argument(f"--{term}", default=default, choices=rewards.WEIGHT_LEVELS,
                             help=f"r2 {term} weight level (Supplementary Table 4, default {default})")
     add_env_args(parser)
+    parser.add_argument("--without", nargs="+", default=[], choices=sorted(setups.GAP_SWITCHES), metavar="SWITCH",
+                        help="with --setup authors: turn these of its choices back to ours, one ablation each "
+                             f"(cpgrl_jax.setups; choices: {', '.join(setups.GAP_SWITCHES)})")
     parser.add_argument("--eval_courses", type=int, default=64, help="courses per evaluation width (0: skip)")
     evals = GapEvalConfig()
     parser.add_argument("--eval_widths", type=float, nargs="+", default=list(evals.widths), help="m")
     parser.add_argument("--eval_speeds", type=float, nargs="+", default=list(evals.speeds), help="m/s")
     parser.add_argument("--eval_seconds", type=float, default=evals.seconds)
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    if args.setup == "authors":
+        try:
+            common.fixed_by_setup(parser, args, SETUP_FIXED_FLAGS)
+        except ValueError as err:
+            parser.error(str(err))
+        env_cfg, ppo_overrides = setup_configs(args)
+        args.default_preset, args.ppo_task_defaults = "authors", ppo_overrides
+        args.episode_length = env_cfg.episode_length
+    elif args.without:
+        parser.error("--without turns choices of a named setup back to ours: it needs --setup authors")
+    return args
+
+
+SETUP_FIXED_FLAGS = ("obs", "viability", "force", "power", "power_mode", "signed_reward", "speed", "widths",
+                     "no_curriculum", "curriculum_steps", "full_range_timesteps")
+"""Env flags that --setup authors fixes (an error if given)."""
+
+
+def setup_configs(args: argparse.Namespace) -> tuple[GapEnvConfig, dict]:
+    """(env config, PPOConfig overrides) of --setup authors on --robot, with the --without switches reverted and
+    --episode_length (if given) replacing the setup's."""
+    env_cfg, ppo = setups.revert(setups.authors_gap_config(robot=args.robot), setups.authors_ppo_overrides(),
+                                 args.without)
+    if args.episode_length is not None:
+        env_cfg = dataclasses.replace(env_cfg, episode_length=args.episode_length)
+    return env_cfg, ppo
 
 
 def env_config_from_args(args: argparse.Namespace) -> GapEnvConfig:
-    """The env of --robot, --obs, --episode_length, the weight levels and ``add_env_args``'s arguments."""
-    cfg = GapEnvConfig(robot=args.robot, observation=args.obs, episode_length=args.episode_length,
+    """The env of --setup: for ours, --robot, --obs, --episode_length, the weight levels and ``add_env_args``'s
+    arguments; for authors, ``setup_configs``."""
+    if args.setup == "authors":
+        return setup_configs(args)[0]
+    cfg = GapEnvConfig(robot=args.robot, observation=args.obs, episode_length=common.episode_length(args),
                        rewards=rewards.gap_reward_weights(args.viability, args.force, args.power,
                                                           power_mode=args.power_mode,
                                                           only_positive=not args.signed_reward),
@@ -102,6 +136,8 @@ def env_config_from_args(args: argparse.Namespace) -> GapEnvConfig:
 
 
 def default_out(args: argparse.Namespace) -> pathlib.Path:
+    if args.setup == "authors":
+        return pathlib.Path(f"runs/gap_{args.robot}_authors" + "".join(f"_without_{s}" for s in args.without))
     return pathlib.Path(f"runs/gap_{args.robot}_{args.obs}_v{args.viability}_f{args.force}_p{args.power}")
 
 
@@ -160,6 +196,9 @@ def main(argv=None) -> int:
         eval_gap.main(["--policy", str(result.policy_path), "--out", str(out), "--courses", str(args.eval_courses),
                        "--seconds", str(args.eval_seconds), "--widths", *map(str, args.eval_widths),
                        "--speeds", *map(str, args.eval_speeds)])
+        if args.setup == "authors":
+            eval_gap.main(["--policy", str(result.policy_path), "--out", str(out), "--course", "authors",
+                           "--courses", str(args.eval_courses), "--speeds", *map(str, args.eval_speeds)])
     return 0
 
 

@@ -373,9 +373,9 @@ def test_gap_gaits_windows_near_and_away_from_gaps():
     assert [pooled["away"][f"phase_{leg}"] for leg in ("FR", "HL", "HR")] == pytest.approx([0.5, 0.5, 0.0], abs=1e-5)
     assert "FR 0.50 / HL 0.50 / HR 0.00 cycles (consistency 1.00 / 1.00 / 1.00)" in gap_study.footfalls_text(
         pooled["away"])
-    summary = gap_study.summarize(gap_study.Setting(), [{"success": 1.0, "gaps_crossed": 2.0, "mean_speed": 1.0,
-                                                         "peak_force": 1.0, "cot": 1.0, "action_saturation": 0.25,
-                                                         "action_jump": 0.1}], pooled, margin=0.1)
+    summary = gap_study.summarize(gap_study._head(gap_study.Setting()),
+                                  [{"success": 1.0, "gaps_crossed": 2.0, "mean_speed": 1.0, "peak_force": 1.0,
+                                    "cot": 1.0, "action_saturation": 0.25, "action_jump": 0.1}], pooled, margin=0.1)
     assert summary["trot_to_pronk"] and summary["main_gait_away"] == "trot" and summary["main_gait_near"] == "pronk"
     assert (summary["cpg_pronk_near"], summary["cpg_trot_away"], summary["flight_near"]) == (1.0, 1.0, 0.0)
     assert (summary["action_saturation"], summary["action_jump"]) == (0.25, 0.1)

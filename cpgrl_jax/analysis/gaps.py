@@ -66,8 +66,33 @@ from cpgrl_jax.analysis.gait import (DEBOUNCE, GAITS, MIN_FLIGHT_S, GaitFeatures
 from cpgrl_jax.analysis.rollout import Policy, as_argument
 from cpgrl_jax.analysis.smoothness import SmoothnessConfig, action_smoothness
 from cpgrl_jax.cpg import pattern
-from cpgrl_jax.terrain.gaps import GapCourseConfig, GapLayout, fixed_layout, gaps_crossed, in_gap
+from cpgrl_jax.terrain.gaps import (GapCourseConfig, GapLayout, authors_course, fixed_layout, gaps_crossed, in_gap,
+                                    sample_layout)
 from cpgrl_jax.validation import require_count
+
+
+MAX_EVAL_WIDTH = 1.0
+"""Widest evaluation gap (m): wider than any leg reach of our robots."""
+
+EVAL_COURSES = ("random", "authors")
+"""Courses of ``with_eval_course``: random landings with fixed widths, or the authors' course."""
+
+AUTHORS_EVAL_GAPS = 12
+"""Gaps of the authors' course in an evaluation: its first two groups (0.30 m x 3, 0.40 m x 3, twice), 12.5 m to
+the finish line, which a robot at 1.0 m/s reaches in a 20 s episode."""
+
+
+def with_eval_course(env_cfg, course: str):
+    """``env_cfg`` (a GapEnvConfig) with the curriculum off and the course to evaluate on: "random" courses (the
+    env's own, or our default random courses if the env's is fixed; ``GapEvalConfig.widths`` then sets the
+    widths), or "authors" (``terrain.gaps.authors_course`` with AUTHORS_EVAL_GAPS gaps; widths ())."""
+    if course not in EVAL_COURSES:
+        raise ValueError(f"course must be one of {EVAL_COURSES}, got {course!r}")
+    if course == "authors":
+        fixed = authors_course(num_gaps=AUTHORS_EVAL_GAPS)
+    else:
+        fixed = env_cfg.course if env_cfg.course.repeat_unit is None else GapCourseConfig()
+    return dataclasses.replace(env_cfg.without_curriculum(), course=fixed)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -75,7 +100,9 @@ class GapEvalConfig:
     """What ``evaluate_gap_crossing`` runs.
 
     Attributes:
-      widths: gap widths, one block of courses each (m).
+      widths: gap widths, one block of courses each (m); () for an env with a fixed course
+        (``GapCourseConfig.repeat_unit``, e.g. the authors' course, ``with_eval_course``), which
+        every episode then runs (blocks by speed only, width NaN in the tables).
       speeds: v_max values (the env's ``command``), one block each per width (m/s).
       courses: fixed courses per (width, speed).
       seconds: rollout length (s); long enough to reach the finish line at the slowest speed.
@@ -93,8 +120,9 @@ class GapEvalConfig:
     seed: int = 0
 
     def __post_init__(self):
-        if not self.widths or min(self.widths) <= 0.0:
-            raise ValueError(f"widths must be a non-empty tuple of positive widths (m), got {self.widths}")
+        if self.widths and not all(0.0 < w <= MAX_EVAL_WIDTH for w in self.widths):
+            raise ValueError(f"widths must be gap widths in (0, {MAX_EVAL_WIDTH:g}] m (or () for a fixed course), "
+                             f"got {self.widths}")
         if not self.speeds or min(self.speeds) <= 0.0:
             raise ValueError(f"speeds must be a non-empty tuple of positive speeds (m/s), got {self.speeds}")
         if self.courses < 1:
@@ -125,8 +153,8 @@ class GapRecord:
       roll_pitch: (T, N, 2) base roll and pitch (rad); None in records built without it.
       cpg_phase: (T, N, 4) oscillator phases theta after the step (rad, in [0, 2 pi)); None in records built
         without it.
-      action: (T, N, A) the policy's actions as the env got them (``pattern.clip_action`` gives what it applied);
-        None in records built without them.
+      action: (T, N, A) the actions in [-1, 1] that the env mapped to CPG inputs (``pattern.applied_action``:
+        the raw action x action_scale, clipped); None in records built without them.
     """
 
     base_x: jax.Array
@@ -157,8 +185,18 @@ def eval_layouts(course: GapCourseConfig, widths: tuple[float, ...], courses: in
       key: PRNG key of the landings.
 
     Returns:
-      A GapLayout batched over W * C courses, width-major.
+      A GapLayout batched over W * C courses, width-major; for a fixed course (``course.repeat_unit``,
+      widths ()) that course C times.
+
+    Raises:
+      ValueError: widths given for a fixed course, or none for a random one.
     """
+    if course.repeat_unit is not None:
+        if widths:
+            raise ValueError(f"the course is fixed (repeat_unit); evaluate it with widths (), not {widths}")
+        return jax.tree.map(lambda x: jnp.repeat(x[None], courses, axis=0), sample_layout(key, course))
+    if not widths:
+        raise ValueError("a random course needs evaluation widths")
     low, high = course.landing_length_range
     landings = jax.random.uniform(key, (courses, course.num_gaps - 1), minval=low, maxval=high)
     layouts = [jax.vmap(lambda land, w=w: fixed_layout(w, land, course))(landings) for w in widths]
@@ -202,7 +240,8 @@ def gap_rollout(env, policy: Policy, key: jax.Array, layouts: GapLayout, command
                             fall=m["fall"] > 0, live=live, power=m["power"], reward=state.reward,
                             foot_x=env.foot_positions(data)[:, 0], cpg_freq=omega / (2 * jnp.pi),
                             cpg_amp=mu, foot_offset=x_off, roll_pitch=env.roll_pitch_yaw(data)[:2],
-                            cpg_phase=state.info["cpg"].theta, action=action)
+                            cpg_phase=state.info["cpg"].theta,
+                            action=pattern.applied_action(action, env.config.ranges))
             return (state, live & (state.done == 0)), rec
 
         _, rec = jax.lax.scan(body, (state, jnp.array(True)), jax.random.split(k_run, num_steps))
@@ -348,7 +387,7 @@ def fall_hazard_table(record: GapRecord, layouts: GapLayout, cfg: GapEvalConfig,
 
 def eval_blocks(cfg: GapEvalConfig) -> list[tuple[float, float, slice]]:
     """(width, speed, episode slice) of each block of a record, width-major, then speed-major."""
-    pairs = [(float(w), float(v)) for w in cfg.widths for v in cfg.speeds]
+    pairs = [(float(w), float(v)) for w in (cfg.widths or (math.nan,)) for v in cfg.speeds]
     return [(w, v, slice(b * cfg.courses, (b + 1) * cfg.courses)) for b, (w, v) in enumerate(pairs)]
 
 
@@ -475,11 +514,11 @@ def eval_courses(course: GapCourseConfig, cfg: GapEvalConfig) -> tuple[GapLayout
     """
     key_layout = jax.random.split(jax.random.PRNGKey(cfg.seed))[0]
     per_width = eval_layouts(course, cfg.widths, cfg.courses, key_layout)
-    num_speeds = len(cfg.speeds)
+    num_speeds, num_widths = len(cfg.speeds), max(len(cfg.widths), 1)
     layouts = jax.tree.map(
-        lambda x: jnp.repeat(x.reshape((len(cfg.widths), 1, cfg.courses) + x.shape[1:]), num_speeds, axis=1)
+        lambda x: jnp.repeat(x.reshape((num_widths, 1, cfg.courses) + x.shape[1:]), num_speeds, axis=1)
         .reshape((-1,) + x.shape[1:]), per_width)
-    commands = jnp.tile(jnp.repeat(jnp.asarray(cfg.speeds, jnp.float32), cfg.courses), len(cfg.widths))
+    commands = jnp.tile(jnp.repeat(jnp.asarray(cfg.speeds, jnp.float32), cfg.courses), num_widths)
     return layouts, commands
 
 
@@ -505,7 +544,7 @@ def block_cost_of_transport(record: GapRecord, cfg: GapEvalConfig, mass: float, 
         raise ValueError("the record has no power; collect it with gap_rollout")
     live = jnp.asarray(record.live)
     keep = (live & after_warmup(live.shape[0], dt, cfg.warmup_s)).astype(jnp.float32)
-    num_blocks = len(cfg.widths) * len(cfg.speeds)
+    num_blocks = len(eval_blocks(cfg))
 
     def by_block(x):  # (T, N) -> (T * courses, B)
         x = jnp.asarray(x, jnp.float32).reshape(x.shape[0], num_blocks, cfg.courses)

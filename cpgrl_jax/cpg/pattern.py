@@ -135,6 +135,11 @@ def clip_action(action: jax.Array) -> jax.Array:
     return jnp.clip(action, -1.0, 1.0)
 
 
+def applied_action(action: jax.Array, ranges: ActionRanges) -> jax.Array:
+    """The action in [-1, 1] that the ranges map to CPG inputs: the raw action x ``action_scale``, clipped."""
+    return clip_action(ranges.action_scale * action)
+
+
 def rescale(action: jax.Array, low: float, high: float) -> jax.Array:
     """Maps values in [-1, 1] linearly to [low, high]; inputs are clipped to [-1, 1] first (``clip_action``)."""
     a = clip_action(action)
@@ -162,8 +167,7 @@ def split_action(action: jax.Array, ranges: ActionRanges):
     """
     if action.shape not in ((8,), (12,)):
         raise ValueError(f"action must have shape (8,) or (12,), got {action.shape}")
-    if ranges.action_scale != 1.0:
-        action = ranges.action_scale * action
+    action = applied_action(action, ranges)
     mu = amplitude_target(action[0:4], ranges)
     omega = rescale(action[4:8], *ranges.omega)
     x_off = rescale(action[8:12], *ranges.x_off) if action.shape[0] == 12 else jnp.zeros(4)

@@ -81,7 +81,8 @@ class TerminationConfig:
             raise ValueError(f"trunk_contact must be one of {TRUNK_CONTACT_MODES}, got {self.trunk_contact!r}")
         if self.height_reference not in HEIGHT_REFERENCES:
             raise ValueError(f"height_reference must be one of {HEIGHT_REFERENCES}, got {self.height_reference!r}")
-        if not (0.0 <= self.min_base_height < 1.0 and 0.0 < self.max_roll <= np.pi and 0.0 < self.max_pitch <= np.pi):
+        limits_ok = 0.0 < self.max_roll <= np.pi and 0.0 < self.max_pitch <= np.pi
+        if not (0.0 <= self.min_base_height < 1.0 and limits_ok):
             raise ValueError("TerminationConfig: min_base_height must be in [0, 1) m and the angle limits in (0, pi] rad")
 
     @property

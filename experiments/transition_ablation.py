@@ -1,0 +1,318 @@
+"""Which of the authors' training choices makes the trot -> pronk transition emerge at gaps? (issue 51)
+
+Trains the gap task in the authors' setup (``--setup authors``, A1) and, for each switch named, the same setup with
+that one choice turned back to ours (``train_gap --without SWITCH``; the switches are ``cpgrl_jax.setups``'s), then
+scores every policy, and the authors' own published policy (variant ``deeptransition``), on the authors' course
+(its first 12 gaps, 20 s) and on random courses of 0.25 and 0.30 m gaps, at 1.0 and 1.3 m/s:
+
+* success, gaps crossed, falls, cost of transport;
+* gaits in 0.4 s windows ending at gap crossings vs windows away from gaps, by the footfall classifier and by the
+  CPG phases (``gait.classify_phases``), and all-four-feet flights of at least 50 ms near vs away;
+* the CPG inputs' smoothness (share of steps with |a| >= 0.99, mean |a_t - a_t-1|).
+
+``transition`` (the issue's bar, computed per variant over both courses and speeds): trot in at least half of the
+windows away from gaps (either classifier), pronk or a flight in at least 30% of the windows at gap crossings and at
+least three times as often as away, at most 20% of the steps saturated.
+
+Examples:
+  python -m experiments.transition_ablation --variants authors without_action_noise --num_envs 8192 \\
+      --num_timesteps 1e8 --out results/transition_ablation --resume --time_limit 540
+  python -m experiments.transition_ablation --variants deeptransition authors without_action_noise \\
+      --evaluate --out results/transition_ablation
+  python -m experiments.transition_ablation --quick --variants authors deeptransition --out /tmp/ablation
+
+Training is resumable: repeat the command with --resume until every variant is trained (``--time_limit`` ends a
+call cleanly at a checkpoint); the evaluation runs (with --evaluate, or once all variants are trained) and writes
+ablation.csv/.md, gaits.csv/.md, course plots per variant and report.md into --out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import logging
+import math
+import pathlib
+import shlex
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from cpgrl_jax import setups
+from experiments import common
+
+_LOG = logging.getLogger("transition_ablation")
+
+DEEPTRANSITION = "deeptransition"
+"""Variant name of the authors' published policy (evaluated only)."""
+
+WITHOUT = "without_"
+
+QUICK_PPO = ["--num_envs", "16", "--num_timesteps", "3072", "--num_evals", "2", "--ppo", "batch_size=4",
+             "num_minibatches=4", "unroll_length=8", "num_eval_envs=4", "policy_hidden_layer_sizes=32",
+             "value_hidden_layer_sizes=32"]
+"""--quick training sizes (CPU smoke test; the policies learn nothing)."""
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Bar:
+    """The issue's bar for "the transition emerges" (fractions)."""
+
+    trot_away: float = 0.5
+    pronk_near: float = 0.3
+    ratio: float = 3.0
+    max_saturation: float = 0.2
+
+
+def variant_switches(name: str) -> list[str]:
+    """The --without switches of a trained variant ("authors" or "without_<switch>[+<switch>...]").
+
+    Raises:
+      ValueError: an unknown variant or switch name.
+    """
+    if name == "authors":
+        return []
+    if not name.startswith(WITHOUT):
+        raise ValueError(f"unknown variant {name!r}: use authors, {DEEPTRANSITION} or without_<switch> with a switch "
+                         f"of {sorted(setups.GAP_SWITCHES)}")
+    switches = name[len(WITHOUT):].split("+")
+    for s in switches:
+        if s not in setups.GAP_SWITCHES:
+            raise ValueError(f"unknown switch {s!r} in variant {name!r}; switches: {sorted(setups.GAP_SWITCHES)}")
+    return switches
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--variants", nargs="+", default=["authors", *(WITHOUT + s for s in setups.GAP_SWITCHES)],
+                        help=f"authors, {DEEPTRANSITION} and without_<switch> (default: authors and every switch)")
+    parser.add_argument("--out", default="runs/transition_ablation", help="output directory")
+    parser.add_argument("--robot", default="a1", help="robot (the authors' A1)")
+    parser.add_argument("--num_envs", default="8192")
+    parser.add_argument("--num_timesteps", default="1e8", help="training samples per variant")
+    parser.add_argument("--num_evals", default="5", help="brax evaluations per training run")
+    parser.add_argument("--seed", default="0")
+    parser.add_argument("--resume", action="store_true", help="continue the runs in --out")
+    parser.add_argument("--time_limit", type=float, default=None, metavar="SECONDS",
+                        help="stop training at the last checkpoint that fits (rerun with --resume)")
+    parser.add_argument("--evaluate", action="store_true",
+                        help="evaluate the variants that are trained (default: only once all are)")
+    parser.add_argument("--eval_courses", type=int, default=256, help="episodes per (course, width, speed)")
+    parser.add_argument("--eval_speeds", type=float, nargs="+", default=[1.0, 1.3], help="m/s")
+    parser.add_argument("--eval_widths", type=float, nargs="+", default=[0.25, 0.30], help="random courses, m")
+    parser.add_argument("--quick", action="store_true", help="CPU smoke sizes (meaningless numbers)")
+    args = parser.parse_args(argv)
+    for name in args.variants:
+        if name != DEEPTRANSITION:
+            try:
+                variant_switches(name)
+            except ValueError as err:
+                parser.error(str(err))
+    return args
+
+
+# ----- training -----------------------------------------------------------------------------------------------
+def run_dir(out: pathlib.Path, variant: str) -> pathlib.Path:
+    return out / f"train_{variant}"
+
+
+def trained(out: pathlib.Path, variant: str) -> bool:
+    """Whether the variant's run finished (its train_summary.json says complete)."""
+    path = run_dir(out, variant) / "train_summary.json"
+    return path.is_file() and bool(json.loads(path.read_text()).get("complete"))
+
+
+def train_variant(args: argparse.Namespace, variant: str, time_left: float | None) -> None:
+    """One ``train_gap --setup authors [--without ...]`` run into ``run_dir`` (no evaluation there)."""
+    from experiments import train_gap  # pylint: disable=import-outside-toplevel
+
+    switches = variant_switches(variant)
+    argv = ["--setup", "authors", "--robot", args.robot, "--out", str(run_dir(pathlib.Path(args.out), variant)),
+            "--seed", args.seed, "--eval_courses", "0"]
+    argv += ["--without", *switches] if switches else []
+    argv += QUICK_PPO if args.quick else ["--num_envs", args.num_envs, "--num_timesteps", args.num_timesteps,
+                                          "--num_evals", args.num_evals]
+    argv += ["--resume"] if args.resume or args.quick else []
+    argv += ["--time_limit", f"{time_left:.0f}"] if time_left is not None else []
+    _LOG.info("train_gap %s", shlex.join(argv))
+    status = train_gap.main(argv)
+    if status != 0:
+        raise ValueError(f"training {variant} failed (train_gap exit status {status})")
+
+
+# ----- evaluation ---------------------------------------------------------------------------------------------
+def load_variant(out: pathlib.Path, variant: str, course: str):
+    """(env, policy, policy description) of a variant with its env set to evaluate on ``course``."""
+    from cpgrl_jax.analysis.gaps import with_eval_course  # pylint: disable=import-outside-toplevel
+    from cpgrl_jax.envs.gap import GapEnv, GapEnvConfig
+    from cpgrl_jax.training import mlp_policy
+    from cpgrl_jax.training.policy import check_fits, load_policy
+
+    if variant == DEEPTRANSITION:
+        env_cfg, path = setups.authors_gap_config(), mlp_policy.DEEPTRANSITION_POLICY
+        policy = mlp_policy.deeptransition_policy(path)
+    else:
+        path = run_dir(out, variant) / "policy"
+        policy, meta = load_policy(path)
+        env_cfg = GapEnvConfig.from_dict(dict(meta.env_config))
+    env_cfg = with_eval_course(env_cfg, course)
+    if env_cfg.randomization.added_mass_range is not None:  # the authors' play script: friction drawn, mass nominal
+        env_cfg = dataclasses.replace(env_cfg, randomization=dataclasses.replace(env_cfg.randomization,
+                                                                                 added_mass_range=None))
+    env = GapEnv(env_cfg)
+    if variant != DEEPTRANSITION:
+        check_fits(meta, env, path)
+    return env, policy, str(path)
+
+
+def study_config(args: argparse.Namespace, course: str):
+    from cpgrl_jax.analysis import gaps  # pylint: disable=import-outside-toplevel
+    from experiments import gap_study
+
+    authors = course == "authors"
+    courses = 2 if args.quick else args.eval_courses
+    seconds = (2.0 if args.quick else (20.0 if authors else gaps.GapEvalConfig.seconds))
+    evaluation = gaps.GapEvalConfig(widths=() if authors else tuple(args.eval_widths), speeds=tuple(args.eval_speeds),
+                                    courses=courses, seconds=seconds, warmup_s=0.3 if args.quick else 1.0)
+    gaits = gaps.GapGaitConfig(window_s=0.3) if args.quick else gaps.GapGaitConfig()
+    return gap_study.StudyConfig(evaluation=evaluation, speeds=tuple(args.eval_speeds), gaits=gaits)
+
+
+def _pronk_or_flight(row: dict[str, Any]) -> float:
+    """The larger of the footfall pronk, CPG-phase pronk and flight-event shares of a gait row."""
+    values = [row[k] for k in ("pronk", "cpg_pronk", "flight") if np.isfinite(row[k])]
+    return max(values) if values else math.nan
+
+
+def _trot(row: dict[str, Any]) -> float:
+    values = [row[k] for k in ("trot", "cpg_trot") if np.isfinite(row[k])]
+    return max(values) if values else math.nan
+
+
+def verdict(near: dict[str, Any], away: dict[str, Any], saturation: float, bar: Bar) -> dict[str, Any]:
+    """The transition columns of one pooled (near, away) pair of gait rows."""
+    p_near, p_away, t_away = _pronk_or_flight(near), _pronk_or_flight(away), _trot(away)
+    ok = (t_away >= bar.trot_away and p_near >= bar.pronk_near and p_near >= bar.ratio * p_away
+          and saturation <= bar.max_saturation)
+    return {"trot_away": t_away, "pronk_or_flight_near": p_near, "pronk_or_flight_away": p_away,
+            "transition": bool(ok)}
+
+
+def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, bar: Bar):
+    """Both courses of one variant: (ablation rows, gait rows, verdict row)."""
+    from experiments import gap_study  # pylint: disable=import-outside-toplevel
+
+    rows, gait_rows, pooled = [], [], []
+    for course in ("authors", "random"):
+        env, policy, path = load_variant(out, variant, course)
+        cfg = study_config(args, course)
+        head = {"variant": variant, "course": course}
+        study_rows, g_rows, _, summary, trace = gap_study.evaluate_policy(env, policy, head, cfg)
+        gap_study.plot_course(out, f"{variant}_{course}", trace, summary["example_course"])
+        for r in study_rows:
+            near = next(g for g in g_rows if g["where"] == "near_gaps" and g["width"] == r["width"]
+                        and g["speed"] == r["speed"])
+            away = next(g for g in g_rows if g["where"] == "away" and g["width"] == r["width"]
+                        and g["speed"] == r["speed"])
+            rows.append({**{k: r[k] for k in ("variant", "course", "width", "speed", "courses", "success",
+                                              "gaps_crossed", "fall_rate", "mean_speed", "cot", "action_saturation",
+                                              "action_jump")},
+                         "trot_near": near["trot"], "trot_away": away["trot"], "pronk_near": near["pronk"],
+                         "pronk_away": away["pronk"], "cpg_trot_near": near["cpg_trot"],
+                         "cpg_trot_away": away["cpg_trot"], "cpg_pronk_near": near["cpg_pronk"],
+                         "cpg_pronk_away": away["cpg_pronk"], "flight_near": near["flight"],
+                         "flight_away": away["flight"], "windows_near": near["windows"],
+                         "windows_away": away["windows"]})
+        gait_rows += g_rows
+        pooled.append((summary["near"], summary["away"], summary["action_saturation"], path))
+    saturation = float(np.nanmean([p[2] for p in pooled]))
+    near = _pool([p[0] for p in pooled])
+    away = _pool([p[1] for p in pooled])
+    verdict_row = {"variant": variant, "switches_off": " ".join(variant_switches(variant))
+                   if variant != DEEPTRANSITION else "(published policy)",
+                   **verdict(near, away, saturation, bar), "action_saturation": saturation, "policy": pooled[0][3]}
+    return rows, gait_rows, verdict_row
+
+
+def _pool(rows: list[dict[str, Any]]) -> dict[str, float]:
+    """Window-weighted means of the gait shares of rows (the two courses' pooled rows)."""
+    keys = ("trot", "pronk", "cpg_trot", "cpg_pronk", "flight")
+    weights = np.asarray([r["windows"] for r in rows], float)
+    out = {}
+    for k in keys:
+        values = np.asarray([r[k] for r in rows], float)
+        ok = np.isfinite(values) & (weights > 0)
+        out[k] = float(np.sum(values[ok] * weights[ok]) / np.sum(weights[ok])) if ok.any() else math.nan
+    return out
+
+
+def write_report(out: pathlib.Path, command: str, verdicts: list[dict], bar: Bar, quick: bool) -> None:
+    from experiments import gap_study  # pylint: disable=import-outside-toplevel
+
+    shown = [v for v in verdicts if v["transition"]]
+    answer = ("Variants meeting the bar: " + ", ".join(v["variant"] for v in shown) + ".") if shown else \
+        "No variant meets the bar."
+    text = ["# Trot -> pronk at gaps: the authors' setup and its ablation", "", f"Command: `{command}`",
+            f"Device: {gap_study.device_line()}", ""]
+    if quick:
+        text += ["**--quick run: tiny, untrained policies; the numbers below are meaningless.**", ""]
+    text += [f"Bar (per variant, windows pooled over both courses and speeds): trot in >= {bar.trot_away:.0%} of "
+             f"the windows away from gaps (footfalls or CPG phases), pronk or an all-four-feet flight >= 50 ms in >= "
+             f"{bar.pronk_near:.0%} of the windows ending at gap crossings and >= {bar.ratio:g}x as often as away, "
+             f"<= {bar.max_saturation:.0%} of the steps saturated.", "", answer, "",
+             *((out / f"{name}.md").read_text() for name in ("verdicts", "ablation"))]
+    (out / "report.md").write_text("\n".join(text) + "\n")
+
+
+def evaluate(args: argparse.Namespace, variants: list[str], command: str) -> list[dict]:
+    out, bar = pathlib.Path(args.out), Bar()
+    rows, gait_rows, verdicts = [], [], []
+    for variant in variants:
+        t0 = time.monotonic()
+        r, g, v = evaluate_variant(args, variant, out, bar)
+        rows, gait_rows, verdicts = rows + r, gait_rows + g, verdicts + [v]
+        _LOG.info("%s evaluated in %.0f s: transition %s (trot away %.2f, pronk/flight near %.2f vs away %.2f, "
+                  "saturation %.2f)", variant, time.monotonic() - t0, v["transition"], v["trot_away"],
+                  v["pronk_or_flight_near"], v["pronk_or_flight_away"], v["action_saturation"])
+    common.write_rows(rows, out, "ablation", "Per variant, course, width (NaN: the authors' course) and speed")
+    common.write_rows(gait_rows, out, "gaits", "Gait windows near gaps and away, per variant and block")
+    common.write_rows(verdicts, out, "verdicts", "Does the transition emerge? (windows pooled per variant)")
+    write_report(out, command, verdicts, bar, args.quick)
+    common.write_json({"command": command, "verdicts": verdicts, "bar": dataclasses.asdict(bar)},
+                      out / "summary.json")
+    return verdicts
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parse_args(argv)
+    common.setup()
+    command = shlex.join(["python", "-m", "experiments.transition_ablation", *argv])
+    out = pathlib.Path(args.out)
+    t0 = time.monotonic()
+    try:
+        for variant in args.variants:
+            if variant == DEEPTRANSITION or trained(out, variant):
+                continue
+            left = None if args.time_limit is None else args.time_limit - (time.monotonic() - t0)
+            if left is not None and left <= 0:
+                break
+            train_variant(args, variant, left)
+        missing = [v for v in args.variants if v != DEEPTRANSITION and not trained(out, v)]
+        if missing and not args.evaluate:
+            _LOG.info("not trained yet: %s; rerun with --resume (or --evaluate for the trained ones)", missing)
+            return 0
+        ready = [v for v in args.variants if v == DEEPTRANSITION or v not in missing]
+        evaluate(args, ready, command)
+    except common.USAGE_ERRORS as err:
+        return common.usage_error(err)
+    _LOG.info("report at %s", out / "report.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,294 @@
+"""The authors' setup (cpgrl_jax.setups): each switch against the authors' code's arithmetic, the published policy
+behind our interface, the fixed-std network, and the train_gap flags."""
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from cpgrl_jax import rewards, setups
+from cpgrl_jax.cpg import oscillator, pattern
+from cpgrl_jax.envs import randomize, scene
+from cpgrl_jax.envs.base import TerminationConfig
+from cpgrl_jax.envs.gap import GapEnvConfig
+from cpgrl_jax.observations import AUTHORS_LAYOUT, AUTHORS_OBS_SIZE, authors_observation
+from cpgrl_jax.robots import get_robot
+from cpgrl_jax.terrain import gaps, heightmap
+from cpgrl_jax.training import mlp_policy, presets
+
+
+# ----- action mapping, pattern, CPG reset ---------------------------------------------------------------------
+def test_authors_action_mapping():
+    ranges = pattern.authors_gap_ranges()
+    raw = jnp.array([0.0, 4.0, -4.0, 2.0, 0.0, 8.0, -8.0, 1.0, 0.0, 4.0, -4.0, 2.0])
+    mu, omega, x_off = pattern.split_action(raw, ranges)
+    # x 0.25, clip to [-1, 1], mu = lerp to [1, 16], r -> sqrt(mu)
+    np.testing.assert_allclose(mu, np.sqrt([8.5, 16.0, 1.0, 1.0 + 0.75 * 15.0]), rtol=1e-6)
+    np.testing.assert_allclose(omega, [17.5, 40.0, -5.0, -5.0 + 0.625 * 45.0], rtol=1e-6)
+    np.testing.assert_allclose(x_off, [0.0, 0.07, -0.07, 0.035], atol=1e-7)
+    np.testing.assert_allclose(pattern.applied_action(raw, ranges)[:4], [0.0, 1.0, -1.0, 0.5])
+    with pytest.raises(ValueError, match="mu_map"):
+        pattern.ActionRanges(mu_map="cube")
+    with pytest.raises(ValueError, match="action_scale"):
+        pattern.ActionRanges(action_scale=float("nan"))
+
+
+def test_authors_pattern_and_ik_links():
+    robot = get_robot("a1")
+    params = pattern.authors_gap_pattern()
+    controller = params.controller_robot(robot)
+    assert (controller.abduction_offset, controller.thigh_length, controller.calf_length) == (0.0838, 0.213, 0.213)
+    assert params.controller_robot(robot) is not robot and pattern.PatternParams().controller_robot(robot) is robot
+    theta = jnp.array([0.0, np.pi / 2, np.pi, 0.0])
+    r = jnp.array([4.0, 4.0, 7.0, 0.05])  # the last two outside [1, 4]: clipped to 4 and 1
+    feet = pattern.foot_targets(r, theta, jnp.zeros(4), controller, params, (1.0, 4.0))
+    # their CPG.py: x = -0.03 (clip(r, 1, 4) - 1) / 3 cos(theta) - x_off; z = -0.30 + 0.07 sin in swing
+    np.testing.assert_allclose(feet[:, 0], [-0.03, 0.0, 0.03, 0.0], atol=1e-7)
+    np.testing.assert_allclose(feet[:, 2], [-0.30, -0.23, -0.30, -0.30], atol=1e-6)
+    np.testing.assert_allclose(feet[:, 1], np.array([1, -1, 1, -1]) * 0.0838, atol=1e-7)
+    with pytest.raises(ValueError, match="ik_links"):
+        pattern.PatternParams(ik_links=(0.1, -0.2, 0.2))
+
+
+def test_trot_reset_phases():
+    params = oscillator.CPGParams(gait="none", initial_phases=oscillator.AUTHORS_TROT_PHASES)
+    state = oscillator.initial_state(jax.random.PRNGKey(3), params)
+    np.testing.assert_allclose(state.theta, [np.pi, 0.0, 0.0, np.pi], atol=1e-6)
+    assert np.all((state.r >= 0) & (state.r <= 0.1))
+    random = oscillator.initial_state(jax.random.PRNGKey(3), oscillator.CPGParams(gait="none"))
+    assert not np.allclose(random.theta, state.theta)
+    with pytest.raises(ValueError, match="initial_phases"):
+        oscillator.CPGParams(initial_phases=(0.0, 1.0))
+    with pytest.raises(ValueError, match="coupling strength"):
+        oscillator.CPGParams(coupling_strength=float("nan"))
+
+
+# ----- reward, course, randomisation, termination -------------------------------------------------------------
+def _measures(**kw):
+    base = dict(dx=jnp.array(0.0), d_max=jnp.array(0.012), foot_forces=jnp.zeros(4), power=jnp.array(0.0),
+                rpy=jnp.zeros(3), gravity_in_base=jnp.array([0.0, 0.0, -1.0]), lin_vel_base=jnp.zeros(3),
+                command=jnp.array(1.1))
+    base.update(kw)
+    return rewards.GapStepMeasures(**base)
+
+
+def test_authors_reward_by_hand():
+    w = rewards.authors_gap_reward_weights()
+    assert (w.progress, w.progress_cap_speed, w.only_positive) == (pytest.approx(8.00723), 1.2, False)
+    g = jnp.array([0.1, -0.2, -0.9746794])  # a tilted unit gravity vector
+    m = _measures(dx=jnp.array(0.02), foot_forces=jnp.array([200.0, 0.0, 250.0, 100.0]), power=jnp.array(300.0),
+                  gravity_in_base=g, lin_vel_base=jnp.array([1.0, 0.3, 0.0]))
+    terms = rewards.gap_reward_terms(w, m)
+    # quadruped.py: clipped - 0.13 (dx - clipped), x 800.723 dt
+    assert float(terms["reward/progress"]) == pytest.approx(8.00723 * (0.012 - 0.13 * 0.008), rel=1e-5)
+    assert float(terms["reward/force"]) == pytest.approx(-1e-4 * (20.0 + 70.0), rel=1e-5)
+    assert float(terms["reward/power"]) == pytest.approx(-1e-5 * 300.0, rel=1e-5)
+    assert float(terms["reward/orientation"]) == pytest.approx(-0.2 * (0.01 + 0.04), rel=1e-5)
+    assert float(terms["reward/gravity_z"]) == pytest.approx(-0.30003 * (1.0 - 0.9746794) ** 2, rel=1e-4)
+    assert float(terms["reward/velocity"]) == pytest.approx(1e-4 * math.exp(-(0.01 + 0.09) / 0.25), rel=1e-5)
+    back = rewards.gap_reward_terms(w, _measures(dx=jnp.array(-0.05)))
+    total = float(rewards.gap_reward(w, back))
+    assert total == pytest.approx(8.00723 * -0.05, rel=1e-5)  # negative totals are not clipped
+    table = rewards.gap_reward_terms(rewards.gap_reward_weights(), m)
+    assert set(table) == {"reward/progress", "reward/force", "reward/power", "reward/orientation"}
+    with pytest.raises(ValueError, match="gravity_z"):
+        rewards.GapRewardWeights(gravity_z=0.1)
+    with pytest.raises(ValueError, match="orientation_form"):
+        rewards.GapRewardWeights(orientation_form="quaternion")
+
+
+def test_authors_course_geometry():
+    cfg = gaps.authors_course()
+    layout = gaps.sample_layout(jax.random.PRNGKey(0), cfg)
+    start = np.asarray(layout.gap_start)
+    width = np.asarray(layout.gap_width)
+    np.testing.assert_allclose(width[:12], [0.30, 0.30, 0.30, 0.40, 0.40, 0.40] * 2, atol=1e-6)
+    landings = start[1:] - (start[:-1] + width[:-1])
+    np.testing.assert_allclose(landings[:6], [0.10, 0.10, 0.10, 0.15, 0.15, 3.30], atol=1e-5)
+    assert start[0] == pytest.approx(2.7872, abs=1e-5)
+    np.testing.assert_allclose(start[6::6] - start[:-6:6], 6.0, atol=1e-4)  # one 6 m sub-terrain per group
+    assert layout.num_gaps == 30
+    same = gaps.sample_layout(jax.random.PRNGKey(1), cfg)
+    np.testing.assert_array_equal(np.asarray(same.gap_start), start)  # fixed: the key is unused
+    with pytest.raises(ValueError, match="curriculum"):
+        GapEnvConfig(course=cfg)  # the curriculum is on by default
+    with pytest.raises(ValueError, match="repeat_unit"):
+        gaps.GapCourseConfig(repeat_unit=((0.3, -0.1),))
+
+
+def test_randomization_draws_and_model():
+    cfg = randomize.authors_randomization()
+    draws = jax.vmap(lambda k: randomize.sample(k, cfg))(jax.random.split(jax.random.PRNGKey(0), 2000))
+    f, m = np.asarray(draws["friction"]), np.asarray(draws["added_mass"])
+    assert f.min() >= 0.6 - 1e-6 and f.max() <= 1.25 + 1e-6 and abs(f.mean() - 0.925) < 0.02  # (U(0.2, 1.5) + 1) / 2
+    assert m.min() >= -1.0 and m.max() <= 6.0 and abs(m.mean() - 2.5) < 0.15
+    assert randomize.sample(jax.random.PRNGKey(0), randomize.RandomizationConfig()) == {}
+    robot_only = randomize.RandomizationConfig(friction_range=(0.5, 0.5), friction_combine="robot")
+    assert float(randomize.sample(jax.random.PRNGKey(0), robot_only)["friction"]) == pytest.approx(0.5)
+    from mujoco import mjx
+    model = mjx.put_model(scene.flat_scene(get_robot("a1"), scene.PhysicsConfig()))
+    trunk = 1
+    out = randomize.apply(model, {"friction": jnp.float32(1.1), "added_mass": jnp.float32(4.713)}, trunk)
+    np.testing.assert_allclose(np.asarray(out.pair_friction)[:, :2], 1.1)
+    np.testing.assert_allclose(np.asarray(out.pair_friction)[:, 2:], np.asarray(model.pair_friction)[:, 2:])
+    assert float(out.body_mass[trunk]) == pytest.approx(2 * float(model.body_mass[trunk]))
+    np.testing.assert_allclose(np.asarray(out.body_inertia[trunk]), 2 * np.asarray(model.body_inertia[trunk]),
+                               rtol=1e-6)
+    with pytest.raises(ValueError, match="friction_combine"):
+        randomize.RandomizationConfig(friction_combine="max")
+
+
+def test_termination_and_physics_options():
+    with pytest.raises(ValueError, match="height_reference"):
+        TerminationConfig(height_reference="sea")
+    with pytest.raises(ValueError, match="angle limits"):
+        TerminationConfig(max_roll=4.0)
+    model = scene.flat_scene(get_robot("a1"), scene.authors_physics())
+    assert np.all(model.dof_damping == 0) and np.all(model.dof_frictionloss == 0) and np.all(model.dof_armature == 0)
+    np.testing.assert_allclose(model.pair_solref[:, 0], 0.005)
+    default = scene.flat_scene(get_robot("a1"), scene.PhysicsConfig())
+    assert default.dof_damping[6] == 1.0 and default.dof_damping[7] == 2.0
+    np.testing.assert_allclose(default.pair_solref[:, 0], 0.02)  # MuJoCo's default
+    with pytest.raises(ValueError, match="contact_timeconst"):
+        scene.PhysicsConfig(contact_timeconst=0.001)
+
+
+# ----- observation ------------------------------------------------------------------------------------------
+def test_authors_observation_by_hand():
+    assert AUTHORS_OBS_SIZE == 128 and [n for n, _, _ in AUTHORS_LAYOUT][-1] == "heights"
+    cpg = oscillator.CPGState(r=jnp.array([1.0, 2.5, 4.0, 0.0]), dr=jnp.array([30.0, 0.0, -30.0, 0.0]),
+                              theta=jnp.array([0.0, np.pi, 1.5 * np.pi, np.pi / 2]),
+                              dtheta=jnp.array([15.0, 45.0, -15.0, 0.0]))
+    layout = gaps.fixed_layout([0.3], [], gaps.GapCourseConfig(num_gaps=1))  # gap (1.0, 1.3)
+    base = jnp.array([0.6, 0.0, 0.3])
+    heights = heightmap.heights_at(layout, base, jnp.array(0.0), heightmap.authors_grid_points())
+    obs = np.asarray(authors_observation(
+        lin_vel_base=jnp.array([1.0, 0.1, 0.0]), ang_vel_base=jnp.array([0.0, 0.0, 4.0]),
+        gravity_in_base=jnp.array([0.0, 0.0, -1.0]), command=jnp.array(1.2), yaw=jnp.array(0.4),
+        q=jnp.tile(jnp.array([0.0, 0.9, -1.8]), 4), dq=jnp.full(12, 10.0), previous_action=jnp.arange(12.0),
+        contact=jnp.array([True, False, True, False]), cpg=cpg, mu_range=(1.0, 4.0), base_z=base[2],
+        terrain_heights=heights))
+    np.testing.assert_allclose(obs[0:3], [2.0, 0.2, 0.0], atol=1e-6)
+    np.testing.assert_allclose(obs[5], 1.0)
+    np.testing.assert_allclose(obs[9:12], [2.4, 0.0, 0.25 * -0.2], atol=1e-6)  # heading hold: -0.5 yaw
+    np.testing.assert_allclose(obs[12:15], [0.0, 0.9 - 0.785, -1.8 + 1.57], atol=1e-6)
+    np.testing.assert_allclose(obs[24:36], 0.5)
+    np.testing.assert_allclose(obs[36:48], np.arange(12.0))
+    np.testing.assert_allclose(obs[48:52], [1, 0, 1, 0])
+    np.testing.assert_allclose(obs[52:56], [-1.5, 0.0, 1.5, -2.5], atol=1e-6)
+    np.testing.assert_allclose(obs[56:60], [-1.0, 0.0, 0.5, -0.5], atol=1e-6)
+    np.testing.assert_allclose(obs[60:64], [1.0, 0.0, -1.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(obs[64:68], [0.0, 1.0, -1.0, -0.5], atol=1e-6)
+    grid = np.asarray(obs[68:]).reshape(12, 5)  # x-major; the gap (1.0, 1.3) lies 0.4-0.7 m ahead
+    xs = 0.6 + np.asarray(heightmap.AUTHORS_GRID_X)
+    expected = np.where((xs > 1.0) & (xs < 1.3), 5 * np.clip(0.3 - 0.5 + 0.7, -1, 1), 5 * (0.3 - 0.5))
+    np.testing.assert_allclose(grid, np.repeat(expected[:, None], 5, axis=1), atol=1e-5)
+
+
+# ----- the published policy -----------------------------------------------------------------------------------
+def test_deeptransition_weights_and_check_value():
+    params = mlp_policy.load_mlp(mlp_policy.DEEPTRANSITION_POLICY)
+    assert [k.shape for k in params.kernels] == [(512, 128), (256, 512), (128, 256), (12, 128)]
+    out = np.asarray(mlp_policy.mlp_apply(params, jnp.zeros(128)))
+    np.testing.assert_allclose(out, [0.599, -0.875, 0.851, -0.061, -1.074, -0.326, -0.753, 0.572, -0.186, 0.181,
+                                     1.251, 0.988], atol=6e-4)  # the anchor's check value
+
+
+def test_deeptransition_leg_reordering(tmp_path):
+    # A linear "network" copying selected inputs to outputs shows which of our values reach which of theirs.
+    kernel = np.zeros((12, 128), np.float32)
+    kernel[np.arange(12), 52 + np.arange(12)] = 1.0  # their outputs 0-11 <- their CPG blocks r, theta, dr (52-63)
+    np.savez(tmp_path / "copy.npz", kernel_0=kernel, bias_0=np.zeros(12, np.float32))
+    params = mlp_policy.load_mlp(tmp_path / "copy.npz")
+    obs = jnp.zeros(128).at[52:64].set(jnp.arange(12.0))  # ours: r of FL, FR, HL, HR = 0, 1, 2, 3, ...
+    action = np.asarray(mlp_policy._deeptransition_act(params, obs, None))  # pylint: disable=protected-access
+    # their input is in their leg order FR, FL, RR, RL: [1, 0, 3, 2, ...]; their output back in ours: [0, 1, 2, 3, ...]
+    np.testing.assert_allclose(action, np.arange(12.0))
+    np.testing.assert_array_equal(mlp_policy._OBS_INDEX[36:40], [37, 36, 39, 38])  # previous mu actions
+    np.testing.assert_array_equal(mlp_policy._OBS_INDEX[:36], np.arange(36))  # base, commands, joints: unchanged
+    np.savez(tmp_path / "small.npz", kernel_0=kernel[:, :64], bias_0=np.zeros(12, np.float32))
+    with pytest.raises(ValueError, match="128 observations"):
+        mlp_policy.deeptransition_policy(tmp_path / "small.npz")
+    np.savez(tmp_path / "broken.npz", kernel_0=kernel, bias_0=np.zeros(12, np.float32), kernel_1=kernel,
+             bias_1=np.zeros(12, np.float32))
+    with pytest.raises(ValueError, match="do not chain"):
+        mlp_policy.load_mlp(tmp_path / "broken.npz")
+    with pytest.raises(FileNotFoundError):
+        mlp_policy.load_mlp(tmp_path / "missing.npz")
+
+
+# ----- PPO: the fixed-std network and the preset --------------------------------------------------------------
+def test_fixed_std_network():
+    cfg = presets.make_ppo_config("authors", num_envs=64, batch_size=16)
+    nets = cfg.make_networks(10, 3)
+    params = nets.policy_network.init(jax.random.PRNGKey(0))
+    assert "std_param" not in str(jax.tree_util.tree_structure(params))  # nothing to learn but the mean
+    obs = jax.random.normal(jax.random.PRNGKey(1), (5, 10))
+    mean, std = nets.policy_network.apply(None, params, obs)
+    np.testing.assert_allclose(std, 1.0)
+    dist = nets.parametric_action_distribution
+
+    def entropy(p):
+        return jnp.sum(dist.entropy(nets.policy_network.apply(None, p, obs), jax.random.PRNGKey(2)))
+
+    grads = jax.grad(entropy)(params)
+    assert all(float(jnp.max(jnp.abs(g))) == 0.0 for g in jax.tree.leaves(grads))  # entropy_cost moves nothing
+    shifted = (mean + 0.1, std)
+    kl = dist.create_dist(shifted).kl_divergence(dist.create_dist((mean, std)))
+    np.testing.assert_allclose(kl, 3 * 0.01 / 2, atol=1e-4)  # rsl_rl's sum (dmu)^2 / (2 std^2) (brax adds 1e-5 per action)
+    kwargs = cfg.to_brax_kwargs()
+    assert (kwargs["vf_loss_coefficient"], kwargs["clipping_epsilon_value"], kwargs["normalize_observations"],
+            kwargs["episode_length"]) == (1.0, 0.2, False, 2000)
+    with pytest.raises(ValueError, match="fixed_std"):
+        presets.make_ppo_config("authors", fixed_std=0.0)
+
+
+# ----- the switches and the command line ----------------------------------------------------------------------
+def test_each_switch_turns_back_one_choice():
+    env, ppo = setups.authors_gap_config(), setups.authors_ppo_overrides()
+    ours = GapEnvConfig()
+    changed = {}
+    for name in setups.GAP_SWITCHES:
+        reverted, ppo_r = setups.revert(env, ppo, [name])
+        fields = {f.name for f in dataclasses.fields(env) if getattr(env, f.name) != getattr(reverted, f.name)}
+        changed[name] = (fields, set(ppo_r))
+    assert changed["action_noise"] == ({"ranges"}, {"distribution"})
+    assert changed["cpg_ranges"] == ({"ranges", "pattern"}, set())
+    assert changed["reward"] == ({"rewards"}, set()) and changed["observation"] == ({"obs_layout"}, set())
+    assert changed["course"] == ({"course", "curriculum"}, set())
+    assert changed["episode"] == ({"termination", "episode_length"}, {"episode_length"})
+    assert changed["ppo"] == (set(), {"vf_loss_coefficient", "clipping_epsilon_value", "normalize_observations"})
+    assert all(env_fields or ppo_fields for env_fields, ppo_fields in changed.values())
+    every, _ = setups.revert(env, ppo, setups.GAP_SWITCHES)
+    for field in ("ranges", "rewards", "obs_layout", "course", "curriculum", "randomization", "termination",
+                  "episode_length"):
+        if field == "ranges":
+            assert every.ranges.mu == ours.ranges.mu and every.ranges.action_scale == 1.0
+        else:
+            assert getattr(every, field) == getattr(ours, field), field
+    assert every.cpg.initial_phases is None and every.pattern == ours.pattern
+    with pytest.raises(ValueError, match="unknown switch"):
+        setups.revert(env, ppo, ["gravity"])
+
+
+def test_train_gap_setup_flags():
+    from experiments import common, train_gap
+
+    args = train_gap.parse_args(["--setup", "authors", "--robot", "a1", "--num_envs", "64"])
+    cfg = train_gap.env_config_from_args(args)
+    assert cfg == setups.authors_gap_config(robot="a1")
+    ppo = common.ppo_config_from_args(args)
+    assert (ppo.distribution, ppo.episode_length, ppo.vf_loss_coefficient) == ("fixed_normal", 2000, 1.0)
+    args = train_gap.parse_args(["--setup", "authors", "--without", "action_noise", "episode"])
+    ppo = common.ppo_config_from_args(args)
+    assert (ppo.distribution, ppo.episode_length) == ("normal", 1000)
+    assert train_gap.env_config_from_args(args).episode_length == 1000
+    assert str(train_gap.default_out(args)).endswith("gap_go1_authors_without_action_noise_without_episode")
+    for bad in (["--setup", "authors", "--obs", "lidar"], ["--without", "reward"]):
+        with pytest.raises(SystemExit):
+            train_gap.parse_args(bad)
+    ours = train_gap.parse_args([])
+    assert common.ppo_config_from_args(ours).episode_length == 1000 and common.preset_name(ours) == "isaacgym"
