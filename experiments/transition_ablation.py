@@ -213,11 +213,7 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
         head = {"variant": variant, "course": course}
         study_rows, g_rows, _, summary, trace = gap_study.evaluate_policy(env, policy, head, cfg)
         gap_study.plot_course(out, f"{variant}_{course}", trace, summary["example_course"])
-        for r in study_rows:
-            near = next(g for g in g_rows if g["where"] == "near_gaps" and g["width"] == r["width"]
-                        and g["speed"] == r["speed"])
-            away = next(g for g in g_rows if g["where"] == "away" and g["width"] == r["width"]
-                        and g["speed"] == r["speed"])
+        for r, near, away in zip(study_rows, g_rows[0::2], g_rows[1::2]):  # per block: near, then away
             rows.append({**{k: r[k] for k in ("variant", "course", "width", "speed", "courses", "success",
                                               "gaps_crossed", "fall_rate", "mean_speed", "cot", "action_saturation",
                                               "action_jump")},
