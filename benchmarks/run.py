@@ -73,14 +73,10 @@ _HOLD_TORQUE = (0.0, 3.0, -6.0)
 def make_env(name: str, robot: str, physics: scene.PhysicsConfig, trunk_contact: str = "terrain") -> CpgEnv:
     """The default flat or gap env with ``physics`` (the CPG integrates at the physics timestep) and
     ``trunk_contact`` (``TerminationConfig``: "mjx" gives the trunk MJX contact pairs)."""
-    if name == "flat":
-        from cpgrl_jax.envs.flat import FlatEnv as env_cls, FlatEnvConfig as cfg_cls
-    else:
-        from cpgrl_jax.envs.gap import GapEnv as env_cls, GapEnvConfig as cfg_cls
-    cfg = cfg_cls(robot=robot)
-    cpg = dataclasses.replace(cfg.cpg, dt=physics.timestep)
-    termination = dataclasses.replace(cfg.termination, trunk_contact=trunk_contact)
-    return env_cls(dataclasses.replace(cfg, physics=physics, cpg=cpg, termination=termination))
+    from cpgrl_jax import envs  # pylint: disable=import-outside-toplevel
+
+    return envs.make(name, robot=robot, physics=physics, cpg={"dt": physics.timestep},
+                     termination={"trunk_contact": trunk_contact})
 
 
 def _timed(fn: Callable, *args) -> tuple[Any, float]:

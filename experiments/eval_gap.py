@@ -4,7 +4,7 @@ Example:
   python -m experiments.eval_gap --policy runs/gap_go1_heightmap_vhigh_flow_plow/policy \
       --widths 0.15 0.25 0.30 --speeds 1.0 1.3 --courses 256
 
-Rebuilds the env from the checkpoint's env_config (curriculum off), runs every (width, speed,
+Rebuilds the env from the checkpoint's env_config (``cpgrl_jax.envs.from_checkpoint``, curriculum off), runs every (width, speed,
 course) episode in one batched rollout (cpgrl_jax.analysis.gaps) and writes gap_eval.csv and
 gap_eval.md (success, gaps crossed, mean speed, peak contact force, all-feet-airborne fraction
 near gaps, episode return of r2, fall rate) into --out (default: the policy's run directory).
@@ -16,7 +16,7 @@ setting under another's reward.
 from __future__ import annotations
 
 import argparse
-import dataclasses
+import functools
 import logging
 import pathlib
 import sys
@@ -30,7 +30,8 @@ _LOG = logging.getLogger("eval_gap")
 
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--policy", required=True, help="policy directory (RUN/policy or a checkpoint)")
+    parser.add_argument("--policy", required=True,
+                        help="policy directory (RUN/policy or a checkpoint) or a shipped policy's name (cpgrl_jax.pretrained)")
     defaults = GapEvalConfig()
     parser.add_argument("--widths", type=float, nargs="+", default=list(defaults.widths), help="gap widths, m")
     parser.add_argument("--speeds", type=float, nargs="+", default=None,
@@ -48,27 +49,35 @@ def parse_args(argv=None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+def _default_out(policy_path: pathlib.Path) -> pathlib.Path:
+    """The policy's run directory; for a shipped policy (inside the installed package) runs/eval_gap/<name>."""
+    from cpgrl_jax import pretrained
+
+    if policy_path.resolve().parent == pretrained.POLICY_DIR:
+        return pathlib.Path("runs") / "eval_gap" / policy_path.stem
+    return policy_path.resolve().parent
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     common.setup()
-    from cpgrl_jax.envs.gap import GapEnv, GapEnvConfig
-    from cpgrl_jax.training.policy import check_fits, load_policy
+    from cpgrl_jax import envs, pretrained
+    from cpgrl_jax.training.policy import load_policy
 
-    policy_path = pathlib.Path(args.policy)
+    policy_path = pretrained.resolve(args.policy)
     try:
         policy, meta = load_policy(policy_path, deterministic=not args.sampled)
-        env_cfg = GapEnvConfig.from_dict(dict(meta.env_config))
-        env_cfg = dataclasses.replace(env_cfg.without_curriculum(),
-                                      rewards=with_levels(env_cfg.rewards, **{t: getattr(args, t) for t in GAP_TERMS}))
+        levels = {t: getattr(args, t) for t in GAP_TERMS}
+        env = envs.from_checkpoint(policy_path, metadata=meta, task="gap", curriculum={"enabled": False},
+                                   rewards=functools.partial(with_levels, **levels))
+        env_cfg = env.config
         speeds = tuple(args.speeds) if args.speeds else (env_cfg.speed_range[1],)
         cfg = GapEvalConfig(widths=tuple(args.widths), speeds=speeds, courses=args.courses, seconds=args.seconds,
                             seed=args.seed)
-        env = GapEnv(env_cfg)
-        check_fits(meta, env, policy_path)
     except (*common.USAGE_ERRORS, TypeError) as err:
         return common.usage_error(err)
     rows, _ = evaluate_gap_crossing(env, policy, cfg)
-    out = pathlib.Path(args.out) if args.out else policy_path.resolve().parent
+    out = pathlib.Path(args.out) if args.out else _default_out(policy_path)
     actions = "sampled actions" if args.sampled else "the policy's mode"
     w = env_cfg.rewards
     title = (f"{env_cfg.robot} gaps ({env_cfg.observation}, {actions}): crossing success vs width; return under "

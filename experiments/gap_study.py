@@ -257,19 +257,20 @@ class SettingPolicy:
 
 
 def load_setting_policy(setting: Setting, path: pathlib.Path) -> SettingPolicy:
-    """Loads a train_gap checkpoint and rebuilds its env (like eval_gap).
+    """Loads a train_gap checkpoint (or a shipped policy's name) and rebuilds its env (like eval_gap).
 
     Raises:
       FileNotFoundError: no checkpoint at ``path``.
       ValueError: not a gap policy, trained with another observation or weight levels, or sizes that
         do not fit the env.
     """
-    from cpgrl_jax.training.policy import check_fits, load_policy  # pylint: disable=import-outside-toplevel
+    from cpgrl_jax import envs, pretrained  # pylint: disable=import-outside-toplevel
+    from cpgrl_jax.training.policy import load_policy  # pylint: disable=import-outside-toplevel
 
+    path = pretrained.resolve(path)
     fn, meta = load_policy(path)
-    env_cfg = GapEnvConfig.from_dict(dict(meta.env_config or {})).without_curriculum()
-    env = GapEnv(env_cfg)
-    check_fits(meta, env, path)
+    env = envs.from_checkpoint(path, metadata=meta, task="gap", curriculum={"enabled": False})
+    env_cfg = env.config
     trained = setting_of(env_cfg)
     if env_cfg.observation != setting.obs or trained not in (None, setting):
         found = trained.slug if trained else f"obs={env_cfg.observation} with other weights"

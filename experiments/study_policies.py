@@ -34,7 +34,8 @@ def add_policy_args(parser: argparse.ArgumentParser, gaits: tuple[str, ...]) -> 
     """--<gait>_policy for each gait, --train, --train_speed, --quick and the training arguments."""
     for gait in gaits:
         parser.add_argument(f"--{gait}_policy", default=None, metavar="PATH",
-                            help=f"saved {gait} policy (<run>/policy/ of train_flat); or use --train")
+                            help=f"saved {gait} policy (<run>/policy/ of train_flat, or a shipped policy's name such as "
+                                 f"go1_{gait} where one exists); or use --train")
     parser.add_argument("--train", action="store_true",
                         help="train every gait whose policy is not given (flat env), into <out>/train_<gait>/")
     parser.add_argument("--train_speed", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
@@ -82,18 +83,12 @@ def train_gait(args: argparse.Namespace, gait: str, run_dir: pathlib.Path, speed
     cpg = CPGParams(gait=gait, coupling_strength=args.train_coupling_strength)
     env_cfg = FlatEnvConfig(robot=args.robot, cpg=cpg, command_range=tuple(speed), episode_length=episode_length)
     _LOG.info("training a %s policy at %.2f-%.2f m/s into %s", gait, speed[0], speed[1], run_dir)
-    result = train(FlatEnv(env_cfg), _ppo_config(args), run_dir, resume=args.resume, env_name=FlatEnv.env_name,
-                   env_config=dataclasses.asdict(env_cfg), progress=not args.quick,
-                   init_from=args.init_from)
+    ppo_cfg = _ppo_config(args)
+    with common.scalar_loggers(args, run_dir, {"env": dataclasses.asdict(env_cfg), "ppo": ppo_cfg.to_dict()}) as loggers:
+        result = train(FlatEnv(env_cfg), ppo_cfg, run_dir, resume=args.resume, env_name=FlatEnv.env_name,
+                       env_config=dataclasses.asdict(env_cfg), progress=not args.quick,
+                       init_from=args.init_from, loggers=loggers)
     return result.policy_path
-
-
-def eval_env_config(metadata: Any, gait: str, robot: str) -> FlatEnvConfig:
-    """The flat env a policy is evaluated in: the robot (``robot`` where the metadata has none) and CPG
-    (coupling strength, ...) it was trained with, with ``gait``'s coupling; other fields at defaults."""
-    stored = metadata.env_config or {}
-    cfg = FlatEnvConfig.from_dict({"robot": robot, **{k: stored[k] for k in ("robot", "cpg") if k in stored}})
-    return dataclasses.replace(cfg, cpg=dataclasses.replace(cfg.cpg, gait=gait))
 
 
 def gait_policy(args: argparse.Namespace, gait: str, out: pathlib.Path, speed: tuple[float, float]) -> GaitPolicy:
@@ -108,18 +103,19 @@ def gait_policy(args: argparse.Namespace, gait: str, out: pathlib.Path, speed: t
     Raises:
       ValueError: no policy path and no --train, or a policy whose sizes do not fit the env.
     """
-    from cpgrl_jax.training.policy import check_fits, load_policy  # pylint: disable=import-outside-toplevel
+    from cpgrl_jax import envs, pretrained  # pylint: disable=import-outside-toplevel
+    from cpgrl_jax.training.policy import load_policy  # pylint: disable=import-outside-toplevel
 
     path = getattr(args, f"{gait}_policy")
     if path is None:
         if not args.train:
             raise ValueError(f"give --{gait}_policy PATH or --train")
         path = train_gait(args, gait, out / f"train_{gait}", speed)
+    path = pretrained.resolve(path)
     policy, metadata = load_policy(path)
     trained_gait = (metadata.env_config or {}).get("cpg", {}).get("gait")
     if trained_gait not in (None, gait):
         _LOG.warning("%s was trained with the %s coupling; evaluating it as %s", path, trained_gait, gait)
-    env = FlatEnv(eval_env_config(metadata, gait, args.robot))
-    check_fits(metadata, env, path)
-    return GaitPolicy(gait=gait, env=env, policy=policy, path=pathlib.Path(path),
-                      metadata=metadata)
+    robot = {} if (metadata.env_config or {}).get("robot") else {"robot": args.robot}
+    env = envs.from_checkpoint(path, metadata=metadata, task="flat", cpg={"gait": gait}, **robot)
+    return GaitPolicy(gait=gait, env=env, policy=policy, path=path, metadata=metadata)

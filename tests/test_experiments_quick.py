@@ -11,7 +11,6 @@ import types
 import jax
 import pytest
 
-from cpgrl_jax.envs.flat import FlatEnvConfig
 from experiments import fixed_cpg, flat_gait_transition, gap_study, study_policies
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
@@ -100,14 +99,12 @@ def test_flat_gait_transition_compare_names_each_gaits_speeds():
     assert flat_gait_transition._sentence(c["max_push_N"]).startswith("trot beats walk from 1.0 m/s on")
 
 
-def test_eval_env_keeps_the_trained_robot_and_cpg():
-    cpg = {"gait": "walk", "coupling_strength": 5.0}
-    meta = types.SimpleNamespace(env_config={"robot": "a1", "cpg": cpg, "command_range": [0.3, 1.0]})
-    cfg = study_policies.eval_env_config(meta, "trot", "go1")
-    assert (cfg.robot, cfg.cpg.gait, cfg.cpg.coupling_strength) == ("a1", "trot", 5.0)
-    assert cfg.command_range == FlatEnvConfig().command_range  # only robot and CPG come from training
-    cfg = study_policies.eval_env_config(types.SimpleNamespace(env_config=None), "walk", "go1")
-    assert (cfg.robot, cfg.cpg.gait, cfg.cpg.coupling_strength) == ("go1", "walk", 1.0)
+def test_gait_policy_env_is_the_trained_one_with_the_studied_gait(tiny_policy_path, tmp_path):
+    # envs.from_checkpoint: the stored config (robot, CPG, ...) with the gait's coupling.
+    args = flat_gait_transition.parse_args(["--quick", "--walk_policy", str(tiny_policy_path), "--out", str(tmp_path)])
+    gp = study_policies.gait_policy(args, "walk", tmp_path, (0.2, 2.2))
+    assert (gp.env.config.robot, gp.env.config.cpg.gait, gp.env.config.cpg.coupling_strength) == ("go1", "walk", 1.0)
+    assert gp.path == tiny_policy_path and gp.env.env_name == "flat"
 
 
 def test_missing_policy_without_train_is_a_usage_error(tmp_path, capsys):

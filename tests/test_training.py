@@ -450,21 +450,21 @@ def test_save_step_keeps_last_k(trained, tmp_path):
         "30", "40"]  # no staging leftovers
 
 
-COMMITTED_POLICIES = sorted(p for p in pathlib.Path(__file__).parent.parent.glob("results/**/policy*") if p.is_dir())
+COMMITTED_POLICIES = sorted(p for p in REPO.glob("results/**/policy*") if p.is_dir())
+SHIPPED_POLICIES = sorted(p for p in (REPO / "cpgrl_jax" / "pretrained" / "policies").iterdir() if p.is_dir())
 
 
-@pytest.mark.parametrize("path", COMMITTED_POLICIES, ids=lambda p: f"{p.parent.name}/{p.name}")
+@pytest.mark.parametrize("path", COMMITTED_POLICIES + SHIPPED_POLICIES,
+                         ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_committed_policies_load_with_their_env_config(path):
-    # The policies under results/ are evidence in README; they must stay loadable by the current code.
-    from cpgrl_jax.envs.flat import FlatEnv, FlatEnvConfig  # pylint: disable=import-outside-toplevel
-    from cpgrl_jax.envs.gap import GapEnv, GapEnvConfig  # pylint: disable=import-outside-toplevel
+    # The policies under results/ are evidence in README, the shipped ones are cpgrl_jax.pretrained's: they must stay
+    # loadable by the current code, into the env their metadata describes (envs.from_checkpoint checks the sizes).
+    from cpgrl_jax import envs  # pylint: disable=import-outside-toplevel
 
     policy, meta = load_policy(path)
-    env_cls, cfg_cls = {"flat": (FlatEnv, FlatEnvConfig), "gap": (GapEnv, GapEnvConfig)}[meta.env_name]
-    env = env_cls(cfg_cls.from_dict(meta.env_config))
+    env = envs.from_checkpoint(path, metadata=meta)
     obs = jnp.zeros(meta.observation_size)
-    assert obs.shape == (env.observation_size,)
-    assert meta.action_size == env.action_size
+    assert obs.shape == (env.observation_size,) and meta.action_size == env.action_size
     action = policy(obs, jax.random.PRNGKey(0))
     assert action.shape == (meta.action_size,) and bool(jnp.all(jnp.isfinite(action)))
 

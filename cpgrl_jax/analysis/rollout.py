@@ -165,14 +165,19 @@ def rollout(env: CpgEnv, policy: Policy, key: jax.Array, num_envs: int, num_step
       num_envs: episodes N.
       num_steps: policy steps T per episode.
       action_hook: see ``make_rollout``.
-      overrides: per-episode reset overrides, each an (N, ...) array (e.g. ``{"command": speeds}``).
+      overrides: per-episode reset overrides, each an (N, ...) array (e.g. ``{"command": speeds}``) or a pytree
+        of them (e.g. ``{"layout": layouts}``, a GapLayout batched over N courses); size-1 leading axes broadcast.
 
     Returns:
       Trajectory with (T, N, ...) arrays.
     """
     if num_envs < 1 or num_steps < 1:
         raise ValueError(f"num_envs and num_steps must be >= 1, got {num_envs}, {num_steps}")
-    overrides = {k: jnp.broadcast_to(jnp.asarray(v), (num_envs,) + jnp.shape(v)[1:]) for k, v in (overrides or {}).items()}
+
+    def batch(x):
+        return jnp.broadcast_to(jnp.asarray(x), (num_envs,) + jnp.shape(x)[1:])
+
+    overrides = {k: jax.tree.map(batch, v) for k, v in (overrides or {}).items()}
     rec = compile_rollout(env, policy, num_steps, action_hook)(jax.random.split(key, num_envs), overrides)
     rec = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), rec)
     return Trajectory(**rec, dt=env.dt, mass=env.mass)

@@ -1,0 +1,155 @@
+"""Trained policies shipped with the package: ``load("a1_gap_heightmap") -> (policy, env)``.
+
+Each entry is a copy of a policy committed under ``results/`` (the best of its kind there), stored as
+package data in ``cpgrl_jax/pretrained/policies/<name>.orbax/`` in the checkpoint format that
+``cpgrl_jax.training.load_policy`` reads, with the env config it was trained with in its metadata.
+``load`` rebuilds that env (``cpgrl_jax.envs.from_checkpoint``, which checks that the policy fits it)
+and returns the policy's mode as an ``(obs, key) -> action`` function::
+
+    from cpgrl_jax import pretrained
+    policy, env = pretrained.load("go1_trot")
+    state = env.reset(jax.random.PRNGKey(0), {"command": 0.8})
+    state = env.step(state, policy(state.obs, jax.random.PRNGKey(1)))
+
+Every script that takes ``--policy PATH`` also takes one of these names (``resolve``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import pathlib
+from typing import Any
+
+POLICY_DIR = pathlib.Path(__file__).resolve().parent / "policies"
+"""Where the shipped checkpoints lie (package data)."""
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class PretrainedPolicy:
+    """One shipped policy and where its numbers come from.
+
+    Attributes:
+      name: registry name (the folder under ``policies/``).
+      task: env name it was trained on ("flat" or "gap", ``cpgrl_jax.envs.ENV_NAMES``).
+      robot: "go1" or "a1".
+      description: what it does, in a few words.
+      samples: environment steps it was trained on, all training phases together.
+      score: what it was measured at, with the measurement.
+      source: the ``results/`` folder it was copied from (its README has the commands and the full tables).
+    """
+
+    name: str
+    task: str
+    robot: str
+    description: str
+    samples: int
+    score: str
+    source: str
+
+    @property
+    def path(self) -> pathlib.Path:
+        """The checkpoint directory in the installed package (``<name>.orbax``: not an importable name, so
+        setuptools ships it as data)."""
+        return POLICY_DIR / f"{self.name}.orbax"
+
+
+_ENTRIES = (
+    PretrainedPolicy(
+        name="go1_trot", task="flat", robot="go1",
+        description="flat ground, trot coupling (strength 5), commands 0.3-1.0 m/s",
+        samples=40_108_032,
+        score="trots at 0.3-1.0 m/s, lateral DCM offset 0.017-0.028 m (flat_gait_transition, 2-core CPU); "
+              "no training-evaluation episode fell",
+        source="results/flat_go1_c5_h200/trot/policy"),
+    PretrainedPolicy(
+        name="go1_walk", task="flat", robot="go1",
+        description="flat ground, walk coupling (strength 5), commands 0.3-1.0 m/s",
+        samples=40_108_032,
+        score="walks at 0.3-0.5 m/s (\"other\" above), lateral DCM offset 0.048-0.087 m (flat_gait_transition, "
+              "2-core CPU); no training-evaluation episode fell",
+        source="results/flat_go1_c5_h200/walk/policy"),
+    PretrainedPolicy(
+        name="a1_gap_heightmap", task="gap", robot="a1",
+        description="consecutive gaps 0.10-0.35 m, 60-point height map, viability high",
+        samples=255_098_880,
+        score="crossed all 8 gaps in 84.0 / 98.0 / 99.6 / 99.6% of 256 courses at 0.10 / 0.15 / 0.25 / 0.30 m "
+              "(gap_study, H100; 88.3 / 98.0 / 100 / 96.5% on the 2-core CPU)",
+        source="results/gap_a1_heightmap_ft_h100/policy_72M"),
+    PretrainedPolicy(
+        name="a1_gap_features", task="gap", robot="a1",
+        description="consecutive gaps 0.10-0.35 m, explicit gap features, viability high",
+        samples=159_645_696,
+        score="crossed all 8 gaps in 99.2 / 99.2 / 99.2 / 97.7% of 256 courses at 0.10 / 0.15 / 0.25 / 0.30 m "
+              "(gap_study, H100; 98.8 / 99.6 / 99.6 / 97.3% on the 2-core CPU)",
+        source="results/gap_a1_features_ft_h100/policy_25M"),
+    PretrainedPolicy(
+        name="go1_gap_heightmap", task="gap", robot="go1",
+        description="consecutive gaps 0.10-0.35 m, 60-point height map, viability high (seed 1)",
+        samples=125_632_512,
+        score="crossed all 8 gaps in 100 / 100 / 96.9 / 85.9% of 256 courses at 0.10 / 0.15 / 0.25 / 0.30 m "
+              "(gap_study, H100; 99.2 / 100 / 96.5 / 90.6% on the 2-core CPU)",
+        source="results/gap_go1_heightmap_ft_h100/seed1/full_range/policy"),
+)
+
+POLICIES: dict[str, PretrainedPolicy] = {p.name: p for p in _ENTRIES}
+"""Name -> shipped policy, in the README table's order."""
+
+
+def info(name: str) -> PretrainedPolicy:
+    """The registry entry of ``name``.
+
+    Raises:
+      ValueError: unknown name (the message lists the known ones).
+    """
+    try:
+        return POLICIES[name]
+    except KeyError:
+        raise ValueError(f"unknown pretrained policy {name!r}; choose one of {sorted(POLICIES)} "
+                         "or give a policy directory") from None
+
+
+def resolve(name_or_path: str | os.PathLike) -> pathlib.Path:
+    """The checkpoint directory of a shipped policy's name, or ``name_or_path`` itself as a path.
+
+    A string that names an existing path is that path (a local ``runs/.../policy`` wins over a name);
+    otherwise a registry name gives its package-data folder. Anything else comes back as a Path, and
+    loading it raises FileNotFoundError naming it.
+    """
+    path = pathlib.Path(name_or_path)
+    if path.exists() or str(name_or_path) not in POLICIES:
+        return path
+    return POLICIES[str(name_or_path)].path
+
+
+def load(name: str, deterministic: bool = True, **env_overrides: Any):
+    """Loads a shipped policy and the env it was trained in.
+
+    Args:
+      name: a key of ``POLICIES`` (or a checkpoint directory, as ``resolve`` reads it).
+      deterministic: True: the mode of the action distribution; False: samples.
+      **env_overrides: config fields to change in the rebuilt env (``cpgrl_jax.envs.make``'s
+        overrides), e.g. ``curriculum={"enabled": False}`` or ``obs_noise=0.0``. Gap envs come with
+        the curriculum off (every course from the whole width range) unless an override says otherwise.
+
+    Returns:
+      (policy, env): ``policy(obs, key) -> action`` (a ``jax.tree_util.Partial``, see
+      ``training.policy.load_policy``) and the brax env (``FlatEnv`` or ``GapEnv``).
+
+    Raises:
+      ValueError: unknown name, or a policy that does not fit its env (``training.policy.check_fits``).
+      FileNotFoundError: the checkpoint is missing (a broken install).
+    """
+    from cpgrl_jax import envs  # pylint: disable=import-outside-toplevel
+    from cpgrl_jax.training.policy import load_policy  # pylint: disable=import-outside-toplevel
+
+    path = resolve(name)
+    if not path.exists():
+        info(str(name))  # raises for an unknown name
+    policy, metadata = load_policy(path, deterministic=deterministic)
+    if metadata.env_name == "gap":
+        env_overrides.setdefault("curriculum", {"enabled": False})
+    return policy, envs.from_checkpoint(path, metadata=metadata, **env_overrides)
+
+
+__all__ = ["POLICIES", "POLICY_DIR", "PretrainedPolicy", "info", "load", "resolve"]
