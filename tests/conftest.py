@@ -20,6 +20,12 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
+@pytest.fixture(autouse=True)
+def _scripts_keep_the_tests_jax_cache(monkeypatch):
+    """Scripts' main() calls experiments.common.setup(), which points JAX at $CPGRL_JAX_CACHE: keep the tests' cache."""
+    monkeypatch.setenv("CPGRL_JAX_CACHE", jax.config.jax_compilation_cache_dir)
+
+
 @pytest.fixture(scope="session")
 def flat_env():
     """A Go1 trot flat env and its jitted, vmapped reset/step (compiled once per session)."""

@@ -24,7 +24,25 @@ LEG_FRONT: tuple[int, ...] = (1, 1, -1, -1)
 JOINT_KINDS: tuple[str, ...] = ("abduction", "hip", "knee")
 """Joint order within a leg."""
 
-MJCF_DIR = pathlib.Path(__file__).resolve().parents[2] / "mjcf"
+_PACKAGE_DIR = pathlib.Path(__file__).resolve().parents[1]
+
+
+def find_mjcf_dir() -> pathlib.Path:
+    """The folder holding the robots' MJCF (``go1/go1.xml``, ``a1/a1.xml``).
+
+    An installed wheel carries the repository's top-level ``mjcf/`` as package data in
+    ``cpgrl_jax/mjcf/`` (``pyproject.toml`` maps it there); a source checkout (also an editable
+    install) has it beside the package. The first of the two that exists is used; if neither does
+    (a broken install), the package-data path, so that the missing file is named when a model loads.
+    """
+    for candidate in (_PACKAGE_DIR / "mjcf", _PACKAGE_DIR.parent / "mjcf"):
+        if candidate.is_dir():
+            return candidate
+    return _PACKAGE_DIR / "mjcf"
+
+
+MJCF_DIR = find_mjcf_dir()
+"""Where ``RobotSpec.mjcf_path`` looks (``find_mjcf_dir``)."""
 
 
 def joint_name(leg: str, kind: str) -> str:
