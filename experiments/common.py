@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import json
 import logging
@@ -78,6 +79,11 @@ def add_training_args(parser: argparse.ArgumentParser, default_preset: str,
     parser.add_argument("--time_limit", type=float, default=None, metavar="SECONDS",
                         help="stop at the last checkpoint that leaves another interval inside this wall time "
                              "(e.g. a batch-job limit); rerun with --resume to go on")
+    parser.add_argument("--tensorboard", action="store_true",
+                        help="also write TensorBoard event files to <out>/tensorboard (same scalars as metrics.csv)")
+    parser.add_argument("--wandb", action="store_true",
+                        help="also log to Weights & Biases (needs pip install wandb; WANDB_MODE=offline without network)")
+    parser.add_argument("--wandb_project", default="cpgrl-jax", help="wandb project for --wandb")
     parser.add_argument("--coordinator", default=None, help="ADDR:PORT of process 0 for multi-host training")
     parser.add_argument("--num_processes", type=int, default=None, help="processes (hosts) in a multi-host run")
     parser.add_argument("--process_id", type=int, default=None, help="this process's rank in a multi-host run")
@@ -175,9 +181,10 @@ def train_and_summarize(args: argparse.Namespace, env: Any, env_config: Any,
     from cpgrl_jax.training.train import train
 
     log = logging.getLogger(f"train_{env.env_name}")
-    result = train(env, ppo_cfg, out, eval_env=eval_env, resume=args.resume, env_name=env.env_name,
-                   env_config=dataclasses.asdict(env_config), time_limit_s=args.time_limit,
-                   init_from=args.init_from)
+    with scalar_loggers(args, out, {"env": dataclasses.asdict(env_config), "ppo": ppo_cfg.to_dict()}) as loggers:
+        result = train(env, ppo_cfg, out, eval_env=eval_env, resume=args.resume, env_name=env.env_name,
+                       env_config=dataclasses.asdict(env_config), time_limit_s=args.time_limit,
+                       init_from=args.init_from, loggers=loggers)
     log.info("trained %d samples in %.1f s (this call %.1f s); policy at %s", result.num_samples,
              result.total_wall_time_s, result.wall_time_s, result.policy_path)
     if not is_main_process():  # multi-host: process 0 writes the summary and evaluates.
@@ -192,6 +199,23 @@ def train_and_summarize(args: argparse.Namespace, env: Any, env_config: Any,
                  result.num_samples, ppo_cfg.num_timesteps)
         return None
     return result
+
+
+@contextlib.contextmanager
+def scalar_loggers(args: argparse.Namespace, out: pathlib.Path, config: Mapping[str, Any]):
+    """The TensorBoard / wandb loggers that --tensorboard / --wandb ask for (none on processes that do not write),
+    closed on exit (``cpgrl_jax.training.loggers``)."""
+    from cpgrl_jax.training.loggers import close_all, make_loggers
+
+    wanted = getattr(args, "tensorboard", False), getattr(args, "wandb", False)
+    loggers = []
+    if any(wanted) and is_main_process():
+        loggers = make_loggers(out, tensorboard=wanted[0], wandb=wanted[1],
+                               wandb_project=getattr(args, "wandb_project", "cpgrl-jax"), config=config)
+    try:
+        yield loggers
+    finally:
+        close_all(loggers)
 
 
 def time_for_next_call(time_limit: float | None, elapsed: float, first_interval_s: float | None) -> float | None:

@@ -10,7 +10,8 @@ through its callbacks:
 * `policy_params_fn`: a checkpoint `<run_dir>/checkpoints/<step>/` after every
   training interval (`ppo_cfg.num_evals - 1` intervals);
 * `progress_fn`: a row of `<run_dir>/metrics.csv` and the progress line after
-  every evaluation.
+  every evaluation; the same row goes to each of `loggers` (`training.loggers`:
+  TensorBoard, wandb).
 
 A killed run loses at most the work since its last checkpoint: call `train`
 again with `resume=True` (same `run_dir`, same or larger `num_timesteps`).
@@ -33,7 +34,7 @@ import math
 import os
 import pathlib
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import jax
@@ -245,7 +246,7 @@ class _Session:
 
     def __init__(self, *, run_dir, cfg, start, env_name, env_config,
                  action_size, progress, keep, keep_rows_before,
-                 time_limit_s=None):
+                 time_limit_s=None, loggers=()):
         self.run_dir, self.cfg, self.start = run_dir, cfg, start
         self.env_name, self.env_config = env_name, env_config
         self.action_size, self.keep = action_size, keep
@@ -257,6 +258,7 @@ class _Session:
         self.train_metrics: dict[str, float] = {}  # latest training-episode means, merged into rows
         self.csv = _MetricsCsv(run_dir / METRICS_FILE, keep_rows_before)
         self.progress = _Progress(progress, cfg.num_timesteps, start.step)
+        self.loggers = tuple(loggers)  # training.loggers.ScalarLogger: each gets every metrics.csv row
 
     def wall_time(self) -> float:
         return self.start.wall_time_s + time.monotonic() - self.t0
@@ -317,6 +319,8 @@ class _Session:
                     if k not in _DROPPED_METRICS})
         row.update(self.train_metrics)
         self.csv.append(row)
+        for logger in self.loggers:
+            logger.write(step, row)
         self.progress.update(step, rate, row.get(_REWARD_KEY, math.nan))
         if self.stop_params is not None:
             raise _TimeLimitReached
@@ -497,7 +501,8 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
           keep_checkpoints: int = 3,
           randomization_fn: Callable[..., Any] | None = None,
           time_limit_s: float | None = None,
-          init_from: str | os.PathLike | None = None) -> TrainResult:
+          init_from: str | os.PathLike | None = None,
+          loggers: Sequence[Any] = ()) -> TrainResult:
     """Trains a PPO policy on `env` with brax, checkpointing into `run_dir`.
 
     Resuming (`resume=True`) restores the normaliser, policy and value params of
@@ -532,6 +537,8 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
         policy and value params a fresh run starts from (fine-tuning, e.g. under
         other reward weights); its sample count is not carried over. Ignored
         when `run_dir` already holds checkpoints and `resume` continues them.
+      loggers: `training.loggers.ScalarLogger`s that get every metrics.csv row (same names, at its
+        step) on the process that writes; the caller closes them.
 
     Returns:
       TrainResult with paths, final metrics, sample count and wall times.
@@ -563,7 +570,7 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
                        progress=progress and bool(plan) and jax.process_index() == 0,
                        keep=keep_checkpoints,
                        keep_rows_before=start.step if plan else math.inf,
-                       time_limit_s=time_limit_s)
+                       time_limit_s=time_limit_s, loggers=loggers)
     if plan is None:
         _LOG.info("%s already holds %d >= %d samples; nothing to train", run_dir,
                   start.step, ppo_cfg.num_timesteps)
