@@ -1,23 +1,43 @@
-"""The whole pipeline at laptop-CPU size: train a Go1 trot policy briefly, evaluate it, plot, report.
+"""The whole pipeline at laptop-CPU size: train a Go1 trot policy briefly, evaluate it, plot, report;
+then the same evaluation of the shipped Go1 trot policy (``cpgrl_jax.pretrained``) and a clip of it.
 
-    python -m experiments.quickstart            # ~3-5 minutes on a 2-core CPU
+    python -m experiments.quickstart            # ~5-8 minutes on a 2-core CPU
     python -m experiments.quickstart --num_timesteps 2e6 --out runs/quickstart_long
 
 Writes into --out (default runs/quickstart): the run (checkpoints/, policy/, metrics.csv),
-eval.csv/.md, speed_tracking.png, gait_diagram.png, cpg_states.png and report.md. The
-policy is far from converged at this size: the point is that every stage runs. Full-size
-training is ``python -m experiments.train_flat --num_envs 4096`` on a GPU.
+eval.csv/.md, speed_tracking.png, gait_diagram.png, cpg_states.png, eval_shipped.csv/.md (the shipped
+policy at the same speeds), shipped_go1_trot.mp4 (.gif without ffmpeg; none where no OpenGL context can be
+had, and report.md says how to get one) and report.md. The tiny policy is far from converged at this size:
+the point is that every stage runs; the shipped one (4096 envs, 4.0e7 samples on a GPU) shows what a trained
+policy does. Full-size training is ``python -m experiments.train_flat --num_envs 4096`` on a GPU.
 """
 
-from __future__ import annotations
+import os
+import sys
 
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"  # before anything imports mujoco: headless offscreen rendering for the clip
+
+# pylint: disable=wrong-import-position
 import argparse
 import pathlib
-import sys
 
 from cpgrl_jax.cpg import COUPLINGS
 from cpgrl_jax.robots import ROBOTS
 from experiments import common
+
+SHIPPED = "go1_trot"
+"""The shipped policy the report shows beside the tiny one."""
+
+SPEEDS = (0.5, 1.0)
+"""Commanded speeds of both evaluations (m/s)."""
+
+EPISODES = 8
+"""Episodes of 5 s per speed."""
+
+CLIP_SPEED = 1.0
+CLIP_SECONDS = 4.0
+"""The clip: the first of the shipped policy's evaluation episodes at this speed (m/s), this long (s)."""
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -37,6 +57,7 @@ def main(argv=None) -> int:
     import jax
     import numpy as np
 
+    from cpgrl_jax import pretrained
     from cpgrl_jax.analysis.evaluate import evaluate_speeds
     from cpgrl_jax.cpg import CPGParams
     from cpgrl_jax.envs.flat import FlatEnv, FlatEnvConfig
@@ -56,7 +77,7 @@ def main(argv=None) -> int:
     result = train(env, ppo_cfg, out, resume=True, env_name=env.env_name, env_config=env_cfg)
 
     policy, _ = load_policy(result.policy_path)
-    rows, traj = evaluate_speeds(env, policy, (0.5, 1.0), episodes_per_speed=8,
+    rows, traj = evaluate_speeds(env, policy, SPEEDS, episodes_per_speed=EPISODES,
                                  seconds=5.0, key=jax.random.PRNGKey(args.seed + 1))
     table = common.write_rows(rows, out, "eval", "speed tracking")
     plots.plot_speed_tracking([r["command"] for r in rows], [r["mean_speed"] for r in rows],
@@ -66,6 +87,7 @@ def main(argv=None) -> int:
     plots.plot_gait_diagram(contacts, traj.dt, out / "gait_diagram.png", title=f"{args.gait} policy, 1.0 m/s")
     plots.plot_cpg_states(t, np.asarray(traj.cpg_r[:, -1]), np.asarray(traj.cpg_theta[:, -1]),
                           out / "cpg_states.png", stance=contacts)
+    shipped_table, clip_line = shipped_policy(out, args.seed)
     report = [
         "# cpgrl-jax quickstart report", "",
         f"Robot {args.robot}, {args.gait} coupling, {result.num_samples} training samples in "
@@ -73,10 +95,40 @@ def main(argv=None) -> int:
         table.read_text(), "",
         "![speed tracking](speed_tracking.png)", "", "![gait diagram](gait_diagram.png)", "",
         "![CPG states](cpg_states.png)", "",
+        f"## A trained policy: the shipped `{SHIPPED}`", "",
+        f"{pretrained.info(SHIPPED).description}; {pretrained.info(SHIPPED).samples:,} samples on a GPU "
+        f"(`{pretrained.info(SHIPPED).source}`). The same evaluation:", "",
+        shipped_table.read_text(), "", clip_line, "",
     ]
     (out / "report.md").write_text("\n".join(report))
     print(f"report written to {out / 'report.md'}")
     return 0
+
+
+def shipped_policy(out: pathlib.Path, seed: int) -> tuple[pathlib.Path, str]:
+    """Evaluates the shipped trot policy at SPEEDS and renders a clip of it; (table path, the report's clip line)."""
+    import jax
+
+    from cpgrl_jax import pretrained
+    from cpgrl_jax.analysis.evaluate import evaluate_speeds
+    from cpgrl_jax.viz import video
+    from experiments import play
+
+    policy, env = pretrained.load(SHIPPED)
+    rows, traj = evaluate_speeds(env, policy, SPEEDS, episodes_per_speed=EPISODES, seconds=5.0,
+                                 key=jax.random.PRNGKey(seed + 1))
+    table = common.write_rows(rows, out, "eval_shipped", f"shipped {SHIPPED}: speed tracking")
+    first = SPEEDS.index(CLIP_SPEED) * EPISODES  # the first episode at CLIP_SPEED, its first CLIP_SECONDS
+    one = jax.tree.map(lambda x: x[:int(round(CLIP_SECONDS / traj.dt)), first:first + 1], traj)
+    captions, _ = play.episode_story(one, None, CLIP_SPEED, env)
+    path = out / f"shipped_{SHIPPED}{'.mp4' if video._ffmpeg() else '.gif'}"  # pylint: disable=protected-access
+    config = video.VideoConfig(width=480, height=270, fps=25.0, camera=video.CameraConfig(**play.FLAT_CAMERA))
+    try:
+        video.render_rollout(env.mj_model, one, path, config=config,
+                             captions=[f"{SHIPPED}\n{c}" for c in captions])
+    except video.RenderingUnavailable as err:
+        return table, f"No clip: {err}"
+    return table, f"![{SHIPPED} at {CLIP_SPEED} m/s]({path.name})"
 
 
 if __name__ == "__main__":

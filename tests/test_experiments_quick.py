@@ -146,6 +146,11 @@ def test_quickstart_trains_evaluates_and_reports(tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert report.startswith("# cpgrl-jax quickstart report") and "trot coupling" in report and "8 envs" in report
     assert [float(r["command"]) for r in _rows(tmp_path / "eval.csv")] == [0.5, 1.0]
+    shipped = _rows(tmp_path / "eval_shipped.csv")  # the shipped trot policy at the same speeds
+    assert [float(r["command"]) for r in shipped] == [0.5, 1.0] and "shipped go1_trot" in report
+    assert all(float(r["fall_rate"]) == 0.0 and abs(float(r["speed_error"])) < 0.15 for r in shipped)
+    clips = list(tmp_path.glob("shipped_go1_trot.*"))  # rendered where an OpenGL context exists, else said why
+    assert (clips and clips[0].stat().st_size > 0 and f"]({clips[0].name})" in report) or "No clip:" in report
 
 
 @pytest.mark.parametrize("module", ["experiments.flat_gait_transition", "experiments.fixed_cpg",
