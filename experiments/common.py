@@ -73,7 +73,8 @@ def add_training_args(parser: argparse.ArgumentParser, default_preset: str,
     parser.add_argument("--out", default=None, help="run directory (default: runs/<task>_<robot>_...)")
     parser.add_argument("--resume", action="store_true", help="continue from the latest checkpoint in --out")
     parser.add_argument("--init_from", default=None, metavar="POLICY",
-                        help="start a new run from this policy's (or checkpoint's) parameters, e.g. to fine-tune "
+                        help="start a new run from this policy's (a checkpoint's, or a shipped policy's name) "
+                             "parameters, e.g. to fine-tune "
                              "it under other reward weights; needs the same networks, --obs and action size; "
                              "samples count from 0")
     parser.add_argument("--time_limit", type=float, default=None, metavar="SECONDS",
@@ -184,7 +185,7 @@ def train_and_summarize(args: argparse.Namespace, env: Any, env_config: Any,
     with scalar_loggers(args, out, {"env": dataclasses.asdict(env_config), "ppo": ppo_cfg.to_dict()}) as loggers:
         result = train(env, ppo_cfg, out, eval_env=eval_env, resume=args.resume, env_name=env.env_name,
                        env_config=dataclasses.asdict(env_config), time_limit_s=args.time_limit,
-                       init_from=args.init_from, loggers=loggers)
+                       init_from=policy_path(args.init_from), loggers=loggers)
     log.info("trained %d samples in %.1f s (this call %.1f s); policy at %s", result.num_samples,
              result.total_wall_time_s, result.wall_time_s, result.policy_path)
     if not is_main_process():  # multi-host: process 0 writes the summary and evaluates.
@@ -199,6 +200,16 @@ def train_and_summarize(args: argparse.Namespace, env: Any, env_config: Any,
                  result.num_samples, ppo_cfg.num_timesteps)
         return None
     return result
+
+
+def policy_path(name_or_path: str | None) -> pathlib.Path | None:
+    """A --policy / --init_from argument as a checkpoint directory: a shipped policy's name
+    (``cpgrl_jax.pretrained``) or a path; None stays None."""
+    if name_or_path is None:
+        return None
+    from cpgrl_jax import pretrained
+
+    return pretrained.resolve(name_or_path)
 
 
 @contextlib.contextmanager
