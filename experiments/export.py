@@ -15,6 +15,7 @@ scales with the values) is an error (exit status 1).
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import logging
 import sys
 
@@ -37,9 +38,7 @@ def main(argv=None) -> int:
     common.setup()
     from cpgrl_jax import export
 
-    try:
-        import onnx  # noqa: F401  pylint: disable=import-outside-toplevel,unused-import
-    except ImportError:
+    if importlib.util.find_spec("onnx") is None:
         return common.usage_error(ValueError('ONNX export needs the onnx package: pip install "cpgrl-jax[export]"'))
     try:
         path = export.to_onnx(args.policy, args.onnx)
@@ -47,9 +46,7 @@ def main(argv=None) -> int:
         return common.usage_error(err)
     _LOG.info("wrote %s", path)
     if args.check_obs > 0:
-        try:
-            import onnxruntime  # noqa: F401  pylint: disable=import-outside-toplevel,unused-import
-        except ImportError:
+        if importlib.util.find_spec("onnxruntime") is None:
             _LOG.warning("onnxruntime is not installed: the export is not checked (pip install onnxruntime)")
             return 0
         diff, largest = export.check(path, args.policy, num_obs=args.check_obs)
