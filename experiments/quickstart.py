@@ -5,9 +5,9 @@ then the same evaluation of the shipped Go1 trot policy (``cpgrl_jax.pretrained`
     python -m experiments.quickstart --num_timesteps 2e6 --out runs/quickstart_long
 
 Writes into --out (default runs/quickstart): the run (checkpoints/, policy/, metrics.csv),
-eval.csv/.md, speed_tracking.png, gait_diagram.png, cpg_states.png, eval_shipped.csv/.md (the shipped
-policy at the same speeds), shipped_go1_trot.mp4 (.gif without ffmpeg; none where no OpenGL context can be
-had, and report.md says how to get one) and report.md. The tiny policy is far from converged at this size:
+eval.csv/.md (--eval_episodes of --eval_seconds at 0.5 and 1.0 m/s), speed_tracking.png, gait_diagram.png,
+cpg_states.png, eval_shipped.csv/.md (the shipped policy, the same evaluation), shipped_go1_trot.mp4 (.gif
+without ffmpeg; none where no OpenGL context can be had, and report.md says how to get one) and report.md. The tiny policy is far from converged at this size:
 the point is that every stage runs; the shipped one (4096 envs, 4.0e7 samples on a GPU) shows what a trained
 policy does. Full-size training is ``python -m experiments.train_flat --num_envs 4096`` on a GPU.
 """
@@ -32,8 +32,6 @@ SHIPPED = "go1_trot"
 SPEEDS = (0.5, 1.0)
 """Commanded speeds of both evaluations (m/s)."""
 
-EPISODES = 8
-"""Episodes of 5 s per speed."""
 
 CLIP_SPEED = 1.0
 CLIP_SECONDS = 4.0
@@ -48,6 +46,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--num_timesteps", type=float, default=6e4)
     parser.add_argument("--out", default="runs/quickstart")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--eval_episodes", type=int, default=8, help="evaluation episodes per speed, both policies")
+    parser.add_argument("--eval_seconds", type=float, default=5.0, help="evaluation episode length, s")
     return parser.parse_args(argv)
 
 
@@ -77,8 +77,8 @@ def main(argv=None) -> int:
     result = train(env, ppo_cfg, out, resume=True, env_name=env.env_name, env_config=env_cfg)
 
     policy, _ = load_policy(result.policy_path)
-    rows, traj = evaluate_speeds(env, policy, SPEEDS, episodes_per_speed=EPISODES,
-                                 seconds=5.0, key=jax.random.PRNGKey(args.seed + 1))
+    rows, traj = evaluate_speeds(env, policy, SPEEDS, episodes_per_speed=args.eval_episodes,
+                                 seconds=args.eval_seconds, key=jax.random.PRNGKey(args.seed + 1))
     table = common.write_rows(rows, out, "eval", "speed tracking")
     plots.plot_speed_tracking([r["command"] for r in rows], [r["mean_speed"] for r in rows],
                               [r["fall_rate"] for r in rows], out / "speed_tracking.png")
@@ -87,7 +87,7 @@ def main(argv=None) -> int:
     plots.plot_gait_diagram(contacts, traj.dt, out / "gait_diagram.png", title=f"{args.gait} policy, 1.0 m/s")
     plots.plot_cpg_states(t, np.asarray(traj.cpg_r[:, -1]), np.asarray(traj.cpg_theta[:, -1]),
                           out / "cpg_states.png", stance=contacts)
-    shipped_table, clip_line = shipped_policy(out, args.seed)
+    shipped_table, clip_line = shipped_policy(out, args)
     report = [
         "# cpgrl-jax quickstart report", "",
         f"Robot {args.robot}, {args.gait} coupling, {result.num_samples} training samples in "
@@ -105,7 +105,7 @@ def main(argv=None) -> int:
     return 0
 
 
-def shipped_policy(out: pathlib.Path, seed: int) -> tuple[pathlib.Path, str]:
+def shipped_policy(out: pathlib.Path, args: argparse.Namespace) -> tuple[pathlib.Path, str]:
     """Evaluates the shipped trot policy at SPEEDS and renders a clip of it; (table path, the report's clip line)."""
     import jax
 
@@ -115,10 +115,10 @@ def shipped_policy(out: pathlib.Path, seed: int) -> tuple[pathlib.Path, str]:
     from experiments import play
 
     policy, env = pretrained.load(SHIPPED)
-    rows, traj = evaluate_speeds(env, policy, SPEEDS, episodes_per_speed=EPISODES, seconds=5.0,
-                                 key=jax.random.PRNGKey(seed + 1))
+    rows, traj = evaluate_speeds(env, policy, SPEEDS, episodes_per_speed=args.eval_episodes,
+                                 seconds=args.eval_seconds, key=jax.random.PRNGKey(args.seed + 1))
     table = common.write_rows(rows, out, "eval_shipped", f"shipped {SHIPPED}: speed tracking")
-    first = SPEEDS.index(CLIP_SPEED) * EPISODES  # the first episode at CLIP_SPEED, its first CLIP_SECONDS
+    first = SPEEDS.index(CLIP_SPEED) * args.eval_episodes  # the first episode at CLIP_SPEED, its first CLIP_SECONDS
     one = jax.tree.map(lambda x: x[:int(round(CLIP_SECONDS / traj.dt)), first:first + 1], traj)
     captions, _ = play.episode_story(one, None, CLIP_SPEED, env)
     path = out / f"shipped_{SHIPPED}{'.mp4' if video._ffmpeg() else '.gif'}"  # pylint: disable=protected-access

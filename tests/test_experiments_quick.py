@@ -139,7 +139,8 @@ def test_quickstart_trains_evaluates_and_reports(tmp_path):
     """README's main command, at a tinier size: every stage runs and writes its file."""
     from experiments import quickstart
 
-    assert quickstart.main(["--num_envs", "8", "--num_timesteps", "800", "--out", str(tmp_path)]) == 0
+    assert quickstart.main(["--num_envs", "8", "--num_timesteps", "800", "--eval_episodes", "2", "--eval_seconds", "3",
+                            "--out", str(tmp_path)]) == 0
     for name in ("metrics.csv", "eval.csv", "eval.md", "speed_tracking.png", "gait_diagram.png", "cpg_states.png"):
         assert (tmp_path / name).stat().st_size > 0, name
     assert (tmp_path / "policy").is_dir()
