@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import logging
 import math
@@ -146,27 +147,22 @@ def train_variant(args: argparse.Namespace, variant: str, time_left: float | Non
 
 # ----- evaluation ---------------------------------------------------------------------------------------------
 def load_variant(out: pathlib.Path, variant: str, course: str):
-    """(env, policy, policy description) of a variant with its env set to evaluate on ``course``."""
-    from cpgrl_jax.analysis.gaps import with_eval_course  # pylint: disable=import-outside-toplevel
-    from cpgrl_jax.envs.gap import GapEnv, GapEnvConfig
+    """(env, policy, policy path) of a variant, its env set to evaluate on ``course`` with its curriculum off and,
+    as in the authors' play script, friction still drawn but the base mass nominal."""
+    from cpgrl_jax import envs  # pylint: disable=import-outside-toplevel
+    from cpgrl_jax.analysis.gaps import eval_course
     from cpgrl_jax.training import mlp_policy
-    from cpgrl_jax.training.policy import check_fits, load_policy
+    from cpgrl_jax.training.policy import load_policy
 
+    overrides = {"curriculum": {"enabled": False}, "course": functools.partial(eval_course, course=course),
+                 "randomization": {"added_mass_range": None}}
     if variant == DEEPTRANSITION:
-        env_cfg, path = setups.authors_gap_config(), mlp_policy.DEEPTRANSITION_POLICY
-        policy = mlp_policy.deeptransition_policy(path)
-    else:
-        path = run_dir(out, variant) / "policy"
-        policy, meta = load_policy(path)
-        env_cfg = GapEnvConfig.from_dict(dict(meta.env_config))
-    env_cfg = with_eval_course(env_cfg, course)
-    if env_cfg.randomization.added_mass_range is not None:  # the authors' play script: friction drawn, mass nominal
-        env_cfg = dataclasses.replace(env_cfg, randomization=dataclasses.replace(env_cfg.randomization,
-                                                                                 added_mass_range=None))
-    env = GapEnv(env_cfg)
-    if variant != DEEPTRANSITION:
-        check_fits(meta, env, path)
-    return env, policy, str(path)
+        path = mlp_policy.DEEPTRANSITION_POLICY
+        return envs.make("gap", setups.authors_gap_config(), **overrides), mlp_policy.deeptransition_policy(path), \
+            str(path)
+    path = run_dir(out, variant) / "policy"
+    policy, meta = load_policy(path)
+    return envs.from_checkpoint(path, metadata=meta, task="gap", **overrides), policy, str(path)
 
 
 def study_config(args: argparse.Namespace, course: str):

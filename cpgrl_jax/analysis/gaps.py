@@ -82,17 +82,15 @@ AUTHORS_EVAL_GAPS = 12
 the finish line, which a robot at 1.0 m/s reaches in a 20 s episode."""
 
 
-def with_eval_course(env_cfg, course: str):
-    """``env_cfg`` (a GapEnvConfig) with the curriculum off and the course to evaluate on: "random" courses (the
-    env's own, or our default random courses if the env's is fixed; ``GapEvalConfig.widths`` then sets the
+def eval_course(current: GapCourseConfig, course: str) -> GapCourseConfig:
+    """The course config to evaluate an env of course ``current`` on (with its curriculum off): "random" courses
+    (``current``, or our default random courses if ``current`` is fixed; ``GapEvalConfig.widths`` then sets the
     widths), or "authors" (``terrain.gaps.authors_course`` with AUTHORS_EVAL_GAPS gaps; widths ())."""
     if course not in EVAL_COURSES:
         raise ValueError(f"course must be one of {EVAL_COURSES}, got {course!r}")
     if course == "authors":
-        fixed = authors_course(num_gaps=AUTHORS_EVAL_GAPS)
-    else:
-        fixed = env_cfg.course if env_cfg.course.repeat_unit is None else GapCourseConfig()
-    return dataclasses.replace(env_cfg.without_curriculum(), course=fixed)
+        return authors_course(num_gaps=AUTHORS_EVAL_GAPS)
+    return current if current.repeat_unit is None else GapCourseConfig()
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -101,7 +99,7 @@ class GapEvalConfig:
 
     Attributes:
       widths: gap widths, one block of courses each (m); () for an env with a fixed course
-        (``GapCourseConfig.repeat_unit``, e.g. the authors' course, ``with_eval_course``), which
+        (``GapCourseConfig.repeat_unit``, e.g. the authors' course, ``eval_course``), which
         every episode then runs (blocks by speed only, width NaN in the tables).
       speeds: v_max values (the env's ``command``), one block each per width (m/s).
       courses: fixed courses per (width, speed).
