@@ -94,6 +94,18 @@ def test_a_tipped_over_robot_falls_and_nan_state_terminates(flat_env):
     out = step(batched, jnp.zeros((2, env.action_size)))
     assert np.all(np.asarray(out.done) == 1.0)
     assert np.all(np.isfinite(np.asarray(out.obs))) and np.all(np.isfinite(np.asarray(out.reward)))
+    # A non-finite ending is a fall of its own cause, not a fall-free episode (docs/RELIABILITY.md).
+    assert np.all(np.asarray(out.metrics["fall"]) == 1.0) and np.all(np.asarray(out.metrics["fall/non_finite"]) == 1.0)
+    assert all(np.all(np.asarray(out.metrics[k]) == 0.0) for k in ("fall/low_base", "fall/tilt", "fall/trunk_contact"))
+
+
+def test_an_infinite_action_stays_out_of_the_observation(flat_env):
+    env, reset, step = flat_env
+    state = reset(jax.random.split(jax.random.PRNGKey(6), 2))
+    action = jnp.zeros((2, env.action_size)).at[0, 0].set(jnp.inf).at[1, 1].set(-jnp.inf)
+    out = step(state, action)
+    assert np.all(np.isfinite(np.asarray(out.obs))) and np.all(np.asarray(out.metrics["fall/non_finite"]) == 0.0)
+    np.testing.assert_array_equal(np.asarray(out.info["last_action"])[:, :2], [[1.0, 0.0], [0.0, -1.0]])
 
 
 def test_config_validation():

@@ -24,7 +24,7 @@ from brax import math as bmath
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from cpgrl_jax import control, kinematics, rewards
+from cpgrl_jax import control, kinematics, rewards, validation
 from cpgrl_jax.cpg import oscillator, pattern
 from cpgrl_jax.envs import scene
 from cpgrl_jax.observations import PROPRIO_SIZE, add_noise, proprioception
@@ -108,6 +108,7 @@ class CpgEnvConfig:
     contact_force_threshold: float = 1.0
 
     def __post_init__(self):
+        validation.require_finite(self, type(self).__name__)  # every float of every nested config
         get_robot(self.robot)  # raises on an unknown name
         if self.episode_length < 1:
             raise ValueError(f"episode_length must be >= 1, got {self.episode_length}")
@@ -364,15 +365,16 @@ class CpgEnv(Env):
         model = self._physics_model(info)
         data, cpg, loop = self._physics_loop(model, state.pipeline_state, info["cpg"], mu, omega, x_off)
         key, k_obs = jax.random.split(info["rng"])
-        info.update(rng=key, cpg=cpg, last_action=action)
+        # The action the CPG received (split_action clips it): a Gaussian sample or an inf stays out of the obs.
+        info.update(rng=key, cpg=cpg, last_action=jnp.clip(action, -1.0, 1.0))
         reward, terms, extras = self._task_reward(data, state.pipeline_state, info, loop)
         info["prev_dq"] = data.qvel[self.index.joint_dof]
         fall = self._fall_metrics(data, info)
-        finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
-        done = jnp.logical_or(fall["fall"] > 0, ~finite).astype(jnp.float32)
+        finite = fall["fall/non_finite"] == 0.0
+        done = fall["fall"]
         obs = jnp.where(finite, self._observation(data, info, k_obs), 0.0)
         reward = jnp.where(finite, reward, 0.0)
-        new_metrics = {k: jnp.where(finite, v, 0.0) for k, v in {**terms, **extras, **fall}.items()}
+        new_metrics = {**{k: jnp.where(finite, v, 0.0) for k, v in {**terms, **extras}.items()}, **fall}
         metrics = {**state.metrics, **new_metrics}  # keep keys that wrappers added (e.g. brax's eval "reward")
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)
 
@@ -455,9 +457,13 @@ class CpgEnv(Env):
         low = pos[2] - self._ground_height(info, pos[:2]) < term.min_base_height
         tilted = (jnp.abs(rpy[0]) > term.max_roll) | (jnp.abs(rpy[1]) > term.max_pitch)
         trunk = self._trunk_touching(data, info)
-        fall = low | tilted | trunk
-        return {"fall": fall.astype(jnp.float32), "fall/low_base": low.astype(jnp.float32),
-                "fall/tilt": tilted.astype(jnp.float32), "fall/trunk_contact": trunk.astype(jnp.float32)}
+        # A non-finite physics state (NaN/inf qpos or qvel) is a fall of its own cause; the others are not
+        # measured in it.
+        bad = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
+        causes = {"fall/low_base": low, "fall/tilt": tilted, "fall/trunk_contact": trunk}
+        metrics = {"fall": low | tilted | trunk | bad, **{k: v & ~bad for k, v in causes.items()},
+                   "fall/non_finite": bad}
+        return {k: v.astype(jnp.float32) for k, v in metrics.items()}
 
     def _joint_qpos_index(self) -> np.ndarray:
         return np.array([self.mj_model.jnt_qposadr[self.mj_model.joint(n).id] for n in joint_names()])

@@ -97,10 +97,14 @@ from brax.training import types as brax_types
 from brax.training.acme import running_statistics
 from brax.training.agents.ppo import networks as ppo_networks
 
+from cpgrl_jax import validation
+
 LR_SCHEDULES = (None, "ADAPTIVE_KL")
 DISTRIBUTIONS = ("tanh_normal", "normal")
 """Policy distributions (brax ``make_ppo_networks``'s ``distribution_type``), see PPOConfig.distribution."""
 ACTIVATIONS = ("tanh", "elu", "relu", "swish")
+MAX_SEED = 2**32 - 1
+"""Largest seed: jax.random.PRNGKey keeps the low 32 bits, so 2**32 would be seed 0 again."""
 
 _LOG = logging.getLogger(__name__)
 
@@ -274,6 +278,8 @@ def _check(ok: bool, message: str) -> None:
 
 def _validate(cfg: PPOConfig) -> None:
     """Raises ValueError naming the first invalid field of `cfg`."""
+    validation.require_finite(cfg, "PPOConfig")  # NaN/inf pass the range checks below
+    validation.require_count("seed", cfg.seed, least=0, most=MAX_SEED)
     for name in ("num_timesteps", "num_envs", "episode_length", "unroll_length",
                  "batch_size", "num_minibatches", "num_updates_per_batch",
                  "num_evals", "num_eval_envs"):
@@ -281,7 +287,7 @@ def _validate(cfg: PPOConfig) -> None:
         _check(isinstance(value, numbers.Integral) and not isinstance(value, bool)
                and value > 0,
                f"{name} must be a positive int, got {value!r}")
-    _check(cfg.learning_rate > 0, f"learning_rate must be > 0, got "
+    _check(0 < cfg.learning_rate <= 1, f"learning_rate must be in (0, 1], got "
            f"{cfg.learning_rate}")
     _check(cfg.learning_rate_schedule in LR_SCHEDULES,
            f"learning_rate_schedule must be one of {LR_SCHEDULES}, got "
