@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from cpgrl_jax import validation
 from cpgrl_jax.analysis.push import InfoWrapper
 from cpgrl_jax.analysis.rollout import Policy, Trajectory, compile_rollout, episode_summary
 from cpgrl_jax.envs.base import CpgEnv
@@ -74,6 +75,7 @@ class AblationConfig:
     warmup_s: float = 1.0
 
     def __post_init__(self):
+        validation.require_finite(self, "AblationConfig")
         if self.speed < 0.0 or self.seconds <= 0.0:
             raise ValueError(f"speed must be >= 0 (m/s) and seconds > 0 (s), got {self.speed}, {self.seconds}")
         if self.num_freezes < 1 or self.episodes < 1:

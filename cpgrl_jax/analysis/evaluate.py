@@ -30,6 +30,9 @@ def evaluate_speeds(env: CpgEnv, policy: Policy, speeds: tuple[float, ...], epis
     """
     if not speeds or episodes_per_speed < 1 or seconds <= 0.0:
         raise ValueError("need at least one speed, episodes_per_speed >= 1 and seconds > 0")
+    if not seconds > warmup_s:  # the mean speed would average no sample (NaN seconds included)
+        raise ValueError(f"the evaluation's seconds ({seconds:g}) must be longer than its warm-up ({warmup_s:g} s), "
+                         "which the mean speed leaves out")
     commands = jnp.repeat(jnp.asarray(speeds, jnp.float32), episodes_per_speed)
     num_steps = int(round(seconds / env.dt))
     traj = rollout(env, policy, key, commands.shape[0], num_steps, overrides={"command": commands})

@@ -57,7 +57,8 @@ from cpgrl_jax.analysis.gait import (GAITS, GaitFeatures, all_feet_airborne_frac
                                      gait_features)
 from cpgrl_jax.analysis.rollout import Policy, as_argument
 from cpgrl_jax.cpg import pattern
-from cpgrl_jax.terrain.gaps import GapCourseConfig, GapLayout, fixed_layout, gaps_crossed, in_gap
+from cpgrl_jax import validation
+from cpgrl_jax.terrain.gaps import MAX_GAP_WIDTH, GapCourseConfig, GapLayout, fixed_layout, gaps_crossed, in_gap
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -83,14 +84,20 @@ class GapEvalConfig:
     seed: int = 0
 
     def __post_init__(self):
-        if not self.widths or min(self.widths) <= 0.0:
-            raise ValueError(f"widths must be a non-empty tuple of positive widths (m), got {self.widths}")
+        validation.require_finite(self, "GapEvalConfig")
+        validation.require_count("seed", self.seed, least=0, most=2**32 - 1)
+        if not self.widths or min(self.widths) <= 0.0 or max(self.widths) > MAX_GAP_WIDTH:
+            raise ValueError(f"widths must be a non-empty tuple of widths in (0, {MAX_GAP_WIDTH:g}] m, "
+                             f"got {self.widths}")
         if not self.speeds or min(self.speeds) <= 0.0:
             raise ValueError(f"speeds must be a non-empty tuple of positive speeds (m/s), got {self.speeds}")
         if self.courses < 1:
             raise ValueError(f"courses must be >= 1, got {self.courses}")
         if self.seconds <= 0.0 or self.warmup_s < 0.0 or self.near_gap < 0.0:
             raise ValueError("seconds must be > 0, warmup_s and near_gap >= 0")
+        if self.seconds <= self.warmup_s:
+            raise ValueError(f"seconds ({self.seconds:g}) must be longer than the warm-up left out of the "
+                             f"mean speed (warmup_s {self.warmup_s:g} s)")
 
 
 @struct.dataclass
@@ -503,6 +510,7 @@ class GapGaitConfig:
     away_distance: float = 0.2
 
     def __post_init__(self):
+        validation.require_finite(self, "GapGaitConfig")
         if self.window_s <= 0.0 or self.hop_s <= 0.0 or self.away_distance < 0.0:
             raise ValueError(f"window_s and hop_s must be > 0 s and away_distance >= 0 m, got {self}")
 

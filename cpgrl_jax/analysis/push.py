@@ -31,6 +31,7 @@ import numpy as np
 from brax.envs.base import State, Wrapper
 from mujoco import mjx
 
+from cpgrl_jax import validation
 from cpgrl_jax.analysis.rollout import Policy, Trajectory, compile_rollout
 from cpgrl_jax.envs.base import CpgEnv
 
@@ -184,6 +185,7 @@ class PushTestConfig:
     chunk_size: int = 1024
 
     def __post_init__(self):
+        validation.require_finite(self, "PushTestConfig")
         forces = np.asarray(self.forces, dtype=float)
         if forces.ndim != 1 or forces.size == 0 or (forces < 0).any() or (np.diff(forces) <= 0).any():
             raise ValueError(f"forces must be a non-empty increasing tuple of magnitudes >= 0 (N), got {self.forces}")

@@ -25,6 +25,10 @@ from flax import struct
 
 from cpgrl_jax.validation import Range, as_range, require_count
 
+MAX_GAP_WIDTH = 1.0
+"""Widest gap a course may hold (m): 2.7 body lengths of the Go1 (0.376 m), about three times the widest gap the
+study's robot crossed (0.30 m, 83% of the A1's body); a wider one is a typo (1.5 for 0.15) rather than a task."""
+
 
 def _require_positive(name: str, value: float) -> None:
     """Raises ValueError unless value is a finite number > 0."""
@@ -60,7 +64,7 @@ class GapCourseConfig:
 
     def __post_init__(self):
         require_count("num_gaps", self.num_gaps)
-        widths = as_range("gap_width_range", self.gap_width_range, low_bound=0.0)
+        widths = as_range("gap_width_range", self.gap_width_range, low_bound=0.0, high_bound=MAX_GAP_WIDTH)
         landings = as_range("landing_length_range", self.landing_length_range, low_bound=0.0, open_low=True)
         object.__setattr__(self, "gap_width_range", widths)
         object.__setattr__(self, "landing_length_range", landings)

@@ -7,13 +7,20 @@ A checkpoint is a directory holding
   `brax.training.checkpoint.save`, so brax's `ppo.checkpoint.load_policy` also
   reads it;
 * `metadata.json`: `CheckpointMetadata` (env name and config, PPO config,
-  observation/action sizes, step count, wall time).
+  observation/action sizes, step count, wall time, the sha256 of the
+  parameters, the config changes a resume accepted);
+* in training checkpoints, `optimizer_state/`: brax's optimizer state (Adam's
+  moments and step count, the adaptive learning rate), as an orbax pytree of
+  its leaves, so a resume continues the same optimisation (`training.train`).
 
 Training checkpoints live in `<run_dir>/checkpoints/<step>/` (the last k kept);
 the final policy of a run is `<run_dir>/policy/`, in the same format. Every
 checkpoint is written into a staging directory and renamed into place, so a
 process killed while saving leaves the previous checkpoints intact and never a
-half-written `<step>/`.
+half-written `<step>/`. Loading checks what a rename cannot guarantee: the
+parameters' sha256 against the metadata's (flipped bytes, a truncated copy) and
+that every parameter is finite; saving refuses non-finite parameters
+(`NonFiniteParametersError`), so a diverged run never checkpoints them.
 
 In a multi-process (`jax.distributed`) run, saving and loading touch only the
 calling process: orbax's checkpointer otherwise waits at a barrier for every
@@ -25,12 +32,14 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import enum
+import hashlib
 import json
 import logging
 import os
 import pathlib
 import shutil
-from collections.abc import Mapping
+import time
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 from unittest import mock
 
@@ -46,8 +55,13 @@ METADATA_FILE = "metadata.json"
 NETWORK_CONFIG_FILE = "ppo_network_config.json"
 CHECKPOINTS_DIR = "checkpoints"
 POLICY_DIR = "policy"  # a run's final policy, beside CHECKPOINTS_DIR
+OPTIMIZER_DIR = "optimizer_state"  # inside a training checkpoint
+LOCK_FILE = ".lock"  # in a run directory while a process trains into it
+BROKEN_PREFIX = "broken-"  # checkpoints/broken-<step>-<time>: set aside by a resume that could not load them
 _STAGING_PREFIX = ".staging-"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+READ_VERSIONS = (1, 2)
+"""Layouts this code reads: 1 has no parameter hash (its parameters load unverified), 2 records it."""
 
 _LOG = logging.getLogger(__name__)
 
@@ -70,6 +84,13 @@ class CheckpointMetadata:
       env_name: registry name of the training environment ('' if unknown).
       env_config: environment config as a JSON-ready dict.
       format_version: layout version of this checkpoint format.
+      params_sha256: sha256 of the parameters (`params_digest`), set by `save_checkpoint`; '' in format 1.
+      optimizer_sha256: sha256 of the `optimizer_state/` leaves; '' when the checkpoint has none.
+      optimizer_treedef: the optimizer state's tree structure (`str(jax.tree.structure(...))`), compared
+        with the resumed run's before its state is restored; '' when the checkpoint has none.
+      config_changes: the config changes resumes accepted on purpose (`train`'s allow_config_change),
+        oldest first: ``{"step": samples at that resume, "changes": {field: {"checkpoint": old,
+        "run": new}}}``; `ppo_config` and `env_config` are the latest config.
     """
 
     step: int
@@ -80,6 +101,10 @@ class CheckpointMetadata:
     env_name: str = ""
     env_config: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     format_version: int = FORMAT_VERSION
+    params_sha256: str = ""
+    optimizer_sha256: str = ""
+    optimizer_treedef: str = ""
+    config_changes: tuple[Mapping[str, Any], ...] = ()
 
     def to_json(self) -> str:
         """JSON text of the metadata; raises ValueError for non-JSON values."""
@@ -102,9 +127,13 @@ class CheckpointMetadata:
         if unknown or missing:
             raise ValueError(f"unknown fields {unknown} / missing fields {missing}")
         version = data.get("format_version", FORMAT_VERSION)
-        if version != FORMAT_VERSION:
-            raise ValueError(f"format version {version}; this code reads version {FORMAT_VERSION}")
+        if version not in READ_VERSIONS:
+            raise ValueError(f"format version {version}; this code reads version {FORMAT_VERSION} "
+                             f"(and {', '.join(map(str, READ_VERSIONS[:-1]))})")
+        if version >= 2 and not data.get("params_sha256"):
+            raise ValueError(f"format version {version} without params_sha256")
         data["observation_size"] = _shape_from_json(data["observation_size"])
+        data["config_changes"] = tuple(data.get("config_changes", ()))
         return cls(**data)
 
 
@@ -190,6 +219,45 @@ def _host_arrays(params: Params) -> Params:
                  for p in params)
 
 
+class NonFiniteParametersError(ValueError):
+    """Parameters hold NaN or inf: training diverged (or a checkpoint records a diverged run)."""
+
+
+def _canonical_leaves(tree: Any) -> list[tuple[str, np.ndarray]]:
+    """(path, array) of every leaf of `tree` in its state-dict form, sorted by path: the same for the
+    params brax returns, `_host_arrays` of them and what `brax_checkpoint.load` restores."""
+    state = serialization.to_state_dict(tree)
+    if isinstance(tree, (tuple, list)):
+        state = {str(i): serialization.to_state_dict(t) for i, t in enumerate(tree)}
+    flat = jax.tree_util.tree_flatten_with_path(state)[0]
+    leaves = [("/".join(str(getattr(k, "key", getattr(k, "idx", k))) for k in path), np.asarray(leaf))
+              for path, leaf in flat]
+    return sorted(leaves, key=lambda item: item[0])
+
+
+def params_digest(tree: Any) -> str:
+    """sha256 (hex) of a parameter tree: every leaf's path, dtype, shape and bytes, in path order."""
+    digest = hashlib.sha256()
+    for path, leaf in _canonical_leaves(tree):
+        digest.update(f"{path}|{leaf.dtype.str}|{leaf.shape}|".encode())
+        digest.update(np.ascontiguousarray(leaf).tobytes())
+    return digest.hexdigest()
+
+
+def non_finite_leaves(tree: Any) -> list[str]:
+    """Paths of the floating-point leaves of `tree` that hold NaN or inf."""
+    return [path for path, leaf in _canonical_leaves(tree)
+            if np.issubdtype(leaf.dtype, np.floating) and not np.all(np.isfinite(leaf))]
+
+
+def check_finite_params(params: Any, what: str) -> None:
+    """Raises NonFiniteParametersError naming `what` and the bad leaves unless every parameter is finite."""
+    bad = non_finite_leaves(params)
+    if bad:
+        shown = ", ".join(bad[:4]) + (f" and {len(bad) - 4} more" if len(bad) > 4 else "")
+        raise NonFiniteParametersError(f"{what}: non-finite parameters (NaN or inf in {shown}); training diverged")
+
+
 def brax_network_config(metadata: CheckpointMetadata) -> Any:
     """brax's network config (ConfigDict) of the networks `metadata` describes."""
     cfg = presets.PPOConfig.from_dict(metadata.ppo_config)
@@ -200,27 +268,50 @@ def brax_network_config(metadata: CheckpointMetadata) -> Any:
         network_factory=cfg.network_factory())
 
 
+def _pytree_checkpointer() -> ocp.Checkpointer:
+    """orbax's PyTreeCheckpointer, process-local in a multi-process run (`_ProcessLocalOrbax`)."""
+    if jax.process_count() == 1:
+        return ocp.PyTreeCheckpointer()
+    return _ProcessLocalOrbax.PyTreeCheckpointer()
+
+
 def save_checkpoint(path: str | os.PathLike, params: Params,
-                    metadata: CheckpointMetadata) -> pathlib.Path:
+                    metadata: CheckpointMetadata,
+                    optimizer_state: Sequence[np.ndarray] | None = None,
+                    optimizer_treedef: str = "") -> pathlib.Path:
     """Writes one checkpoint directory at `path` (replacing one already there).
 
     Args:
       path: the checkpoint directory to create.
       params: (normalizer_params, policy_params, value_params).
-      metadata: the run metadata.
+      metadata: the run metadata (its hashes are filled in here).
+      optimizer_state: the leaves of brax's optimizer state (host arrays), or None for none.
+      optimizer_treedef: their tree structure, `str(jax.tree.structure(state))`.
 
     Returns:
       `path` as an absolute Path.
+
+    Raises:
+      NonFiniteParametersError: a parameter is NaN or inf (nothing is written).
     """
     path = pathlib.Path(path).resolve()  # orbax needs absolute paths
+    host = _host_arrays(params)
+    check_finite_params(host, f"refusing to save checkpoint {path}")
+    leaves = None if optimizer_state is None else [np.asarray(x) for x in optimizer_state]
+    metadata = dataclasses.replace(
+        metadata, format_version=FORMAT_VERSION, params_sha256=params_digest(host),
+        optimizer_sha256="" if leaves is None else params_digest(leaves),
+        optimizer_treedef="" if leaves is None else optimizer_treedef)
     text = metadata.to_json()
     network_config = brax_network_config(metadata)
     staging = path.parent / f"{_STAGING_PREFIX}{path.name}-{os.getpid()}"
     shutil.rmtree(staging, ignore_errors=True)
     with _process_local():
-        brax_checkpoint.save(staging, metadata.step, _host_arrays(params),
-                             network_config, NETWORK_CONFIG_FILE)
+        brax_checkpoint.save(staging, metadata.step, host, network_config, NETWORK_CONFIG_FILE)
     written = staging / f"{metadata.step:012d}"
+    if leaves is not None:
+        _pytree_checkpointer().save(written / OPTIMIZER_DIR, {f"{i:05d}": x for i, x in enumerate(leaves)},
+                                    force=True)
     (written / METADATA_FILE).write_text(text)
     old = path.parent / f"{_STAGING_PREFIX}{path.name}-old-{os.getpid()}"
     if path.exists():
@@ -232,7 +323,9 @@ def save_checkpoint(path: str | os.PathLike, params: Params,
 
 
 def save_step(run_dir: str | os.PathLike, params: Params,
-              metadata: CheckpointMetadata, keep: int = 3) -> pathlib.Path:
+              metadata: CheckpointMetadata, keep: int = 3,
+              optimizer_state: Sequence[np.ndarray] | None = None,
+              optimizer_treedef: str = "") -> pathlib.Path:
     """Saves `<run_dir>/checkpoints/<metadata.step>/` and keeps the last `keep`.
 
     Args:
@@ -240,6 +333,7 @@ def save_step(run_dir: str | os.PathLike, params: Params,
       params: (normalizer_params, policy_params, value_params).
       metadata: the run metadata (its `step` names the directory).
       keep: number of most recent checkpoints to keep (>= 1).
+      optimizer_state, optimizer_treedef: see `save_checkpoint`.
 
     Returns:
       The new checkpoint directory.
@@ -250,7 +344,7 @@ def save_step(run_dir: str | os.PathLike, params: Params,
     root.mkdir(parents=True, exist_ok=True)
     for stale in root.glob(f"{_STAGING_PREFIX}*"):
         shutil.rmtree(stale, ignore_errors=True)
-    path = save_checkpoint(root / str(metadata.step), params, metadata)
+    path = save_checkpoint(root / str(metadata.step), params, metadata, optimizer_state, optimizer_treedef)
     for old in list_checkpoints(run_dir)[:-keep]:
         shutil.rmtree(old, ignore_errors=True)
     _LOG.info("saved checkpoint %s", path)
@@ -318,4 +412,83 @@ def load_checkpoint(path: str | os.PathLike
     if len(params) != 3:
         raise ValueError(f"checkpoint {path} holds {len(params)} parameter sets; "
                          "expected (normalizer, policy, value)")
-    return tuple(params), metadata
+    params = tuple(params)
+    if metadata.params_sha256:
+        got = params_digest(params)
+        if got != metadata.params_sha256:
+            raise ValueError(f"checkpoint {path} is corrupt: its parameters' sha256 {got[:16]}... differs from "
+                             f"the {metadata.params_sha256[:16]}... recorded when it was saved")
+    else:
+        _LOG.info("checkpoint %s predates parameter hashes (format %d): its parameters load unverified", path,
+                  metadata.format_version)
+    check_finite_params(params, f"checkpoint {path}")
+    return params, metadata
+
+
+def load_optimizer_state(path: str | os.PathLike, metadata: CheckpointMetadata) -> list[np.ndarray] | None:
+    """The optimizer-state leaves of the training checkpoint at `path` (verified against
+    `metadata.optimizer_sha256`), or None when it holds none.
+
+    Raises:
+      ValueError: the optimizer state is missing, unreadable or corrupt.
+    """
+    if not metadata.optimizer_sha256:
+        return None
+    path = pathlib.Path(path).resolve() / OPTIMIZER_DIR
+    try:
+        checkpointer = _pytree_checkpointer()
+        item = checkpointer.metadata(path).item_metadata
+        restore_args = jax.tree.map(lambda _: ocp.RestoreArgs(restore_type=np.ndarray), item)
+        tree = checkpointer.restore(path, ocp.args.PyTreeRestore(restore_args=restore_args), item=None)
+        leaves = [np.asarray(tree[name]) for name in sorted(tree)]
+    except Exception as err:  # orbax raises many types for damaged files.
+        raise ValueError(f"optimizer state {path} could not be restored (corrupt or incomplete): "
+                         f"{type(err).__name__}: {err}") from err
+    if params_digest(leaves) != metadata.optimizer_sha256:
+        raise ValueError(f"optimizer state {path} is corrupt: its sha256 differs from the one recorded when "
+                         "it was saved")
+    return leaves
+
+
+def set_aside(path: str | os.PathLike) -> pathlib.Path:
+    """Renames an unloadable `checkpoints/<step>/` to `checkpoints/broken-<step>-<unix time>/` (kept for
+    inspection, no longer listed); returns the new path."""
+    path = pathlib.Path(path)
+    target = path.with_name(f"{BROKEN_PREFIX}{path.name}-{int(time.time())}")
+    path.rename(target)
+    return target
+
+
+@contextlib.contextmanager
+def run_lock(run_dir: str | os.PathLike) -> Iterator[pathlib.Path]:
+    """Holds `<run_dir>/.lock` (an exclusive `fcntl.flock`) while a process trains into `run_dir`.
+
+    The kernel drops the lock when the process ends, however it ends (SIGKILL included), so no stale
+    lock outlives a killed run. Where `fcntl` is missing (Windows) nothing is locked. A lock on a
+    network filesystem holds only as far as that filesystem implements `flock`.
+
+    Raises:
+      ValueError: another process holds the lock (its pid, as it wrote it, is named).
+    """
+    try:
+        import fcntl  # pylint: disable=import-outside-toplevel
+    except ImportError:  # not POSIX
+        yield pathlib.Path(run_dir) / LOCK_FILE
+        return
+    path = pathlib.Path(run_dir) / LOCK_FILE
+    with open(path, "a+", encoding="utf-8") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            holder = f.read().strip() or "unknown"
+            raise ValueError(f"{run_dir} is in use: another process (pid {holder}) is training into it "
+                             f"(lock {path}); wait for it to end or use another run directory") from None
+        f.seek(0)
+        f.truncate()
+        f.write(f"{os.getpid()}\n")
+        f.flush()
+        try:
+            yield path
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)

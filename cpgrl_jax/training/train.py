@@ -13,7 +13,14 @@ through its callbacks:
   every evaluation.
 
 A killed run loses at most the work since its last checkpoint: call `train`
-again with `resume=True` (same `run_dir`, same or larger `num_timesteps`).
+again with `resume=True` (same `run_dir`, same config; `num_timesteps` may grow).
+A resume refuses a config that differs from the checkpoint's (the differing fields
+named) unless `allow_config_change=True`, which the metadata then records; it
+falls back to the newest checkpoint that loads intact (hash and finiteness
+checked, `checkpoint.load_checkpoint`) when the latest does not, and restores
+brax's optimizer state (Adam's moments, the adaptive learning rate) besides the
+parameters (`_BraxStateHook`). One process at a time trains into a run directory
+(`checkpoint.run_lock`).
 
 Devices and processes: brax pmaps the training over every local device and, after
 `jax.distributed.initialize`, over every process; `num_envs` is split evenly
@@ -26,6 +33,7 @@ must therefore be the same directory for all of them (a shared filesystem);
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import logging
@@ -33,8 +41,9 @@ import math
 import os
 import pathlib
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
+from unittest import mock
 
 import jax
 import numpy as np
@@ -43,6 +52,7 @@ from brax.training.agents.ppo import networks as ppo_networks
 from brax.training.agents.ppo import train as ppo_train
 from jax.experimental import multihost_utils
 
+from cpgrl_jax import validation
 from cpgrl_jax.training import checkpoint as ckpt
 from cpgrl_jax.training import compat
 from cpgrl_jax.training.autoreset import RESET_RNG_KEY, wrap_for_training
@@ -56,10 +66,17 @@ _DROPPED_METRICS = ("training/sps",)  # brax's value is off by num_resets_per_ev
 _TRAIN_EPISODE_PREFIX = "episode/"  # brax's training-episode logger (PPOConfig.log_training_metrics)
 _TRAIN_EPISODE_RENAMES = {"sum_reward": "episode_reward", "length": "avg_episode_length"}
 _FIRST_COLUMNS = ("step", "wall_time_s", "steps_per_s")
+RESUMABLE_PPO_FIELDS = frozenset({"num_timesteps", "num_evals", "num_eval_envs", "deterministic_eval",
+                                  "log_training_metrics"})
+"""PPOConfig fields a resume may change without `allow_config_change`: how long the run goes and how it is
+evaluated and logged, not what it trains."""
+OPTIMIZER_FIELDS = ("learning_rate", "learning_rate_schedule", "max_grad_norm")
+"""PPOConfig fields that build brax's optimizer: a resume that changes one (allowed on purpose) starts the
+optimizer state afresh instead of restoring the checkpoint's."""
 
 _LOG = logging.getLogger(__name__)
-__all__ = ["RESET_RNG_KEY", "TrainResult", "brax_kwargs", "is_training_episode_report", "train",
-           "wrap_for_training"]
+__all__ = ["OPTIMIZER_FIELDS", "RESET_RNG_KEY", "RESUMABLE_PPO_FIELDS", "TrainResult", "brax_kwargs",
+           "config_differences", "is_training_episode_report", "train", "wrap_for_training"]
 
 
 # --------------------------------------------------------------------------
@@ -208,6 +225,75 @@ class _Start:
     params: ckpt.Params | None = None
     path: pathlib.Path | None = None
     init_path: pathlib.Path | None = None
+    optimizer_state: list[np.ndarray] | None = None  # leaves to restore, see _BraxStateHook
+    optimizer_treedef: str = ""
+    config_changes: tuple[Mapping[str, Any], ...] = ()
+
+
+class _BraxStateHook:
+    """brax's optimizer state between training epochs: read after each epoch, set before the first.
+
+    brax's `ppo.train` keeps its `TrainingState` (optimizer state, parameters, normaliser) inside the
+    training loop and hands callbacks the parameters only; `restore_params` restores those, never the
+    optimizer state. Its loop passes the state through the module function `_strip_weak_type` before and
+    after every epoch (`training_epoch_with_timing`), so `train` swaps that function for this object
+    while brax runs: it records the state after each epoch (the checkpoint's `policy_params_fn` comes
+    next, before the next epoch donates the arrays) and, when resuming, replaces the optimizer state
+    entering the first epoch with the checkpoint's (replicated over the devices as brax's own).
+    This reaches into a private name of brax 0.14.2: `available()` says whether this brax has it;
+    without it training runs as before, with the optimizer state neither saved nor restored.
+    """
+
+    def __init__(self, restore: list[np.ndarray] | None = None, treedef: str = ""):
+        self._original = getattr(ppo_train, "_strip_weak_type", None)
+        self._restore, self._treedef = restore, treedef
+        self.restored = False  # the checkpoint's optimizer state went into the first epoch
+        self._latest: Any = None  # TrainingState after the latest epoch (device arrays, one copy per device)
+
+    @staticmethod
+    def available() -> bool:
+        return callable(getattr(ppo_train, "_strip_weak_type", None)) and hasattr(ppo_train, "TrainingState")
+
+    def __call__(self, tree: Any) -> Any:
+        out = self._original(tree)
+        if not (isinstance(out, tuple) and out and isinstance(out[0], ppo_train.TrainingState)):
+            return out
+        if len(out) == 3:  # (training_state, env_state, metrics) after an epoch
+            self._latest = out[0]
+        elif len(out) == 2 and self._restore is not None and not self.restored:  # into the first epoch
+            self.restored = True
+            out = self._original((self._with_restored(out[0]), out[1]))
+        return out
+
+    def _with_restored(self, state: Any) -> Any:
+        target = state.optimizer_state
+        leaves, treedef = jax.tree.flatten(target)
+        want = [(tuple(x.shape[1:]), np.dtype(x.dtype)) for x in leaves]
+        got = [(tuple(x.shape), np.dtype(x.dtype)) for x in self._restore]
+        if str(treedef) != self._treedef or want != got:
+            _LOG.warning("the checkpoint's optimizer state does not fit this run's optimizer (another brax or "
+                         "optax version?); Adam's moments and the learning rate start afresh")
+            return state
+        devices = jax.local_devices()[:leaves[0].shape[0]]
+        restored = jax.device_put_replicated(jax.tree.unflatten(treedef, self._restore), devices)
+        return state.replace(optimizer_state=restored)
+
+    def optimizer_state(self) -> tuple[list[np.ndarray], str] | None:
+        """(host leaves of the latest epoch's optimizer state, their tree structure), or None before one."""
+        if self._latest is None:
+            return None
+        leaves, treedef = jax.tree.flatten(self._latest.optimizer_state)
+        return [np.asarray(x[0]) for x in leaves], str(treedef)  # copy 0: brax's _unpmap
+
+    @contextlib.contextmanager
+    def installed(self) -> Iterator[_BraxStateHook]:
+        if not self.available():
+            _LOG.warning("brax.training.agents.ppo.train has no _strip_weak_type/TrainingState: the optimizer "
+                         "state is neither saved nor restored (resumes restart Adam and the learning rate)")
+            yield self
+            return
+        with mock.patch.object(ppo_train, "_strip_weak_type", self):
+            yield self
 
 
 class _IntervalClock:
@@ -245,8 +331,9 @@ class _Session:
 
     def __init__(self, *, run_dir, cfg, start, env_name, env_config,
                  action_size, progress, keep, keep_rows_before,
-                 time_limit_s=None):
+                 time_limit_s=None, hook=None):
         self.run_dir, self.cfg, self.start = run_dir, cfg, start
+        self.hook = hook or _BraxStateHook()
         self.env_name, self.env_config = env_name, env_config
         self.action_size, self.keep = action_size, keep
         self.t0 = time.monotonic()
@@ -266,7 +353,8 @@ class _Session:
         return ckpt.CheckpointMetadata(
             step=step, wall_time_s=self.wall_time(), observation_size=obs_size,
             action_size=self.action_size, ppo_config=self.cfg.to_dict(),
-            env_name=self.env_name, env_config=self.env_config)
+            env_name=self.env_name, env_config=self.env_config,
+            config_changes=self.start.config_changes)
 
     def on_params(self, step: int, make_policy: Any, params: ckpt.Params) -> None:
         """brax `policy_params_fn`: checkpoint after every training interval."""
@@ -277,8 +365,18 @@ class _Session:
             self.clock.training_starts(time.monotonic())
             return
         self.last_step = self.start.step + int(step)
-        ckpt.save_step(self.run_dir, params, self.metadata(self.last_step, params),
-                       keep=self.keep)
+        optimizer = self.hook.optimizer_state()
+        try:
+            ckpt.save_step(self.run_dir, params, self.metadata(self.last_step, params), keep=self.keep,
+                           optimizer_state=None if optimizer is None else optimizer[0],
+                           optimizer_treedef="" if optimizer is None else optimizer[1])
+        except ckpt.NonFiniteParametersError as err:
+            latest = ckpt.latest_checkpoint(self.run_dir)
+            raise ckpt.NonFiniteParametersError(
+                f"training diverged by step {self.last_step}: {err}. Nothing was saved for this step; "
+                + (f"the latest checkpoint ({latest}) holds finite parameters and a resume continues from it "
+                   "(e.g. with a lower learning_rate, allowed on purpose)" if latest else
+                   "no checkpoint was saved before it")) from None
         now = time.monotonic()
         interval = self.clock.checkpoint(now)
         if (self.time_limit_s is not None and self.last_step < self.cfg.num_timesteps
@@ -389,9 +487,84 @@ def _check_compatible(meta: ckpt.CheckpointMetadata, cfg: PPOConfig,
         raise ValueError(f"cannot {verb} {path}: " + "; ".join(diffs))
 
 
+def _leaf_differences(saved: Any, current: Any, where: str) -> dict[str, tuple[Any, Any]]:
+    """Paths (``where.key...``) whose JSON values differ; keys only one side has are left out."""
+    if isinstance(saved, Mapping) and isinstance(current, Mapping):
+        out: dict[str, tuple[Any, Any]] = {}
+        for key in sorted(set(saved) & set(current)):
+            out.update(_leaf_differences(saved[key], current[key], f"{where}.{key}"))
+        return out
+    return {} if saved == current else {where: (saved, current)}
+
+
+def config_differences(meta: ckpt.CheckpointMetadata, cfg: PPOConfig,
+                       env_config: Mapping[str, Any]) -> dict[str, tuple[Any, Any]]:
+    """The config fields a resume of `meta`'s checkpoint under (`cfg`, `env_config`) would change.
+
+    Returns:
+      ``{"ppo_config.<field>" or "env_config.<path>": (checkpoint value, run value)}`` (JSON forms), leaving
+      out RESUMABLE_PPO_FIELDS and fields that only one side knows (a field added to a config class since
+      the checkpoint was written, or an env_config the caller did not give).
+    """
+    saved_ppo = {k: v for k, v in ckpt.to_jsonable(meta.ppo_config).items() if k not in RESUMABLE_PPO_FIELDS}
+    diffs = _leaf_differences(saved_ppo, ckpt.to_jsonable(cfg.to_dict()), "ppo_config")
+    diffs.update(_leaf_differences(ckpt.to_jsonable(meta.env_config), ckpt.to_jsonable(env_config), "env_config"))
+    return diffs
+
+
+def _accepted_changes(meta: ckpt.CheckpointMetadata, cfg: PPOConfig, env_config: Mapping[str, Any],
+                      allow_config_change: bool, path: pathlib.Path) -> tuple[Mapping[str, Any], ...]:
+    """The checkpoint's config_changes, plus this resume's when it changes the config on purpose.
+
+    Raises:
+      ValueError: the config differs and `allow_config_change` is False (the fields named).
+    """
+    if not env_config:
+        _LOG.warning("no env_config given: the env config of %s is not compared with this run's", path)
+    diffs = config_differences(meta, cfg, env_config)
+    if not diffs:
+        return tuple(meta.config_changes)
+    text = "; ".join(f"{name}: checkpoint {old!r} vs run {new!r}" for name, (old, new) in diffs.items())
+    if not allow_config_change:
+        raise ValueError(f"cannot resume {path} (step {meta.step}) under another config: {text}. Repeat the "
+                         "run's own command, or pass --allow_config_change (allow_config_change=True) to go on "
+                         "under the new config on purpose (recorded in the checkpoint metadata)")
+    _LOG.warning("resuming %s under a changed config on purpose (recorded in its metadata): %s", path, text)
+    change = {"step": meta.step, "changes": {k: {"checkpoint": old, "run": new} for k, (old, new) in diffs.items()}}
+    return (*meta.config_changes, change)
+
+
+def _load_latest_intact(run_dir: pathlib.Path) -> tuple[pathlib.Path, ckpt.Params, ckpt.CheckpointMetadata]:
+    """The newest checkpoint of `run_dir` that loads intact (`ckpt.load_checkpoint`: readable, hash and
+    finiteness checked); newer ones that do not are set aside (`ckpt.set_aside`, single-process runs) with
+    a warning.
+
+    Raises:
+      ValueError: no checkpoint of `run_dir` loads.
+    """
+    errors = []
+    for path in reversed(ckpt.list_checkpoints(run_dir)):
+        try:
+            params, meta = ckpt.load_checkpoint(path)
+            ckpt.load_optimizer_state(path, meta)  # a damaged optimizer state makes the checkpoint unusable too
+        except ValueError as err:
+            errors.append(f"{path.name}: {err}")
+            where = ""
+            if jax.process_count() == 1 and jax.process_index() == 0:
+                where = f"; moved to {ckpt.set_aside(path)}"
+            _LOG.warning("checkpoint %s cannot be resumed from (%s)%s; trying the one before it", path, err, where)
+            continue
+        if errors:
+            _LOG.warning("resuming from %s, the newest intact checkpoint: the training after step %d is redone",
+                         path, meta.step)
+        return path, params, meta
+    raise ValueError(f"no checkpoint of {run_dir} loads intact: " + " | ".join(errors))
+
+
 def _resume_point(run_dir: pathlib.Path, cfg: PPOConfig, resume: bool,
                   env_name: str, action_size: int, observation_size: Any = None,
-                  init_from: str | os.PathLike | None = None) -> _Start:
+                  init_from: str | os.PathLike | None = None, env_config: Mapping[str, Any] | None = None,
+                  allow_config_change: bool = False) -> _Start:
     path = ckpt.latest_checkpoint(run_dir)
     if not resume and path is not None:
         raise ValueError(f"{run_dir} already holds checkpoints (latest {path}); "
@@ -413,11 +586,21 @@ def _resume_point(run_dir: pathlib.Path, cfg: PPOConfig, resume: bool,
     if init_from is not None:
         _LOG.info("%s holds checkpoints: resuming them, not initializing from %s",
                   run_dir, init_from)
-    params, meta = ckpt.load_checkpoint(path)
+    path, params, meta = _load_latest_intact(run_dir)
     _check_compatible(meta, cfg, env_name, action_size, observation_size, path)
+    changes = _accepted_changes(meta, cfg, env_config or {}, allow_config_change, path)
+    optimizer = ckpt.load_optimizer_state(path, meta)
+    if optimizer is not None and len(changes) > len(meta.config_changes):
+        changed = {k.split(".", 1)[1] for k in changes[-1]["changes"] if k.startswith("ppo_config.")}
+        if changed & set(OPTIMIZER_FIELDS):
+            _LOG.warning("%s changed: the optimizer state starts afresh", ", ".join(sorted(changed & set(OPTIMIZER_FIELDS))))
+            optimizer = None
+    if not meta.optimizer_sha256:
+        _LOG.warning("%s holds no optimizer state to restore: Adam's moments and the learning rate start afresh",
+                     path)
     _LOG.info("resuming from %s (step %d)", path, meta.step)
-    return _Start(step=meta.step, wall_time_s=meta.wall_time_s, params=params,
-                  path=path)
+    return _Start(step=meta.step, wall_time_s=meta.wall_time_s, params=params, path=path,
+                  optimizer_state=optimizer, optimizer_treedef=meta.optimizer_treedef, config_changes=changes)
 
 
 def _plan(cfg: PPOConfig, start_step: int) -> tuple[int, int] | None:
@@ -497,20 +680,24 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
           keep_checkpoints: int = 3,
           randomization_fn: Callable[..., Any] | None = None,
           time_limit_s: float | None = None,
-          init_from: str | os.PathLike | None = None) -> TrainResult:
+          init_from: str | os.PathLike | None = None,
+          allow_config_change: bool = False) -> TrainResult:
     """Trains a PPO policy on `env` with brax, checkpointing into `run_dir`.
 
     Resuming (`resume=True`) restores the normaliser, policy and value params of
-    the latest checkpoint through brax's `restore_params` and trains the
-    remaining `ppo_cfg.num_timesteps - step` samples (same checkpoint interval).
-    brax does not restore the optimizer state: Adam's moment estimates restart
-    from zero (the first updates after a resume are sign-like steps of size ~lr)
-    and the 'ADAPTIVE_KL' learning rate restarts from `ppo_cfg.learning_rate`
-    instead of its adapted value; the environments also start fresh episodes and
-    the PRNG stream is reseeded from (seed, step). A resumed run is therefore
-    close to, not bit-identical with, an uninterrupted one. With no checkpoint
-    in `run_dir`, `resume=True` starts from scratch, so the same command can be
-    repeated until the run is done.
+    the newest intact checkpoint through brax's `restore_params`, and its
+    optimizer state (Adam's moments and step count, the 'ADAPTIVE_KL' learning
+    rate) through `_BraxStateHook`, and trains the remaining
+    `ppo_cfg.num_timesteps - step` samples (same checkpoint interval). It refuses
+    a config other than the checkpoint's (every PPOConfig field but
+    RESUMABLE_PPO_FIELDS, every env_config field) unless `allow_config_change`.
+    What a resume does not restore: the environments start fresh episodes (a
+    curriculum's per-env level included) and the PRNG stream is reseeded from
+    (seed, step), because brax draws each epoch's key from a local variable of its
+    training loop. A resumed run is therefore close to, not bit-identical with, an
+    uninterrupted one (docs/RELIABILITY.md measures how close). With no
+    checkpoint in `run_dir`, `resume=True` starts from scratch, so the same
+    command can be repeated until the run is done.
 
     Args:
       env: unbatched brax env (reset(rng) -> State, step(state, action)).
@@ -530,15 +717,23 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
       init_from: a `policy/` or checkpoint directory of a compatible run (same
         networks, observation and action sizes, env_name) whose normaliser,
         policy and value params a fresh run starts from (fine-tuning, e.g. under
-        other reward weights); its sample count is not carried over. Ignored
-        when `run_dir` already holds checkpoints and `resume` continues them.
+        other reward weights); its sample count is not carried over, and its
+        optimizer state is not restored. Ignored when `run_dir` already holds
+        checkpoints and `resume` continues them.
+      allow_config_change: let a resume go on under a config that differs from
+        the checkpoint's; the change is recorded in the metadata's
+        `config_changes` (and logged). A change of OPTIMIZER_FIELDS starts the
+        optimizer state afresh.
 
     Returns:
       TrainResult with paths, final metrics, sample count and wall times.
 
     Raises:
       ValueError: bad device count, an env whose config.episode_length is not
-        ppo_cfg's, incompatible checkpoint (to resume or to initialize from), or
+        ppo_cfg's, incompatible checkpoint (to resume or to initialize from), a
+        resume under another config, no intact checkpoint to resume, a run_dir
+        another process trains into, non-finite parameters (training diverged:
+        `checkpoint.NonFiniteParametersError`, nothing saved for that step), or
         an env_config that cannot be stored as JSON.
       FileNotFoundError: no checkpoint at `init_from`.
     """
@@ -546,16 +741,31 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
     compat.install()
     _check_devices(ppo_cfg)
     _check_episode_length(ppo_cfg, env, eval_env)
-    if time_limit_s is not None and (time_limit_s <= 0 or jax.process_count() > 1):
-        raise ValueError(f"time_limit_s must be > 0 and needs a single-process run, got {time_limit_s} "
-                         f"with {jax.process_count()} processes")
+    if time_limit_s is not None:
+        validation.require_float("time_limit_s", time_limit_s, low=0.0, open_low=True)
+        if jax.process_count() > 1:
+            raise ValueError(f"time_limit_s needs a single-process run, got {jax.process_count()} processes")
     run_dir = pathlib.Path(run_dir).resolve()  # orbax needs absolute paths
     run_dir.mkdir(parents=True, exist_ok=True)
     env_config = ckpt.to_jsonable(env_config or {}, "env_config")
+    with contextlib.ExitStack() as stack:
+        if jax.process_index() == 0:  # the writer; the other processes of a multi-host run only read
+            stack.enter_context(ckpt.run_lock(run_dir))
+        return _train_locked(env, ppo_cfg, run_dir, eval_env=eval_env, resume=resume, env_name=env_name,
+                             env_config=env_config, progress=progress, keep_checkpoints=keep_checkpoints,
+                             randomization_fn=randomization_fn, time_limit_s=time_limit_s, init_from=init_from,
+                             allow_config_change=allow_config_change, t_call=t_call)
+
+
+def _train_locked(env: Env, ppo_cfg: PPOConfig, run_dir: pathlib.Path, *, eval_env, resume, env_name,
+                  env_config, progress, keep_checkpoints, randomization_fn, time_limit_s, init_from,
+                  allow_config_change, t_call) -> TrainResult:
+    """`train` once `run_dir` is locked."""
     action_size = int(env.action_size)
     start = _resume_point(run_dir, ppo_cfg, resume, env_name, action_size,
-                          env.observation_size, init_from)
+                          env.observation_size, init_from, env_config, allow_config_change)
     _check_same_start(start, run_dir)
+    hook = _BraxStateHook(start.optimizer_state, start.optimizer_treedef)
     plan = _plan(ppo_cfg, start.step)
     session = _Session(run_dir=run_dir, cfg=ppo_cfg, start=start,
                        env_name=env_name, env_config=env_config,
@@ -563,7 +773,7 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
                        progress=progress and bool(plan) and jax.process_index() == 0,
                        keep=keep_checkpoints,
                        keep_rows_before=start.step if plan else math.inf,
-                       time_limit_s=time_limit_s)
+                       time_limit_s=time_limit_s, hook=hook)
     if plan is None:
         _LOG.info("%s already holds %d >= %d samples; nothing to train", run_dir,
                   start.step, ppo_cfg.num_timesteps)
@@ -577,7 +787,8 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
         progress_fn=session.on_progress, policy_params_fn=session.on_params)
     logging.getLogger().addFilter(_drop_brax_episode_log)
     try:
-        make_policy, params, _ = ppo_train.train(environment=env, **kwargs)
+        with hook.installed():
+            make_policy, params, _ = ppo_train.train(environment=env, **kwargs)
     except _TimeLimitReached:
         latest = ckpt.list_checkpoints(run_dir)[-1]
         network = policy_lib.make_ppo_network(ckpt.load_metadata(latest))
@@ -586,6 +797,8 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
     finally:
         logging.getLogger().removeFilter(_drop_brax_episode_log)
         session.progress.close()
+    if start.optimizer_state is not None and not hook.restored and hook.available():
+        _LOG.warning("the optimizer state of %s was not restored (brax's loop changed?)", start.path)
     # brax calls policy_params_fn on process 0 only; brax trains exactly plan[0].
     session.last_step = start.step + plan[0]
     return _result(session, make_policy, params, t_call)

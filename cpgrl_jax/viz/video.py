@@ -17,6 +17,7 @@ import shutil
 import mujoco
 import numpy as np
 
+from cpgrl_jax import validation
 from cpgrl_jax.analysis.rollout import Trajectory
 
 GL_HINT = ("set MUJOCO_GL=egl (GPU or Mesa EGL) or MUJOCO_GL=osmesa (software rendering) in the "
@@ -46,6 +47,7 @@ class CameraConfig:
     lookat_height: float = 0.2
 
     def __post_init__(self):
+        validation.require_finite(self, "CameraConfig")
         if self.distance <= 0.0:
             raise ValueError(f"CameraConfig.distance must be positive (m), got {self.distance}")
 
@@ -71,6 +73,7 @@ class VideoConfig:
     floor_marks: float = 0.5
 
     def __post_init__(self):
+        validation.require_finite(self, "VideoConfig")
         if self.width < 1 or self.height < 1 or self.fps <= 0.0:
             raise ValueError(f"width, height must be >= 1 px and fps > 0, got {self.width}, {self.height}, {self.fps}")
         if self.floor_marks < 0.0:
