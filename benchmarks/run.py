@@ -30,8 +30,9 @@ through the same wrapper, auto-resets included, ``unroll_length`` steps of every
 rollout_share_pct = samples_per_s / rollout_samples_per_s is the share of training time spent
 acting; the rest is the learner (GAE, the minibatch SGD epochs, the normaliser update).
 
-Rows that fail (e.g. out of memory) keep an ``error`` field; bench.json and bench.md in ``--out``
-are rewritten after every row, so a killed run keeps what it measured.
+Rows that fail (e.g. out of memory) keep an ``error`` field and the command then exits with status 1;
+bench.json and bench.md in ``--out`` are rewritten after every row, so a killed run keeps what it measured.
+Impossible sizes (a count below 1) end with one ``error:`` line and status 2 before anything runs.
 """
 
 from __future__ import annotations
@@ -307,6 +308,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.ppo_iterations < 2:
         parser.error("--ppo_iterations must be >= 2 (the steady rate spans the first to the last update)")
+    for flag, values in (("--num_envs", args.num_envs or ()), ("--ppo_envs", args.ppo_envs or ()),
+                         ("--steps", (args.steps,)), ("--substeps", (args.substeps,))):
+        if any(v < 1 for v in values):
+            parser.error(f"{flag} must be >= 1, got {' '.join(map(str, values))}")
     if not 0.0 < args.reset_capacity <= 1.0:
         parser.error(f"--reset_capacity must be in (0, 1], got {args.reset_capacity}")
 
@@ -345,6 +350,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             _log(json.dumps(ppo_rows[-1]))
             write_results(out, header, rows, ppo_rows)
     print(write_results(out, header, rows, ppo_rows), flush=True)
+    failed = [r for r in rows + ppo_rows if "error" in r]
+    if failed:
+        _log(f"{len(failed)} row(s) failed (their error column says why)")
+        return 1
     return 0
 
 

@@ -11,6 +11,7 @@ import pathlib
 import sys
 from typing import Any, Callable, Mapping, Sequence
 
+from cpgrl_jax import validation
 from cpgrl_jax.robots import ROBOTS
 from cpgrl_jax.training import presets
 
@@ -20,6 +21,12 @@ SHUTDOWN_TIMEOUT_S = 3600
 USAGE_ERRORS = (ValueError, FileNotFoundError)
 """What bad input raises (unknown names, impossible ranges, wrong shapes, a missing or corrupt checkpoint, a used
 --out): the scripts print it as one ``error: ...`` line (``usage_error``) and exit with status 2."""
+
+
+EXIT_INCOMPLETE = 3
+"""Exit status of a training script that --time_limit stopped before the run was done (its checkpoints hold
+the work so far; repeat the command with --resume to go on). Never 0: a batch job or a sweep that reads the
+status must not take the run for finished."""
 
 
 def usage_error(err: Exception) -> int:
@@ -71,13 +78,17 @@ def add_training_args(parser: argparse.ArgumentParser, default_preset: str,
                              "(presets.parse_overrides; the fields above have their own flags)")
     parser.add_argument("--out", default=None, help="run directory (default: runs/<task>_<robot>_...)")
     parser.add_argument("--resume", action="store_true", help="continue from the latest checkpoint in --out")
+    parser.add_argument("--allow_config_change", action="store_true",
+                        help="with --resume: go on although this command's env or PPO config differs from the "
+                             "checkpoint's (refused otherwise, naming the fields); recorded in the metadata")
     parser.add_argument("--init_from", default=None, metavar="POLICY",
                         help="start a new run from this policy's (or checkpoint's) parameters, e.g. to fine-tune "
                              "it under other reward weights; needs the same networks, --obs and action size; "
                              "samples count from 0")
     parser.add_argument("--time_limit", type=float, default=None, metavar="SECONDS",
                         help="stop at the last checkpoint that leaves another interval inside this wall time "
-                             "(e.g. a batch-job limit); rerun with --resume to go on")
+                             f"(e.g. a batch-job limit) with exit status {EXIT_INCOMPLETE}; rerun with --resume "
+                             "to go on")
     parser.add_argument("--coordinator", default=None, help="ADDR:PORT of process 0 for multi-host training")
     parser.add_argument("--num_processes", type=int, default=None, help="processes (hosts) in a multi-host run")
     parser.add_argument("--process_id", type=int, default=None, help="this process's rank in a multi-host run")
@@ -140,7 +151,7 @@ def ppo_config_from_args(args: argparse.Namespace) -> presets.PPOConfig:
     overrides = ppo_overrides(args)
     overrides.update(seed=args.seed, episode_length=args.episode_length)
     if args.num_timesteps is not None:
-        overrides["num_timesteps"] = int(args.num_timesteps)
+        overrides["num_timesteps"] = validation.count_from_float("--num_timesteps", args.num_timesteps)
     if args.num_evals is not None:
         overrides["num_evals"] = args.num_evals
     if args.num_envs is not None:
@@ -154,6 +165,8 @@ def training_setup(args: argparse.Namespace, env_config_from_args: Callable[[arg
     Returns None after printing the error when an argument is invalid (the script exits with 2).
     """
     try:
+        if args.time_limit is not None:
+            validation.require_float("--time_limit", args.time_limit, low=0.0, open_low=True)
         init_distributed(args)
         setup()
         return env_config_from_args(args), ppo_config_from_args(args)
@@ -162,13 +175,21 @@ def training_setup(args: argparse.Namespace, env_config_from_args: Callable[[arg
         return None
 
 
+def finished_status(result: Any) -> int:
+    """A training script's exit status from ``train_and_summarize``'s (or a whole task's) result: 0 when the run
+    is done (or on a process that does not write), EXIT_INCOMPLETE when --time_limit stopped it (None on the
+    process that writes)."""
+    return 0 if result is not None or not is_main_process() else EXIT_INCOMPLETE
+
+
 def train_and_summarize(args: argparse.Namespace, env: Any, env_config: Any,
                         ppo_cfg: presets.PPOConfig, out: pathlib.Path, eval_env: Any = None):
     """Trains (``training.train``; brax evaluates in ``eval_env``, ``env`` if None), logs the totals and writes
     ``train_summary.json``.
 
     Returns the TrainResult on the process that writes outputs when the run is complete (so the
-    caller evaluates it), else None (another process of a multi-host run, or --time_limit hit).
+    caller evaluates it), else None (another process of a multi-host run, or --time_limit hit:
+    ``finished_status`` tells them apart).
     """
     import dataclasses
 
@@ -177,7 +198,7 @@ def train_and_summarize(args: argparse.Namespace, env: Any, env_config: Any,
     log = logging.getLogger(f"train_{env.env_name}")
     result = train(env, ppo_cfg, out, eval_env=eval_env, resume=args.resume, env_name=env.env_name,
                    env_config=dataclasses.asdict(env_config), time_limit_s=args.time_limit,
-                   init_from=args.init_from)
+                   init_from=args.init_from, allow_config_change=getattr(args, "allow_config_change", False))
     log.info("trained %d samples in %.1f s (this call %.1f s); policy at %s", result.num_samples,
              result.total_wall_time_s, result.wall_time_s, result.policy_path)
     if not is_main_process():  # multi-host: process 0 writes the summary and evaluates.

@@ -5,9 +5,14 @@ Example:
       --widths 0.15 0.25 0.30 --speeds 1.0 1.3 --courses 256
 
 Rebuilds the env from the checkpoint's env_config (curriculum off), runs every (width, speed,
-course) episode in one batched rollout (cpgrl_jax.analysis.gaps) and writes gap_eval.csv and
-gap_eval.md (success, gaps crossed, mean speed, peak contact force, all-feet-airborne fraction
-near gaps, episode return of r2, fall rate) into --out (default: the policy's run directory).
+course) episode in one batched rollout (cpgrl_jax.analysis.gaps) and writes a table (success, gaps
+crossed, mean speed, peak contact force, all-feet-airborne fraction near gaps, episode return of r2,
+fall rate) into --out (default: the policy's run directory) as <name>.csv and <name>.md, with
+<name>.json recording the arguments and the policy (path, step, parameter hash). The name says
+what was evaluated: gap_eval_ plus every argument that differs from the defaults, e.g.
+gap_eval_default, gap_eval_w0.1_vmedium, gap_eval_c64_sampled (--name sets it; train_gap names its
+run's own evaluation gap_eval). A table whose .json records other arguments is never overwritten
+(exit 2); the same arguments again rewrite it.
 --viability / --force / --power score the policy under other r2 weight levels (Supplementary
 Table 4; the return column changes, the behaviour does not), e.g. a policy trained at one sweep
 setting under another's reward.
@@ -17,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import logging
 import pathlib
 import sys
@@ -44,8 +50,56 @@ def parse_args(argv=None) -> argparse.Namespace:
                             help=f"r2 {term} level of the return column (default: the policy's own)")
     parser.add_argument("--sampled", action="store_true",
                         help="act with samples of the policy distribution (its training-time behaviour) instead of "
-                             "its mode; the table is then gap_eval_sampled.csv/.md")
+                             "its mode (the table's name ends in _sampled)")
+    parser.add_argument("--name", default=None,
+                        help="file name (no suffix) of the table; default: gap_eval_ plus the arguments that differ "
+                             "from the defaults (table_name)")
     return parser.parse_args(argv)
+
+
+def _number(value: float) -> str:
+    return f"{value:g}"
+
+
+def table_name(cfg: GapEvalConfig, levels: dict[str, str | None], sampled: bool, default_speeds: tuple[float, ...]
+               ) -> str:
+    """``gap_eval_`` plus each evaluation argument that differs from its default (``default`` when none does):
+    ``w`` widths, ``v`` v_max speeds (default: the policy's ``default_speeds``), ``c`` courses, ``s`` seconds,
+    ``seed``, the r2 levels by their initials (``vmedium``, ``fhigh``, ``plow``) and ``sampled``."""
+    base = GapEvalConfig()
+    parts = []
+    if cfg.widths != base.widths:
+        parts.append("w" + "-".join(map(_number, cfg.widths)))
+    if cfg.speeds != default_speeds:
+        parts.append("v" + "-".join(map(_number, cfg.speeds)))
+    if cfg.courses != base.courses:
+        parts.append(f"c{cfg.courses}")
+    if cfg.seconds != base.seconds:
+        parts.append(f"s{_number(cfg.seconds)}")
+    if cfg.seed != base.seed:
+        parts.append(f"seed{cfg.seed}")
+    parts += [f"{term[0]}{level}" for term, level in levels.items() if level is not None]
+    if sampled:
+        parts.append("sampled")
+    return "gap_eval_" + ("_".join(parts) or "default")
+
+
+def check_not_another(out: pathlib.Path, name: str, arguments: dict) -> None:
+    """Raises ValueError when ``out/<name>.*`` already holds an evaluation with other arguments (its .json), or a
+    table that records none."""
+    record = out / f"{name}.json"
+    if record.is_file():
+        try:
+            recorded = json.loads(record.read_text()).get("arguments")
+        except (OSError, ValueError) as err:
+            raise ValueError(f"{record} is unreadable ({err}); move it, or pass another --name") from err
+        if recorded != arguments:
+            diff = sorted(k for k in set(recorded or {}) | set(arguments) if (recorded or {}).get(k) != arguments.get(k))
+            raise ValueError(f"{out / name}.csv holds another evaluation ({', '.join(diff)} differ: "
+                             f"{ {k: (recorded or {}).get(k) for k in diff} } there); pass another --name or --out")
+    elif (out / f"{name}.csv").exists():
+        raise ValueError(f"{out / name}.csv exists and records no arguments (an older evaluation); move it, or pass "
+                         "another --name or --out")
 
 
 def main(argv=None) -> int:
@@ -65,15 +119,24 @@ def main(argv=None) -> int:
                             seed=args.seed)
         env = GapEnv(env_cfg)
         check_fits(meta, env, policy_path)
+        levels = {t: getattr(args, t) for t in GAP_TERMS}
+        name = args.name or table_name(cfg, levels, args.sampled, (env_cfg.speed_range[1],))
+        if not name or "/" in name or name.startswith("."):
+            raise ValueError(f"--name must be a plain file name, got {name!r}")
+        arguments = {"widths": list(cfg.widths), "speeds": list(cfg.speeds), "courses": cfg.courses,
+                     "seconds": cfg.seconds, "seed": cfg.seed, "sampled": args.sampled, **levels}
+        out = pathlib.Path(args.out) if args.out else policy_path.resolve().parent
+        check_not_another(out, name, arguments)
     except (*common.USAGE_ERRORS, TypeError) as err:
         return common.usage_error(err)
     rows, _ = evaluate_gap_crossing(env, policy, cfg)
-    out = pathlib.Path(args.out) if args.out else policy_path.resolve().parent
     actions = "sampled actions" if args.sampled else "the policy's mode"
     w = env_cfg.rewards
     title = (f"{env_cfg.robot} gaps ({env_cfg.observation}, {actions}): crossing success vs width; return under "
              f"r2 weights progress {w.progress:g}, force {w.force:g}, power {w.power:g}")
-    path = common.write_rows(rows, out, "gap_eval_sampled" if args.sampled else "gap_eval", title)
+    path = common.write_rows(rows, out, name, title)
+    common.write_json({"arguments": arguments, "policy": str(policy_path.resolve()), "policy_step": meta.step,
+                       "policy_params_sha256": meta.params_sha256}, out / f"{name}.json")
     for r in rows:
         _LOG.info("width %.2f m, v_max %.2f m/s: success %.1f%%, %.2f gaps, %.2f m/s, peak %.0f N, airborne %.2f, "
                   "return %.3f, falls %.0f%% (%.0f%% of them at a gap, %.0f%% of the time there)",

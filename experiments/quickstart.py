@@ -7,6 +7,10 @@ Writes into --out (default runs/quickstart): the run (checkpoints/, policy/, met
 eval.csv/.md, speed_tracking.png, gait_diagram.png, cpg_states.png and report.md. The
 policy is far from converged at this size: the point is that every stage runs. Full-size
 training is ``python -m experiments.train_flat --num_envs 4096`` on a GPU.
+
+Repeating the command continues the run in --out (it resumes); other arguments with the same
+--out are refused (the differing fields named): use another --out. Bad input ends with one
+``error: ...`` line and exit status 2.
 """
 
 from __future__ import annotations
@@ -34,26 +38,36 @@ def parse_args(argv=None) -> argparse.Namespace:
 def main(argv=None) -> int:
     args = parse_args(argv)
     common.setup()
+    from cpgrl_jax import validation
+    from cpgrl_jax.cpg import CPGParams
+    from cpgrl_jax.envs.flat import FlatEnv, FlatEnvConfig
+    from cpgrl_jax.training import presets
+    from cpgrl_jax.training.train import train
+
+    out = pathlib.Path(args.out)
+    try:
+        env_cfg = FlatEnvConfig(robot=args.robot, cpg=CPGParams(gait=args.gait), command_range=(0.5, 1.5),
+                                episode_length=400)
+        ppo_cfg = presets.scale_to_num_envs(
+            "isaacgym", args.num_envs, num_timesteps=validation.count_from_float("--num_timesteps", args.num_timesteps),
+            num_evals=3, num_eval_envs=args.num_envs, episode_length=400, seed=args.seed,
+            policy_hidden_layer_sizes=(128, 128), value_hidden_layer_sizes=(128, 128))
+        env = FlatEnv(env_cfg)
+        result = train(env, ppo_cfg, out, resume=True, env_name=env.env_name, env_config=env_cfg)
+    except common.USAGE_ERRORS as err:  # e.g. --num_envs 30 (not a multiple of 4), a changed config in a used --out
+        return common.usage_error(err)
+    report(args, result, env, out)
+    return 0
+
+
+def report(args: argparse.Namespace, result, env, out: pathlib.Path) -> None:
+    """Evaluates the trained policy at 0.5 and 1.0 m/s and writes the tables, plots and report.md."""
     import jax
     import numpy as np
 
     from cpgrl_jax.analysis.evaluate import evaluate_speeds
-    from cpgrl_jax.cpg import CPGParams
-    from cpgrl_jax.envs.flat import FlatEnv, FlatEnvConfig
-    from cpgrl_jax.training import presets
     from cpgrl_jax.training.policy import load_policy
-    from cpgrl_jax.training.train import train
     from cpgrl_jax.viz import plots
-
-    out = pathlib.Path(args.out)
-    env_cfg = FlatEnvConfig(robot=args.robot, cpg=CPGParams(gait=args.gait), command_range=(0.5, 1.5),
-                            episode_length=400)
-    ppo_cfg = presets.scale_to_num_envs("isaacgym", args.num_envs, num_timesteps=int(args.num_timesteps),
-                                        num_evals=3, num_eval_envs=args.num_envs, episode_length=400,
-                                        seed=args.seed, policy_hidden_layer_sizes=(128, 128),
-                                        value_hidden_layer_sizes=(128, 128))
-    env = FlatEnv(env_cfg)
-    result = train(env, ppo_cfg, out, resume=True, env_name=env.env_name, env_config=env_cfg)
 
     policy, _ = load_policy(result.policy_path)
     rows, traj = evaluate_speeds(env, policy, (0.5, 1.0), episodes_per_speed=8,
@@ -66,7 +80,7 @@ def main(argv=None) -> int:
     plots.plot_gait_diagram(contacts, traj.dt, out / "gait_diagram.png", title=f"{args.gait} policy, 1.0 m/s")
     plots.plot_cpg_states(t, np.asarray(traj.cpg_r[:, -1]), np.asarray(traj.cpg_theta[:, -1]),
                           out / "cpg_states.png", stance=contacts)
-    report = [
+    lines = [
         "# cpgrl-jax quickstart report", "",
         f"Robot {args.robot}, {args.gait} coupling, {result.num_samples} training samples in "
         f"{result.total_wall_time_s:.0f} s ({args.num_envs} envs, device {jax.devices()[0].platform}).", "",
@@ -74,9 +88,8 @@ def main(argv=None) -> int:
         "![speed tracking](speed_tracking.png)", "", "![gait diagram](gait_diagram.png)", "",
         "![CPG states](cpg_states.png)", "",
     ]
-    (out / "report.md").write_text("\n".join(report))
+    (out / "report.md").write_text("\n".join(lines))
     print(f"report written to {out / 'report.md'}")
-    return 0
 
 
 if __name__ == "__main__":

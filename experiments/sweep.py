@@ -12,7 +12,10 @@ Examples:
 
 Resume: with ``--resume`` finished runs (those holding ``sweep_done.json``) are skipped and unfinished ones
 continue from their latest checkpoint, so the same command can be repeated until the sweep is done. Without
-``--resume`` the sweep refuses to start when a planned run directory is not empty.
+``--resume`` the sweep refuses to start when a planned run directory is not empty. A run is done only when its
+script exited 0 (trained to the end and evaluated); ``--time_limit SECONDS`` covers the whole sweep: each run is
+given what is left of it, a run it stops is not done, the sweep stops there (later runs not started) and exits
+with status 3 (``common.EXIT_INCOMPLETE``); repeat the command with ``--resume`` to go on.
 
 Writes into --out: one directory per run (see train_flat / train_gap), ``sweep_plan.json`` (the runs and their
 argument lists) and ``sweep.csv`` / ``sweep.md``: one row per row of each run's evaluation table (``eval.csv``
@@ -36,9 +39,10 @@ import traceback
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from cpgrl_jax import rewards
+from cpgrl_jax import rewards, validation
 from cpgrl_jax.cpg import COUPLINGS
 from cpgrl_jax.envs.gap import OBSERVATIONS
+from cpgrl_jax.robots import ROBOTS
 from experiments import common
 
 _LOG = logging.getLogger("sweep")
@@ -67,12 +71,27 @@ class PlannedRun:
     run_dir: pathlib.Path
 
     def status(self) -> str:
-        """'done' (finished), 'partial' (has files, not finished) or 'new'."""
-        if (self.run_dir / DONE_FILE).is_file():
+        """'done' (finished), 'partial' (has files, not finished) or 'new'.
+
+        Done needs ``sweep_done.json`` and no ``train_summary.json`` (of the run or of its whole-range phase)
+        that says the training is incomplete (a done file an older sweep wrote after a --time_limit stop).
+        """
+        summaries = [self.run_dir / SUMMARY_FILE, self.run_dir / "full_range" / SUMMARY_FILE]
+        if (self.run_dir / DONE_FILE).is_file() and all(_complete(p) for p in summaries):
             return "done"
         if self.run_dir.is_dir() and any(self.run_dir.iterdir()):
             return "partial"
         return "new"
+
+
+def _complete(summary: pathlib.Path) -> bool:
+    """False when the train_summary.json at ``summary`` exists and says the run is incomplete (or is unreadable)."""
+    if not summary.is_file():
+        return True
+    try:
+        return bool(json.loads(summary.read_text()).get("complete", True))
+    except (OSError, ValueError):
+        return False
 
 
 def parse_args(argv: Sequence[str] | None = None) -> tuple[argparse.Namespace, list[str]]:
@@ -81,7 +100,7 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[argparse.Namespace, l
                                      allow_abbrev=False)  # so a forwarded --seed is not read as --seeds
     parser.add_argument("--task", required=True, choices=sorted(MODULES), help="which training script to sweep")
     parser.add_argument("--out", required=True, help="sweep directory (one sub-directory per run)")
-    parser.add_argument("--robots", nargs="+", default=["go1"], help="go1 and/or a1")
+    parser.add_argument("--robots", nargs="+", default=["go1"], choices=sorted(ROBOTS), help="robots")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
     parser.add_argument("--gaits", nargs="+", default=["trot"], choices=COUPLINGS, help="flat: CPG couplings")
     for term, default in (("viability", "high"), ("force", "low"), ("power", "low")):
@@ -91,11 +110,16 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[argparse.Namespace, l
                         help="gap: observations")
     parser.add_argument("--resume", action="store_true", help="skip finished runs, continue unfinished ones")
     parser.add_argument("--dry_run", action="store_true", help="print the planned runs and exit")
+    parser.add_argument("--time_limit", type=float, default=None, metavar="SECONDS",
+                        help="wall time for the whole sweep: each run gets what is left of it (its own --time_limit); "
+                             f"the sweep stops at the first run it stops, with exit status {common.EXIT_INCOMPLETE}")
     parser.add_argument("--coordinator", default=None, help="multi-host: ADDR:PORT of process 0 (forwarded)")
     parser.add_argument("--num_processes", type=int, default=None, help="multi-host: processes (forwarded)")
     parser.add_argument("--process_id", type=int, default=None, help="multi-host: this rank (forwarded)")
     args, passthrough = parser.parse_known_args(argv)
-    for reserved in ("--out", "--seed", "--robot", "--gait", "--obs", "--resume"):
+    if args.time_limit is not None:
+        validation.require_float("--time_limit", args.time_limit, low=0.0, open_low=True)
+    for reserved in ("--out", "--seed", "--robot", "--gait", "--obs", "--resume", "--time_limit"):
         if any(a == reserved or a.startswith(reserved + "=") for a in passthrough):
             raise ValueError(f"{reserved} is set by the sweep for every run; use the sweep's own grid "
                              "arguments (--robots, --seeds, --gaits, --obs, ...) instead.")
@@ -201,7 +225,12 @@ def _command(task: str, argv: Sequence[str]) -> str:
 
 
 def run_sweep(args: argparse.Namespace, runs: Sequence[PlannedRun]) -> int:
-    """Trains the runs that are not done, then writes the sweep table; returns 0 if every run succeeded."""
+    """Trains the runs that are not done, then writes the sweep table.
+
+    Returns 0 if every run is done, common.EXIT_INCOMPLETE when --time_limit stopped the sweep (no run failed
+    before), else 1.
+    """
+    t_start = time.monotonic()
     out = pathlib.Path(args.out)
     used = [r for r in runs if r.status() != "new"]
     if used and not args.resume:
@@ -212,12 +241,19 @@ def run_sweep(args: argparse.Namespace, runs: Sequence[PlannedRun]) -> int:
         out.mkdir(parents=True, exist_ok=True)
         common.write_json({"task": args.task, "runs": [{"name": r.name, "grid": r.grid, "argv": list(r.argv)}
                                                       for r in runs]}, out / "sweep_plan.json")
-    failed = []
+    failed, stopped = [], False
     for index, run in enumerate(runs, 1):
         if run.status() == "done":
             _LOG.info("[%d/%d] %s: done, skipped", index, len(runs), run.name)
             continue
         argv = [*run.argv, *(["--resume"] if args.resume else [])]
+        if args.time_limit is not None:
+            left = args.time_limit - (time.monotonic() - t_start)
+            if left <= 0:
+                _LOG.info("--time_limit reached: %s and the runs after it are not started", run.name)
+                stopped = True
+                break
+            argv += ["--time_limit", f"{left:.1f}"]
         _LOG.info("[%d/%d] %s: %s", index, len(runs), run.name, _command(args.task, argv))
         t0 = time.monotonic()
         try:
@@ -225,6 +261,10 @@ def run_sweep(args: argparse.Namespace, runs: Sequence[PlannedRun]) -> int:
         except Exception:  # pylint: disable=broad-exception-caught
             _LOG.error("run %s raised:\n%s", run.name, traceback.format_exc())
             rc = -1
+        if rc == common.EXIT_INCOMPLETE:  # --time_limit stopped it: not done, and the sweep's time is up
+            _LOG.info("run %s stopped at the time limit (not done); rerun the sweep with --resume to go on", run.name)
+            stopped = True
+            break
         if rc:
             _LOG.error("run %s failed (exit status %s); continuing with the next run", run.name, rc)
             failed.append(run.name)
@@ -237,7 +277,7 @@ def run_sweep(args: argparse.Namespace, runs: Sequence[PlannedRun]) -> int:
     if failed:
         _LOG.error("%d run(s) failed: %s", len(failed), ", ".join(failed))
         return 1
-    return 0
+    return common.EXIT_INCOMPLETE if stopped else 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

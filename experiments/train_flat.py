@@ -16,6 +16,7 @@ import logging
 import pathlib
 import sys
 
+from cpgrl_jax import validation
 from cpgrl_jax.cpg import COUPLINGS, CPGParams
 from cpgrl_jax.envs.flat import FlatEnv, FlatEnvConfig
 from experiments import common
@@ -24,6 +25,8 @@ _LOG = logging.getLogger("train_flat")
 
 DEFAULT_SPEEDS = {"walk": (0.3, 1.0), "trot": (0.5, 2.2)}
 EVAL_SPEEDS = {"walk": (0.3, 0.6, 0.9), "trot": (0.5, 1.0, 1.5, 2.0)}
+EVAL_WARMUP_S = 1.0
+"""Start-up time the evaluation's mean speed leaves out (s): --eval_seconds must be longer."""
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -42,6 +45,11 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def env_config_from_args(args: argparse.Namespace) -> FlatEnvConfig:
+    """The env of the arguments; also checks the evaluation's (refused before training, not after it)."""
+    if args.eval_episodes > 0:
+        validation.require_float("--eval_seconds", args.eval_seconds, low=EVAL_WARMUP_S, open_low=True)
+        for speed in args.eval_speeds or ():
+            validation.require_float("--eval_speeds", speed, low=0.0)
     speed = tuple(args.speed) if args.speed else DEFAULT_SPEEDS.get(args.gait, DEFAULT_SPEEDS["trot"])
     cpg = CPGParams(gait=args.gait, coupling_strength=args.coupling_strength)
     return FlatEnvConfig(robot=args.robot, cpg=cpg, command_range=speed,
@@ -59,7 +67,7 @@ def evaluate(env: FlatEnv, policy_path: pathlib.Path, speeds, episodes: int, sec
 
     policy, _ = load_policy(policy_path)
     rows, _ = evaluate_speeds(env, policy, tuple(speeds), episodes, seconds,
-                              jax.random.PRNGKey(seed))
+                              jax.random.PRNGKey(seed), warmup_s=EVAL_WARMUP_S)
     common.write_rows(rows, out, "eval", f"{env.config.robot} {env.config.cpg.gait}: speed tracking and falls")
     plots.plot_speed_tracking([r["command"] for r in rows], [r["mean_speed"] for r in rows],
                               [r["fall_rate"] for r in rows], out / "eval_speed.png")
@@ -84,7 +92,7 @@ def main(argv=None) -> int:
     if result is not None and args.eval_episodes > 0:
         speeds = args.eval_speeds or EVAL_SPEEDS.get(args.gait, EVAL_SPEEDS["trot"])
         evaluate(env, result.policy_path, speeds, args.eval_episodes, args.eval_seconds, out)
-    return 0
+    return common.finished_status(result)
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ import time
 
 import jax
 
-from cpgrl_jax import rewards
+from cpgrl_jax import rewards, validation
 from cpgrl_jax.analysis.gaps import GapEvalConfig
 from cpgrl_jax.envs.gap import OBSERVATIONS, GapCurriculumConfig, GapEnv, GapEnvConfig
 from cpgrl_jax.terrain.gaps import GapCourseConfig
@@ -86,7 +86,11 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def env_config_from_args(args: argparse.Namespace) -> GapEnvConfig:
-    """The env of --robot, --obs, --episode_length, the weight levels and ``add_env_args``'s arguments."""
+    """The env of --robot, --obs, --episode_length, the weight levels and ``add_env_args``'s arguments (the
+    evaluation's arguments are checked here too: refused before training, not after it)."""
+    if getattr(args, "eval_courses", 0) > 0:
+        GapEvalConfig(widths=tuple(args.eval_widths), speeds=tuple(args.eval_speeds), courses=args.eval_courses,
+                      seconds=args.eval_seconds)
     cfg = GapEnvConfig(robot=args.robot, observation=args.obs, episode_length=args.episode_length,
                        rewards=rewards.gap_reward_weights(args.viability, args.force, args.power,
                                                           power_mode=args.power_mode,
@@ -116,7 +120,7 @@ def train(args: argparse.Namespace, env_cfg: GapEnvConfig, ppo_cfg: PPOConfig, o
       ValueError: --full_range_timesteps < 0, > 0 without the curriculum or in a multi-process run; and
         train_and_summarize's errors.
     """
-    extra = int(args.full_range_timesteps)
+    extra = int(validation.require_float("--full_range_timesteps", args.full_range_timesteps))
     if extra < 0 or (extra and not env_cfg.curriculum.enabled):
         raise ValueError(f"--full_range_timesteps must be >= 0 and follows a curriculum run, got {extra} with the "
                          f"curriculum {'on' if env_cfg.curriculum.enabled else 'off'} (without the curriculum, "
@@ -157,10 +161,13 @@ def main(argv=None) -> int:
     if result is not None and args.eval_courses > 0:
         from experiments import eval_gap
 
-        eval_gap.main(["--policy", str(result.policy_path), "--out", str(out), "--courses", str(args.eval_courses),
-                       "--seconds", str(args.eval_seconds), "--widths", *map(str, args.eval_widths),
-                       "--speeds", *map(str, args.eval_speeds)])
-    return 0
+        rc = eval_gap.main(["--policy", str(result.policy_path), "--out", str(out), "--name", "gap_eval",
+                            "--courses", str(args.eval_courses),
+                            "--seconds", str(args.eval_seconds), "--widths", *map(str, args.eval_widths),
+                            "--speeds", *map(str, args.eval_speeds)])
+        if rc:  # e.g. out/gap_eval.* holds an evaluation with other arguments
+            return rc
+    return common.finished_status(result)
 
 
 if __name__ == "__main__":

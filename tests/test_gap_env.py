@@ -5,6 +5,7 @@ import csv
 import dataclasses
 import json
 import math
+import pathlib
 
 import jax
 import jax.numpy as jnp
@@ -354,24 +355,26 @@ def test_train_gap_and_eval_gap_cli(tmp_path, capsys):
     rc = eval_gap.main(["--policy", str(out / "policy"), "--widths", "0.15", "0.30", "--speeds", "1.3",
                         "--courses", "2", "--seconds", "0.3", "--out", str(tmp_path / "eval")])
     assert rc == 0
-    with open(tmp_path / "eval" / "gap_eval.csv", newline="") as f:
+    stem = tmp_path / "eval" / "gap_eval_w0.15-0.3_c2_s0.3"  # named by the arguments that are not the defaults
+    with open(f"{stem}.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [float(r["width"]) for r in rows] == [0.15, 0.30]
     assert set(rows[0]) == {"width", "speed", "courses", "success", "gaps_crossed", "mean_speed", "peak_force",
                             "airborne_near_gaps", "falls_near_gaps", "time_near_gaps", "episode_return", "fall_rate",
                             "pitch_over_gaps", "pitch_elsewhere", "roll_over_gaps", "roll_elsewhere"}
     assert all(float(r["episode_return"]) >= 0.0 for r in rows)  # r2 clipped at 0 from below
-    assert (tmp_path / "eval" / "gap_eval.md").read_text().startswith("## go1 gaps (heightmap, the policy's mode)")
+    assert pathlib.Path(f"{stem}.md").read_text().startswith("## go1 gaps (heightmap, the policy's mode)")
     # Rescored without the progress term, the clipped r2 is 0 at every step.
     rc = eval_gap.main(["--policy", str(out / "policy"), "--widths", "0.15", "--courses", "2", "--seconds", "0.3",
-                        "--out", str(tmp_path / "zero"), "--viability", "zero"])
+                        "--out", str(tmp_path / "zero"), "--viability", "zero", "--name", "gap_eval"])
     assert rc == 0 and "progress 0, force -0.001" in (tmp_path / "zero" / "gap_eval.md").read_text()
     with open(tmp_path / "zero" / "gap_eval.csv", newline="") as f:
         assert [float(r["episode_return"]) for r in csv.DictReader(f)] == [0.0]
     rc = eval_gap.main(["--policy", str(out / "policy"), "--widths", "0.15", "--courses", "2", "--seconds", "0.3",
                         "--out", str(tmp_path / "eval"), "--sampled"])
-    assert rc == 0 and (tmp_path / "eval" / "gap_eval.csv").is_file()  # the mode's table is kept
-    assert (tmp_path / "eval" / "gap_eval_sampled.md").read_text().startswith("## go1 gaps (heightmap, sampled actions)")
+    assert rc == 0 and pathlib.Path(f"{stem}.csv").is_file()  # the mode's table is kept
+    sampled = tmp_path / "eval" / "gap_eval_w0.15_c2_s0.3_sampled.md"
+    assert sampled.read_text().startswith("## go1 gaps (heightmap, sampled actions)")
     assert eval_gap.main(["--policy", str(tmp_path / "missing")]) == 2
 
 

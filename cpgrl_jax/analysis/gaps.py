@@ -95,9 +95,6 @@ class GapEvalConfig:
             raise ValueError(f"courses must be >= 1, got {self.courses}")
         if self.seconds <= 0.0 or self.warmup_s < 0.0 or self.near_gap < 0.0:
             raise ValueError("seconds must be > 0, warmup_s and near_gap >= 0")
-        if self.seconds <= self.warmup_s:
-            raise ValueError(f"seconds ({self.seconds:g}) must be longer than the warm-up left out of the "
-                             f"mean speed (warmup_s {self.warmup_s:g} s)")
 
 
 @struct.dataclass

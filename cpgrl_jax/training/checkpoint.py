@@ -38,6 +38,7 @@ import logging
 import os
 import pathlib
 import shutil
+import sys
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
@@ -206,6 +207,31 @@ def _process_local():
         return
     with mock.patch.object(brax_checkpoint, "ocp", _ProcessLocalOrbax()):
         yield
+
+
+def _is_closed_loop_error(unraisable: Any) -> bool:
+    exc = getattr(unraisable, "exc_value", None)
+    return isinstance(exc, RuntimeError) and str(exc) == "Event loop is closed"
+
+
+def _quiet_closed_loop_errors() -> None:
+    """Drops the "RuntimeError: Event loop is closed" tracebacks orbax leaves behind a failed restore.
+
+    When tensorstore fails to read a damaged checkpoint, its threads still call back into the asyncio
+    loop that orbax already closed; Python reports each as an unraisable exception, a traceback on stderr
+    after (or among) the one-line error of the script. This wraps `sys.unraisablehook` once, for the rest
+    of the process, to drop exactly that error and pass every other one on.
+    """
+    previous = sys.unraisablehook
+    if getattr(previous, "_cpgrl_quiet", False):
+        return
+
+    def hook(unraisable):
+        if not _is_closed_loop_error(unraisable):
+            previous(unraisable)
+
+    hook._cpgrl_quiet = True  # type: ignore[attr-defined]
+    sys.unraisablehook = hook
 
 
 def _host_arrays(params: Params) -> Params:
@@ -403,6 +429,7 @@ def load_checkpoint(path: str | os.PathLike
     """
     path = pathlib.Path(path).resolve()  # orbax needs absolute paths
     metadata = load_metadata(path)
+    _quiet_closed_loop_errors()
     try:
         with _process_local():
             params = brax_checkpoint.load(path)
@@ -435,6 +462,7 @@ def load_optimizer_state(path: str | os.PathLike, metadata: CheckpointMetadata) 
     if not metadata.optimizer_sha256:
         return None
     path = pathlib.Path(path).resolve() / OPTIMIZER_DIR
+    _quiet_closed_loop_errors()
     try:
         checkpointer = _pytree_checkpointer()
         item = checkpointer.metadata(path).item_metadata
