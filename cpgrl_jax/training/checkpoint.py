@@ -330,8 +330,13 @@ def save_checkpoint(path: str | os.PathLike, params: Params,
         optimizer_treedef="" if leaves is None else optimizer_treedef)
     text = metadata.to_json()
     network_config = brax_network_config(metadata)
+    if not path.exists():  # a save killed between its two renames left the previous copy aside: put it back
+        for previous in path.parent.glob(f"{_STAGING_PREFIX}{path.name}-old-*"):
+            previous.rename(path)
+            break
+    for stale in path.parent.glob(f"{_STAGING_PREFIX}{path.name}-*"):  # of a killed save (one writer: run_lock)
+        shutil.rmtree(stale, ignore_errors=True)
     staging = path.parent / f"{_STAGING_PREFIX}{path.name}-{os.getpid()}"
-    shutil.rmtree(staging, ignore_errors=True)
     with _process_local():
         brax_checkpoint.save(staging, metadata.step, host, network_config, NETWORK_CONFIG_FILE)
     written = staging / f"{metadata.step:012d}"

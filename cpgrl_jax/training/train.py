@@ -180,6 +180,8 @@ class TrainResult:
         checkpoint (setup, compilation, the first evaluation and one training
         interval), s; None when the call saved none. What another call of this
         kind needs at least: the time limit is checked only after an interval.
+      optimizer_restored: this call resumed with the checkpoint's optimizer
+        state (Adam's moments, the adaptive learning rate) instead of a fresh one.
     """
 
     run_dir: pathlib.Path
@@ -198,6 +200,7 @@ class TrainResult:
     params: ckpt.Params = dataclasses.field(repr=False, compare=False)
     complete: bool = True
     first_interval_s: float | None = None
+    optimizer_restored: bool = False
 
 
 def is_training_episode_report(metrics: Mapping[str, Any]) -> bool:
@@ -641,7 +644,7 @@ def _result(session: _Session, make_policy, params, t_call: float
         wall_time_s=time.monotonic() - t_call,
         total_wall_time_s=session.wall_time(), resumed_from=session.start.path,
         initialized_from=session.start.init_path, make_policy=make_policy, params=params,
-        first_interval_s=None if first is None else first - t_call)
+        first_interval_s=None if first is None else first - t_call, optimizer_restored=session.hook.restored)
 
 
 def brax_kwargs(ppo_cfg: PPOConfig, start_step: int = 0,
