@@ -93,10 +93,11 @@ def check_not_another(out: pathlib.Path, name: str, arguments: dict) -> None:
             recorded = json.loads(record.read_text()).get("arguments")
         except (OSError, ValueError) as err:
             raise ValueError(f"{record} is unreadable ({err}); move it, or pass another --name") from err
+        recorded = recorded or {}
         if recorded != arguments:
-            diff = sorted(k for k in set(recorded or {}) | set(arguments) if (recorded or {}).get(k) != arguments.get(k))
+            diff = sorted(k for k in set(recorded) | set(arguments) if recorded.get(k) != arguments.get(k))
             raise ValueError(f"{out / name}.csv holds another evaluation ({', '.join(diff)} differ: "
-                             f"{ {k: (recorded or {}).get(k) for k in diff} } there); pass another --name or --out")
+                             f"{ {k: recorded.get(k) for k in diff} } there); pass another --name or --out")
     elif (out / f"{name}.csv").exists():
         raise ValueError(f"{out / name}.csv exists and records no arguments (an older evaluation); move it, or pass "
                          "another --name or --out")

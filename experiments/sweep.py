@@ -253,7 +253,7 @@ def run_sweep(args: argparse.Namespace, runs: Sequence[PlannedRun]) -> int:
                 _LOG.info("--time_limit reached: %s and the runs after it are not started", run.name)
                 stopped = True
                 break
-            argv += ["--time_limit", f"{left:.1f}"]
+            argv += ["--time_limit", repr(left)]
         _LOG.info("[%d/%d] %s: %s", index, len(runs), run.name, _command(args.task, argv))
         t0 = time.monotonic()
         try:

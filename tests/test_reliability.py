@@ -261,7 +261,8 @@ def test_resume_refuses_a_changed_config_naming_the_fields(toy_run, tmp_path):
             (dataclasses.replace(more, learning_rate=1e-3), ENV_CONFIG, ["ppo_config.learning_rate: checkpoint 0.003"]),
             (dataclasses.replace(more, entropy_cost=0.01, seed=2), ENV_CONFIG,
              ["ppo_config.entropy_cost", "ppo_config.seed"]),
-            (more, {**ENV_CONFIG, "bounds": [-3.0, 3.0]}, ["env_config.bounds: checkpoint [-2.5, 2.5] vs run [-3.0, 3.0]"])]:
+            (more, {**ENV_CONFIG, "bounds": [-3.0, 3.0]},
+             ["env_config.bounds: checkpoint [-2.5, 2.5] vs run [-3.0, 3.0]"])]:
         with pytest.raises(ValueError, match="allow_config_change") as info:
             train(PointMass(), ppo, run_dir, resume=True, env_name="point_mass", env_config=env_config, progress=False)
         assert all(f in str(info.value) for f in fields), str(info.value)
@@ -426,7 +427,8 @@ def test_check_finite_params_names_the_leaves():
     good = ({"mean": np.zeros(3)}, {"params": {"w": np.ones((2, 2))}}, {})
     ckpt.check_finite_params(good, "x")
     bad = ({"mean": np.zeros(3)}, {"params": {"w": np.array([[1.0, np.inf]])}}, {"b": np.array([np.nan])})
-    with pytest.raises(ckpt.NonFiniteParametersError, match=r"x: non-finite parameters \(NaN or inf in 1/params/w, 2/b\)"):
+    with pytest.raises(ckpt.NonFiniteParametersError,
+                       match=r"x: non-finite parameters \(NaN or inf in 1/params/w, 2/b\)"):
         ckpt.check_finite_params(bad, "x")
 
 
@@ -436,9 +438,10 @@ def test_check_finite_params_names_the_leaves():
 def test_a_second_process_cannot_train_into_a_used_run_directory(tmp_path):
     run_dir = tmp_path / "run"
     run_dir.mkdir()
-    holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from cpgrl_jax.training import checkpoint as c\n"
-                               "with c.run_lock(sys.argv[1]): print('locked', flush=True); time.sleep(60)",
-                               str(run_dir)], cwd=REPO, stdout=subprocess.PIPE, text=True)
+    script = ("import sys, time; from cpgrl_jax.training import checkpoint as c\n"
+              "with c.run_lock(sys.argv[1]): print('locked', flush=True); time.sleep(60)")
+    holder = subprocess.Popen([sys.executable, "-c", script, str(run_dir)], cwd=REPO, stdout=subprocess.PIPE,
+                              text=True)
     try:
         for line in holder.stdout:  # after what imports print
             if line.strip() == "locked":
@@ -713,3 +716,13 @@ def test_every_float_rule_of_the_configs():
     validation.require_finite({"a": (1.0, 2), "b": None, "c": "nan"})  # strings are not numbers
     with pytest.raises(ValueError, match=r"cfg\.a\[1\] must be a finite number"):
         validation.require_finite({"a": (1.0, float("nan"))}, "cfg")
+
+
+def test_benchmark_rows_that_fail_make_the_command_fail(tmp_path, monkeypatch):
+    from benchmarks import run
+
+    monkeypatch.setattr(run, "make_env", lambda *a, **k: None)
+    monkeypatch.setattr(run, "env_row", lambda name, env, n, steps: {"env": name, "num_envs": n,
+                                                                      "error": "MLIRError: boom"})
+    assert run.main(["--envs", "flat", "--num_envs", "4", "--no_ppo", "--out", str(tmp_path)]) == 1
+    assert json.loads((tmp_path / "bench.json").read_text())["rows"][0]["error"] == "MLIRError: boom"  # still written

@@ -41,7 +41,7 @@ import math
 import os
 import pathlib
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 from unittest import mock
 
@@ -537,10 +537,11 @@ def _accepted_changes(meta: ckpt.CheckpointMetadata, cfg: PPOConfig, env_config:
     return (*meta.config_changes, change)
 
 
-def _load_latest_intact(run_dir: pathlib.Path) -> tuple[pathlib.Path, ckpt.Params, ckpt.CheckpointMetadata]:
-    """The newest checkpoint of `run_dir` that loads intact (`ckpt.load_checkpoint`: readable, hash and
-    finiteness checked); newer ones that do not are set aside (`ckpt.set_aside`, single-process runs) with
-    a warning.
+def _load_latest_intact(run_dir: pathlib.Path) -> tuple[pathlib.Path, ckpt.Params, ckpt.CheckpointMetadata,
+                                                          list[np.ndarray] | None]:
+    """(path, params, metadata, optimizer-state leaves or None) of the newest checkpoint of `run_dir` that loads
+    intact (`ckpt.load_checkpoint`: readable, hash and finiteness checked; `ckpt.load_optimizer_state`); newer
+    ones that do not are set aside (`ckpt.set_aside`, single-process runs) with a warning.
 
     Raises:
       ValueError: no checkpoint of `run_dir` loads.
@@ -549,7 +550,7 @@ def _load_latest_intact(run_dir: pathlib.Path) -> tuple[pathlib.Path, ckpt.Param
     for path in reversed(ckpt.list_checkpoints(run_dir)):
         try:
             params, meta = ckpt.load_checkpoint(path)
-            ckpt.load_optimizer_state(path, meta)  # a damaged optimizer state makes the checkpoint unusable too
+            optimizer = ckpt.load_optimizer_state(path, meta)  # damaged, it makes the checkpoint unusable too
         except ValueError as err:
             errors.append(f"{path.name}: {err}")
             where = ""
@@ -560,7 +561,7 @@ def _load_latest_intact(run_dir: pathlib.Path) -> tuple[pathlib.Path, ckpt.Param
         if errors:
             _LOG.warning("resuming from %s, the newest intact checkpoint: the training after step %d is redone",
                          path, meta.step)
-        return path, params, meta
+        return path, params, meta, optimizer
     raise ValueError(f"no checkpoint of {run_dir} loads intact: " + " | ".join(errors))
 
 
@@ -589,14 +590,14 @@ def _resume_point(run_dir: pathlib.Path, cfg: PPOConfig, resume: bool,
     if init_from is not None:
         _LOG.info("%s holds checkpoints: resuming them, not initializing from %s",
                   run_dir, init_from)
-    path, params, meta = _load_latest_intact(run_dir)
+    path, params, meta, optimizer = _load_latest_intact(run_dir)
     _check_compatible(meta, cfg, env_name, action_size, observation_size, path)
     changes = _accepted_changes(meta, cfg, env_config or {}, allow_config_change, path)
-    optimizer = ckpt.load_optimizer_state(path, meta)
     if optimizer is not None and len(changes) > len(meta.config_changes):
         changed = {k.split(".", 1)[1] for k in changes[-1]["changes"] if k.startswith("ppo_config.")}
         if changed & set(OPTIMIZER_FIELDS):
-            _LOG.warning("%s changed: the optimizer state starts afresh", ", ".join(sorted(changed & set(OPTIMIZER_FIELDS))))
+            _LOG.warning("%s changed: the optimizer state starts afresh",
+                         ", ".join(sorted(changed & set(OPTIMIZER_FIELDS))))
             optimizer = None
     if not meta.optimizer_sha256:
         _LOG.warning("%s holds no optimizer state to restore: Adam's moments and the learning rate start afresh",
