@@ -131,16 +131,17 @@ print("RESULT " + json.dumps({"num_samples": result.num_samples, "start_step": r
                               "optimizer_restored": result.optimizer_restored}))
 """
 SAME = {"learning_rate_schedule": "ADAPTIVE_KL", "log_training_metrics": False}  # RUN, as TINY overrides
-KILL_RUN = {**SAME, "num_timesteps": 1600, "num_evals": 6}
-"""5 intervals of 320 samples (4 updates each: the epoch that RUN compiles, read from the persistent cache)."""
-KILL_STEPS = [0, 320, 640, 960, 1280, 1600]
+KILL_RUN = {**SAME, "num_timesteps": 3200, "num_evals": 11}
+"""10 intervals of 320 samples (4 updates each: the epoch that RUN compiles, read from the persistent cache): enough
+that every moment of the chain below comes before the end, however far its random kills let a call go."""
+KILL_STEPS = list(range(0, 3201, 320))
 
 
 def _worker(run_dir: pathlib.Path, pause: str = "", kill_after: float | None = None, slow: float = 0.0,
             overrides: dict | None = None):
     """Runs WORKER (train, resume=True) into ``run_dir``; SIGKILLs it when it reaches ``pause`` ("params:2": the
     second time it has staged a checkpoint's parameters) or ``kill_after`` s after its first metrics row. Returns
-    (exit status, stdout): -9 when killed, 0 when it finished before that moment."""
+    (exit status, output): -9 when killed, 0 when it finished first."""
     for name in ("paused", "started"):
         (run_dir.parent / name).unlink(missing_ok=True)
     log = run_dir.parent / "worker.log"
@@ -185,7 +186,7 @@ def test_sigkill_at_chosen_and_random_moments_then_resume(toy_run, tmp_path):
             rc, _ = _worker(run_dir, pause=moment, slow=0.05)
         else:
             rc, _ = _worker(run_dir, kill_after=moment, slow=0.2)
-        assert rc == -signal.SIGKILL or ckpt.latest_checkpoint(run_dir).name == "1600", (moment, rc)
+        assert rc == -signal.SIGKILL, (moment, rc, ckpt.latest_checkpoint(run_dir))
         _check_intact(run_dir)
         if moment == "params:2":  # the first call's checkpoint 320 is an uninterrupted run's, bit for bit
             assert [p.name for p in ckpt.list_checkpoints(run_dir)] == ["320"]
@@ -194,12 +195,12 @@ def test_sigkill_at_chosen_and_random_moments_then_resume(toy_run, tmp_path):
                 np.testing.assert_array_equal(a, b)
     done = train(PointMass(), dataclasses.replace(TINY, **KILL_RUN), run_dir, resume=True, progress=False,
                  env_name="point_mass", env_config={"dt": PointMass.dt}, keep_checkpoints=10)
-    assert done.num_samples == 1600 and done.optimizer_restored
+    assert done.num_samples == 3200 and done.optimizer_restored and done.start_step < 3200
     assert _steps(run_dir) == KILL_STEPS  # no row lost, none repeated
     assert [p.name for p in ckpt.list_checkpoints(run_dir)] == [str(s) for s in KILL_STEPS[1:]]
-    assert ckpt.load_checkpoint(run_dir / "policy")[1].step == 1600
-    updates = 1600 // RUN.samples_per_update * RUN.num_minibatches * RUN.num_updates_per_batch
-    assert _adam_count(run_dir / "checkpoints" / "1600") == updates  # the optimizer went on across every resume
+    assert ckpt.load_checkpoint(run_dir / "policy")[1].step == 3200
+    updates = 3200 // RUN.samples_per_update * RUN.num_minibatches * RUN.num_updates_per_batch
+    assert _adam_count(run_dir / "checkpoints" / "3200") == updates  # the optimizer went on across every resume
     assert not list((run_dir / "checkpoints").glob(".staging-*"))
 
 
@@ -348,8 +349,8 @@ def test_a_truncated_latest_checkpoint_falls_back_to_the_previous_one_and_resume
                                                                                                    caplog):
     run_dir = _copy(toy_run, tmp_path)
     latest = run_dir / "checkpoints" / "640"
-    biggest = max((p for p in latest.rglob("*") if p.is_file()), key=lambda p: p.stat().st_size)
-    biggest.write_bytes(biggest.read_bytes()[: biggest.stat().st_size // 2])
+    for data in (latest / "d").iterdir():  # the parameter values orbax reads (ocdbt's merged data files)
+        data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
     result = train(PointMass(), RUN, run_dir, resume=True, env_name="point_mass", env_config=ENV_CONFIG,
                    progress=False, keep_checkpoints=5)
     assert result.resumed_from.name == "320" and result.num_samples == 640 and result.optimizer_restored
