@@ -18,7 +18,7 @@ Policies: ``--policy SLUG=PATH`` (repeatable) evaluates a train_gap checkpoint a
 env is rebuilt from its metadata, curriculum off; its observation and weights must match the slug);
 ``--train`` trains every setting without a policy into ``<out>/train_<slug>/`` (reward r2, width
 curriculum, the training arguments of train_gap; ``--resume`` continues or reuses those runs,
-``--time_limit`` bounds the whole command). Without --settings the study covers the default
+``--time_limit`` bounds the whole command; a stop exits with status 3). Without --settings the study covers the default
 settings with --train and the --policy settings without it.
 
 Examples:
@@ -54,7 +54,7 @@ from typing import Any, Sequence
 import jax
 import numpy as np
 
-from cpgrl_jax import rewards
+from cpgrl_jax import rewards, validation
 from cpgrl_jax.analysis import gaps
 from cpgrl_jax.analysis.gait import GAITS
 from cpgrl_jax.envs.gap import OBSERVATIONS, GapEnv, GapEnvConfig
@@ -589,6 +589,8 @@ def write_report(out: pathlib.Path, command: str, cfg: StudyConfig, policies: di
 def run(args: argparse.Namespace, command: str) -> dict | None:
     """The whole study; returns the summary, or None if training stopped at --time_limit."""
     t0 = time.monotonic()
+    if args.time_limit is not None:
+        validation.require_float("--time_limit", args.time_limit, low=0.0, open_low=True)
     if any(getattr(args, k) is not None for k in ("coordinator", "num_processes", "process_id")):
         raise ValueError("gap_study trains on one host; train multi-host with experiments.train_gap or sweep, "
                          "then pass --policy SLUG=PATH")
@@ -638,7 +640,7 @@ def run(args: argparse.Namespace, command: str) -> dict | None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; see the module docstring. Bad input exits with status 2."""
+    """Entry point; see the module docstring. Bad input exits with status 2, a --time_limit stop with 3."""
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parse_args(argv)
     common.setup()
@@ -646,10 +648,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         summary = run(args, shlex.join(["python", "-m", "experiments.gap_study", *argv]))
     except common.USAGE_ERRORS as err:
         return common.usage_error(err)
-    if summary is not None:
-        for line in summary["answer"]:
-            _LOG.info("%s", line)
-        _LOG.info("report at %s", pathlib.Path(args.out) / "report.md")
+    if summary is None:  # --time_limit stopped the training: nothing evaluated, not done
+        return common.EXIT_INCOMPLETE
+    for line in summary["answer"]:
+        _LOG.info("%s", line)
+    _LOG.info("report at %s", pathlib.Path(args.out) / "report.md")
     return 0
 
 

@@ -86,11 +86,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def env_config_from_args(args: argparse.Namespace) -> GapEnvConfig:
-    """The env of --robot, --obs, --episode_length, the weight levels and ``add_env_args``'s arguments (the
-    evaluation's arguments are checked here too: refused before training, not after it)."""
-    if getattr(args, "eval_courses", 0) > 0:
-        GapEvalConfig(widths=tuple(args.eval_widths), speeds=tuple(args.eval_speeds), courses=args.eval_courses,
-                      seconds=args.eval_seconds)
+    """The env of --robot, --obs, --episode_length, the weight levels and ``add_env_args``'s arguments."""
     cfg = GapEnvConfig(robot=args.robot, observation=args.obs, episode_length=args.episode_length,
                        rewards=rewards.gap_reward_weights(args.viability, args.force, args.power,
                                                           power_mode=args.power_mode,
@@ -155,6 +151,9 @@ def main(argv=None) -> int:
     env_cfg, ppo_cfg = configs
     out = pathlib.Path(args.out) if args.out else default_out(args)
     try:
+        if args.eval_courses > 0:  # the evaluation's arguments, refused before training rather than after it
+            GapEvalConfig(widths=tuple(args.eval_widths), speeds=tuple(args.eval_speeds), courses=args.eval_courses,
+                          seconds=args.eval_seconds)
         result = train(args, env_cfg, ppo_cfg, out)
     except common.USAGE_ERRORS as err:  # e.g. a used --out, an incompatible --resume or --init_from
         return common.usage_error(err)

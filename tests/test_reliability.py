@@ -727,3 +727,14 @@ def test_benchmark_rows_that_fail_make_the_command_fail(tmp_path, monkeypatch):
                                                                       "error": "MLIRError: boom"})
     assert run.main(["--envs", "flat", "--num_envs", "4", "--no_ppo", "--out", str(tmp_path)]) == 1
     assert json.loads((tmp_path / "bench.json").read_text())["rows"][0]["error"] == "MLIRError: boom"  # still written
+
+
+def test_gap_study_stopped_by_its_time_limit_is_not_done(tmp_path, monkeypatch, capsys):
+    from experiments import common, gap_study
+
+    monkeypatch.setattr(gap_study, "train_setting", lambda *a, **k: None)  # what train_gap.train gives when stopped
+    argv = ["--quick", "--train", "--settings", "v=high", "--out", str(tmp_path)]
+    assert gap_study.main([*argv, "--time_limit", "100"]) == common.EXIT_INCOMPLETE
+    assert not (tmp_path / "report.md").exists()
+    assert gap_study.main([*argv, "--time_limit", "nan"]) == 2
+    assert "--time_limit must be a finite number" in _one_error_line(capsys)
