@@ -12,6 +12,7 @@ import pathlib
 import sys
 from typing import Any, Callable, Mapping, Sequence
 
+from cpgrl_jax import validation
 from cpgrl_jax.robots import ROBOTS
 from cpgrl_jax.setups import SETUPS
 from cpgrl_jax.training import presets
@@ -25,6 +26,12 @@ SHUTDOWN_TIMEOUT_S = 3600
 USAGE_ERRORS = (ValueError, FileNotFoundError)
 """What bad input raises (unknown names, impossible ranges, wrong shapes, a missing or corrupt checkpoint, a used
 --out): the scripts print it as one ``error: ...`` line (``usage_error``) and exit with status 2."""
+
+
+EXIT_INCOMPLETE = 3
+"""Exit status of a training script that --time_limit stopped before the run was done (its checkpoints hold
+the work so far; repeat the command with --resume to go on). Never 0: a batch job or a sweep that reads the
+status must not take the run for finished."""
 
 
 def usage_error(err: Exception) -> int:
@@ -81,6 +88,9 @@ def add_training_args(parser: argparse.ArgumentParser, default_preset: str,
                              "(presets.parse_overrides; the fields above have their own flags)")
     parser.add_argument("--out", default=None, help="run directory (default: runs/<task>_<robot>_...)")
     parser.add_argument("--resume", action="store_true", help="continue from the latest checkpoint in --out")
+    parser.add_argument("--allow_config_change", action="store_true",
+                        help="with --resume: go on although this command's env or PPO config differs from the "
+                             "checkpoint's (refused otherwise, naming the fields); recorded in the metadata")
     parser.add_argument("--init_from", default=None, metavar="POLICY",
                         help="start a new run from this policy's (a checkpoint's, or a shipped policy's name) "
                              "parameters, e.g. to fine-tune "
@@ -88,7 +98,8 @@ def add_training_args(parser: argparse.ArgumentParser, default_preset: str,
                              "samples count from 0")
     parser.add_argument("--time_limit", type=float, default=None, metavar="SECONDS",
                         help="stop at the last checkpoint that leaves another interval inside this wall time "
-                             "(e.g. a batch-job limit); rerun with --resume to go on")
+                             f"(e.g. a batch-job limit) with exit status {EXIT_INCOMPLETE}; rerun with --resume "
+                             "to go on")
     parser.add_argument("--tensorboard", action="store_true",
                         help="also write TensorBoard event files to <out>/tensorboard (same scalars as metrics.csv)")
     parser.add_argument("--wandb", action="store_true",
@@ -166,7 +177,7 @@ def ppo_config_from_args(args: argparse.Namespace) -> presets.PPOConfig:
     overrides = ppo_overrides(args)
     overrides.update(seed=args.seed, episode_length=episode_length(args))
     if args.num_timesteps is not None:
-        overrides["num_timesteps"] = int(args.num_timesteps)
+        overrides["num_timesteps"] = validation.count_from_float("--num_timesteps", args.num_timesteps)
     if args.num_evals is not None:
         overrides["num_evals"] = args.num_evals
     if args.num_envs is not None:
@@ -188,6 +199,8 @@ def training_setup(args: argparse.Namespace, env_config_from_args: Callable[[arg
     Returns None after printing the error when an argument is invalid (the script exits with 2).
     """
     try:
+        if args.time_limit is not None:
+            validation.require_float("--time_limit", args.time_limit, low=0.0, open_low=True)
         init_distributed(args)
         setup()
         return env_config_from_args(args), ppo_config_from_args(args)
@@ -196,13 +209,21 @@ def training_setup(args: argparse.Namespace, env_config_from_args: Callable[[arg
         return None
 
 
+def finished_status(result: Any) -> int:
+    """A training script's exit status from ``train_and_summarize``'s (or a whole task's) result: 0 when the run
+    is done (or on a process that does not write), EXIT_INCOMPLETE when --time_limit stopped it (None on the
+    process that writes)."""
+    return 0 if result is not None or not is_main_process() else EXIT_INCOMPLETE
+
+
 def train_and_summarize(args: argparse.Namespace, env: Any, env_config: Any,
                         ppo_cfg: presets.PPOConfig, out: pathlib.Path, eval_env: Any = None):
     """Trains (``training.train``; brax evaluates in ``eval_env``, ``env`` if None), logs the totals and writes
     ``train_summary.json``.
 
     Returns the TrainResult on the process that writes outputs when the run is complete (so the
-    caller evaluates it), else None (another process of a multi-host run, or --time_limit hit).
+    caller evaluates it), else None (another process of a multi-host run, or --time_limit hit:
+    ``finished_status`` tells them apart).
     """
     import dataclasses
 
@@ -212,7 +233,8 @@ def train_and_summarize(args: argparse.Namespace, env: Any, env_config: Any,
     with scalar_loggers(args, out, {"env": dataclasses.asdict(env_config), "ppo": ppo_cfg.to_dict()}) as loggers:
         result = train(env, ppo_cfg, out, eval_env=eval_env, resume=args.resume, env_name=env.env_name,
                        env_config=dataclasses.asdict(env_config), time_limit_s=args.time_limit,
-                       init_from=policy_path(args.init_from), loggers=loggers)
+                       init_from=policy_path(args.init_from), loggers=loggers,
+                       allow_config_change=getattr(args, "allow_config_change", False))
     log.info("trained %d samples in %.1f s (this call %.1f s); policy at %s", result.num_samples,
              result.total_wall_time_s, result.wall_time_s, result.policy_path)
     if not is_main_process():  # multi-host: process 0 writes the summary and evaluates.

@@ -14,6 +14,7 @@ import logging
 import pathlib
 from typing import Any
 
+from cpgrl_jax import setups
 from cpgrl_jax.analysis.rollout import Policy
 from cpgrl_jax.cpg import CPGParams
 from cpgrl_jax.envs.flat import FlatEnv, FlatEnvConfig
@@ -81,9 +82,11 @@ def train_gait(args: argparse.Namespace, gait: str, run_dir: pathlib.Path, speed
 
     episode_length = QUICK_PPO["episode_length"] if args.quick else common.episode_length(args)
     cpg = CPGParams(gait=gait, coupling_strength=args.train_coupling_strength)
-    env_cfg = FlatEnvConfig(robot=args.robot, cpg=cpg, command_range=tuple(speed), episode_length=episode_length)
+    env_fields, ppo_fields = setups.authors_flat_overrides() if args.setup == "authors" else ({}, {})
+    env_cfg = FlatEnvConfig(robot=args.robot, cpg=cpg, command_range=tuple(speed), episode_length=episode_length,
+                            **env_fields)
     _LOG.info("training a %s policy at %.2f-%.2f m/s into %s", gait, speed[0], speed[1], run_dir)
-    ppo_cfg = _ppo_config(args)
+    ppo_cfg = dataclasses.replace(_ppo_config(args), **ppo_fields)
     with common.scalar_loggers(args, run_dir, {"env": dataclasses.asdict(env_cfg), "ppo": ppo_cfg.to_dict()}) as loggers:
         result = train(FlatEnv(env_cfg), ppo_cfg, run_dir, resume=args.resume, env_name=FlatEnv.env_name,
                        env_config=dataclasses.asdict(env_cfg), progress=not args.quick,

@@ -4,6 +4,7 @@ Examples:
   python -m experiments.train_flat --gait trot --speed 0.5 2.2 --num_envs 4096
   python -m experiments.train_flat --gait walk --coupling_strength 5 --speed 0.3 1.0 --num_envs 4096
   python -m experiments.train_flat --robot a1 --out runs/a1_trot --resume
+  python -m experiments.train_flat --setup authors --gait trot --speed 0.3 2.2 --num_envs 4096
 
 Writes into --out: checkpoints/, policy/, metrics.csv, and (unless --eval_episodes 0)
 eval.csv / eval.md (mean speed vs command, fall rate) and eval_speed.png.
@@ -16,6 +17,7 @@ import logging
 import pathlib
 import sys
 
+from cpgrl_jax import setups, validation
 from cpgrl_jax.cpg import COUPLINGS, CPGParams
 from cpgrl_jax.envs.flat import FlatEnv, FlatEnvConfig
 from experiments import common
@@ -24,6 +26,8 @@ _LOG = logging.getLogger("train_flat")
 
 DEFAULT_SPEEDS = {"walk": (0.3, 1.0), "trot": (0.5, 2.2)}
 EVAL_SPEEDS = {"walk": (0.3, 0.6, 0.9), "trot": (0.5, 1.0, 1.5, 2.0)}
+EVAL_WARMUP_S = 1.0
+"""Start-up time the evaluation's mean speed leaves out (s): --eval_seconds must be longer."""
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -38,14 +42,23 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--eval_episodes", type=int, default=256, help="episodes per evaluation speed (0: skip)")
     parser.add_argument("--eval_speeds", type=float, nargs="+", default=None, help="m/s")
     parser.add_argument("--eval_seconds", type=float, default=10.0)
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    if args.setup == "authors":  # the noise model of the authors' gap code (their flat PyBullet code is not public)
+        args.ppo_task_defaults = setups.authors_flat_overrides()[1]
+    return args
 
 
 def env_config_from_args(args: argparse.Namespace) -> FlatEnvConfig:
+    """The env of the arguments; also checks the evaluation's (refused before training, not after it)."""
+    if args.eval_episodes > 0:
+        validation.require_float("--eval_seconds", args.eval_seconds, low=EVAL_WARMUP_S, open_low=True)
+        for speed in args.eval_speeds or ():
+            validation.require_float("--eval_speeds", speed, low=0.0)
     speed = tuple(args.speed) if args.speed else DEFAULT_SPEEDS.get(args.gait, DEFAULT_SPEEDS["trot"])
     cpg = CPGParams(gait=args.gait, coupling_strength=args.coupling_strength)
     return FlatEnvConfig(robot=args.robot, cpg=cpg, command_range=speed,
-                         episode_length=args.episode_length)
+                         episode_length=common.episode_length(args),
+                         **(setups.authors_flat_overrides()[0] if args.setup == "authors" else {}))
 
 
 def evaluate(env: FlatEnv, policy_path: pathlib.Path, speeds, episodes: int, seconds: float, out: pathlib.Path,
@@ -59,7 +72,7 @@ def evaluate(env: FlatEnv, policy_path: pathlib.Path, speeds, episodes: int, sec
 
     policy, _ = load_policy(policy_path)
     rows, _ = evaluate_speeds(env, policy, tuple(speeds), episodes, seconds,
-                              jax.random.PRNGKey(seed))
+                              jax.random.PRNGKey(seed), warmup_s=EVAL_WARMUP_S)
     common.write_rows(rows, out, "eval", f"{env.config.robot} {env.config.cpg.gait}: speed tracking and falls")
     plots.plot_speed_tracking([r["command"] for r in rows], [r["mean_speed"] for r in rows],
                               [r["fall_rate"] for r in rows], out / "eval_speed.png")
@@ -84,7 +97,7 @@ def main(argv=None) -> int:
     if result is not None and args.eval_episodes > 0:
         speeds = args.eval_speeds or EVAL_SPEEDS.get(args.gait, EVAL_SPEEDS["trot"])
         evaluate(env, result.policy_path, speeds, args.eval_episodes, args.eval_seconds, out)
-    return 0
+    return common.finished_status(result)
 
 
 if __name__ == "__main__":

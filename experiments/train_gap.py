@@ -24,7 +24,7 @@ import time
 
 import jax
 
-from cpgrl_jax import rewards, setups
+from cpgrl_jax import rewards, setups, validation
 from cpgrl_jax.analysis.gaps import GapEvalConfig
 from cpgrl_jax.envs.gap import OBSERVATIONS, GapCurriculumConfig, GapEnv, GapEnvConfig
 from cpgrl_jax.terrain.gaps import GapCourseConfig
@@ -152,7 +152,7 @@ def train(args: argparse.Namespace, env_cfg: GapEnvConfig, ppo_cfg: PPOConfig, o
       ValueError: --full_range_timesteps < 0, > 0 without the curriculum or in a multi-process run; and
         train_and_summarize's errors.
     """
-    extra = int(args.full_range_timesteps)
+    extra = int(validation.require_float("--full_range_timesteps", args.full_range_timesteps))
     if extra < 0 or (extra and not env_cfg.curriculum.enabled):
         raise ValueError(f"--full_range_timesteps must be >= 0 and follows a curriculum run, got {extra} with the "
                          f"curriculum {'on' if env_cfg.curriculum.enabled else 'off'} (without the curriculum, "
@@ -187,19 +187,26 @@ def main(argv=None) -> int:
     env_cfg, ppo_cfg = configs
     out = pathlib.Path(args.out) if args.out else default_out(args)
     try:
+        if args.eval_courses > 0:  # the evaluation's arguments, refused before training rather than after it
+            GapEvalConfig(widths=tuple(args.eval_widths), speeds=tuple(args.eval_speeds), courses=args.eval_courses,
+                          seconds=args.eval_seconds)
         result = train(args, env_cfg, ppo_cfg, out)
     except common.USAGE_ERRORS as err:  # e.g. a used --out, an incompatible --resume or --init_from
         return common.usage_error(err)
     if result is not None and args.eval_courses > 0:
         from experiments import eval_gap
 
-        eval_gap.main(["--policy", str(result.policy_path), "--out", str(out), "--courses", str(args.eval_courses),
-                       "--seconds", str(args.eval_seconds), "--widths", *map(str, args.eval_widths),
-                       "--speeds", *map(str, args.eval_speeds)])
-        if args.setup == "authors":
-            eval_gap.main(["--policy", str(result.policy_path), "--out", str(out), "--course", "authors",
-                           "--courses", str(args.eval_courses), "--speeds", *map(str, args.eval_speeds)])
-    return 0
+        rc = eval_gap.main(["--policy", str(result.policy_path), "--out", str(out), "--name", "gap_eval",
+                            "--courses", str(args.eval_courses),
+                            "--seconds", str(args.eval_seconds), "--widths", *map(str, args.eval_widths),
+                            "--speeds", *map(str, args.eval_speeds)])
+        if rc == 0 and args.setup == "authors":
+            rc = eval_gap.main(["--policy", str(result.policy_path), "--out", str(out), "--name", "gap_eval_authors",
+                                "--course", "authors", "--courses", str(args.eval_courses),
+                                "--speeds", *map(str, args.eval_speeds)])
+        if rc:  # e.g. out/gap_eval.* holds an evaluation with other arguments
+            return rc
+    return common.finished_status(result)
 
 
 if __name__ == "__main__":

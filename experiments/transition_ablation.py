@@ -53,7 +53,8 @@ DEEPTRANSITION = "deeptransition"
 
 WITHOUT = "without_"
 
-QUICK_PPO = ["--num_envs", "16", "--num_timesteps", "3072", "--num_evals", "2", "--ppo", "batch_size=4",
+QUICK_PPO = ["--num_envs", "16", "--num_timesteps", "3072", "--num_evals", "2", "--episode_length", "100",
+             "--ppo", "batch_size=4",
              "num_minibatches=4", "unroll_length=8", "num_eval_envs=4", "policy_hidden_layer_sizes=32",
              "value_hidden_layer_sizes=32"]
 """--quick training sizes (CPU smoke test; the policies learn nothing)."""

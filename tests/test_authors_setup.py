@@ -292,3 +292,71 @@ def test_train_gap_setup_flags():
             train_gap.parse_args(bad)
     ours = train_gap.parse_args([])
     assert common.ppo_config_from_args(ours).episode_length == 1000 and common.preset_name(ours) == "isaacgym"
+
+
+def test_train_flat_setup_authors_is_the_noise_model():
+    from experiments import common, train_flat
+
+    args = train_flat.parse_args(["--setup", "authors", "--gait", "walk"])
+    cfg = train_flat.env_config_from_args(args)
+    assert cfg.ranges.action_scale == 0.25 and cfg.ranges.mu == (1.0, 2.0) and cfg.cpg.gait == "walk"
+    ppo = common.ppo_config_from_args(args)
+    assert (ppo.distribution, ppo.fixed_std, ppo.episode_length) == ("fixed_normal", 1.0, 1000)
+    ours = train_flat.parse_args([])
+    assert train_flat.env_config_from_args(ours).ranges.action_scale == 1.0
+    assert common.ppo_config_from_args(ours).distribution == "tanh_normal"
+
+
+# ----- integration: the published policy in our simulator, the ablation end to end ------------------------------
+@pytest.mark.slow
+def test_deeptransition_policy_runs_the_authors_course_in_our_simulator():
+    from cpgrl_jax.envs.gap import GapEnv
+
+    env = GapEnv(setups.authors_gap_config())
+    policy = mlp_policy.deeptransition_policy()
+    steps, n = 150, 4  # 1.5 s: the first gap opens 2.79 m ahead
+
+    @jax.jit
+    def run(key):
+        state = jax.vmap(env.reset)(jax.random.split(key, n))
+
+        def body(s, k):
+            s = jax.vmap(env.step)(s, policy(s.obs, k))
+            return s, (s.done, s.obs)
+
+        return jax.lax.scan(body, state, jax.random.split(key, steps))
+
+    state, (done, obs) = run(jax.random.PRNGKey(0))
+    assert obs.shape == (steps, n, 128) and bool(jnp.all(jnp.isfinite(obs)))
+    assert not bool(jnp.any(done))  # nobody falls on the run-up
+    x = np.asarray(state.pipeline_state.qpos[:, 0])
+    assert np.all(x > 1.2), x  # their policy runs at about 1.2 m/s from a standstill: our obs and actions fit it
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("gap_ppo")
+def test_transition_ablation_quick_trains_evaluates_and_reports(tmp_path):
+    import csv
+    import json
+
+    from experiments import transition_ablation
+
+    assert transition_ablation.main(["--quick", "--variants", "authors", "deeptransition", "--out",
+                                     str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "train_authors" / "train_summary.json").read_text())
+    assert summary["complete"] and summary["num_samples"] >= 3072
+    with open(tmp_path / "ablation.csv") as f:
+        rows = list(csv.DictReader(f))
+    # per variant: the authors' course at 2 speeds, then random courses of 2 widths at 2 speeds
+    assert [(r["variant"], r["course"], r["width"], r["speed"]) for r in rows][:6] == [
+        ("authors", "authors", "nan", "1.0"), ("authors", "authors", "nan", "1.3"),
+        ("authors", "random", "0.25", "1.0"), ("authors", "random", "0.25", "1.3"),
+        ("authors", "random", "0.3", "1.0"), ("authors", "random", "0.3", "1.3")]
+    assert len(rows) == 12 and all(0.0 <= float(r["action_saturation"]) <= 1.0 for r in rows)
+    with open(tmp_path / "verdicts.csv") as f:
+        verdicts = {r["variant"]: r for r in csv.DictReader(f)}
+    assert set(verdicts) == {"authors", "deeptransition"} and verdicts["authors"]["transition"] in ("True", "False")
+    report = (tmp_path / "report.md").read_text()
+    assert "--quick run" in report and "Bar (per variant" in report
+    for name in ("course_cpg_deeptransition_authors.png", "course_footfalls_authors_random.png"):
+        assert (tmp_path / name).stat().st_size > 0

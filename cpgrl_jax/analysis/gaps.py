@@ -66,16 +66,13 @@ from cpgrl_jax.analysis.gait import (DEBOUNCE, GAITS, MIN_FLIGHT_S, GaitFeatures
 from cpgrl_jax.analysis.rollout import Policy, as_argument
 from cpgrl_jax.analysis.smoothness import SmoothnessConfig, action_smoothness
 from cpgrl_jax.cpg import pattern
-from cpgrl_jax.terrain.gaps import (GapCourseConfig, GapLayout, authors_course, fixed_layout, gaps_crossed, in_gap,
-                                    sample_layout)
-from cpgrl_jax.validation import require_count
+from cpgrl_jax import validation
+from cpgrl_jax.terrain.gaps import (MAX_GAP_WIDTH, GapCourseConfig, GapLayout, authors_course, fixed_layout,
+                                    gaps_crossed, in_gap, sample_layout)
 
-
-MAX_EVAL_WIDTH = 1.0
-"""Widest evaluation gap (m): wider than any leg reach of our robots."""
 
 EVAL_COURSES = ("random", "authors")
-"""Courses of ``with_eval_course``: random landings with fixed widths, or the authors' course."""
+"""Courses of ``eval_course``: random landings with fixed widths, or the authors' course."""
 
 AUTHORS_EVAL_GAPS = 12
 """Gaps of the authors' course in an evaluation: its first two groups (0.30 m x 3, 0.40 m x 3, twice), 12.5 m to
@@ -118,8 +115,10 @@ class GapEvalConfig:
     seed: int = 0
 
     def __post_init__(self):
-        if self.widths and not all(0.0 < w <= MAX_EVAL_WIDTH for w in self.widths):
-            raise ValueError(f"widths must be gap widths in (0, {MAX_EVAL_WIDTH:g}] m (or () for a fixed course), "
+        validation.require_finite(self, "GapEvalConfig")
+        validation.require_count("seed", self.seed, least=0, most=2**32 - 1)
+        if self.widths and not all(0.0 < w <= MAX_GAP_WIDTH for w in self.widths):
+            raise ValueError(f"widths must be gap widths in (0, {MAX_GAP_WIDTH:g}] m (or () for a fixed course), "
                              f"got {self.widths}")
         if not self.speeds or min(self.speeds) <= 0.0:
             raise ValueError(f"speeds must be a non-empty tuple of positive speeds (m/s), got {self.speeds}")
@@ -576,9 +575,10 @@ class GapGaitConfig:
     phases: PhaseGaitConfig = dataclasses.field(default_factory=PhaseGaitConfig)
 
     def __post_init__(self):
+        validation.require_finite(self, "GapGaitConfig")
         if self.window_s <= 0.0 or self.hop_s <= 0.0 or self.away_distance < 0.0:
             raise ValueError(f"window_s and hop_s must be > 0 s and away_distance >= 0 m, got {self}")
-        require_count("debounce (samples)", self.debounce, least=0)
+        validation.require_count("debounce (samples)", self.debounce, least=0)
         if not self.min_flight_s > 0.0:
             raise ValueError(f"min_flight_s must be a positive duration (s), got {self.min_flight_s}")
 

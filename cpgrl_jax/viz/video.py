@@ -25,6 +25,7 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
+from cpgrl_jax import validation
 from cpgrl_jax.analysis.rollout import Trajectory
 from cpgrl_jax.terrain import gaps as gap_terrain
 
@@ -63,6 +64,7 @@ class CameraConfig:
     lookat_height: float = 0.2
 
     def __post_init__(self):
+        validation.require_finite(self, "CameraConfig")
         if self.distance <= 0.0:
             raise ValueError(f"CameraConfig.distance must be positive (m), got {self.distance}")
 
@@ -88,6 +90,7 @@ class VideoConfig:
     floor_marks: float = 0.5
 
     def __post_init__(self):
+        validation.require_finite(self, "VideoConfig")
         if self.width < 1 or self.height < 1 or self.fps <= 0.0:
             raise ValueError(f"width, height must be >= 1 px and fps > 0, got {self.width}, {self.height}, {self.fps}")
         if self.floor_marks < 0.0:
