@@ -49,9 +49,14 @@ from experiments import common
 _LOG = logging.getLogger("transition_ablation")
 
 DEEPTRANSITION = "deeptransition"
-"""Variant name of the authors' published policy (evaluated only)."""
+"""Variant name of the authors' published policy (evaluated only, in the authors' setup); ``deeptransition_without_
+<switch>[+<switch>...]`` evaluates it with those of the setup's env choices turned back to ours (which part of the
+setup does their policy need?)."""
 
 WITHOUT = "without_"
+
+ENV_SWITCHES = ("contacts", "passive_joints", "randomization", "ik_links", "reset_phases", "episode")
+"""Switches of the authors' setup that leave the published policy's observation and action as it expects them."""
 
 QUICK_PPO = ["--num_envs", "16", "--num_timesteps", "3072", "--num_evals", "2", "--episode_length", "100",
              "--ppo", "batch_size=4",
@@ -71,13 +76,21 @@ class Bar:
 
 
 def variant_switches(name: str) -> list[str]:
-    """The --without switches of a trained variant ("authors" or "without_<switch>[+<switch>...]").
+    """The switches turned back to ours of a variant ("authors", "without_<switch>[+<switch>...]", or the published
+    policy's "deeptransition[_without_<switch>...]").
 
     Raises:
-      ValueError: an unknown variant or switch name.
+      ValueError: an unknown variant or switch name, or a switch the published policy cannot run without.
     """
-    if name == "authors":
+    if name in ("authors", DEEPTRANSITION):
         return []
+    if name.startswith(DEEPTRANSITION + "_"):
+        switches = variant_switches(name[len(DEEPTRANSITION) + 1:])
+        wrong = sorted(set(switches) - set(ENV_SWITCHES))
+        if wrong:
+            raise ValueError(f"variant {name!r}: the published policy needs the setup's {wrong}; it runs without "
+                             f"{ENV_SWITCHES} only")
+        return switches
     if not name.startswith(WITHOUT):
         raise ValueError(f"unknown variant {name!r}: use authors, {DEEPTRANSITION} or without_<switch> with a switch "
                          f"of {sorted(setups.GAP_SWITCHES)}")
@@ -106,15 +119,21 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--eval_courses", type=int, default=256, help="episodes per (course, width, speed)")
     parser.add_argument("--eval_speeds", type=float, nargs="+", default=[1.0, 1.3], help="m/s")
     parser.add_argument("--eval_widths", type=float, nargs="+", default=[0.25, 0.30], help="random courses, m")
+    parser.add_argument("--eval_on", nargs="+", default=["authors", "random"], choices=("authors", "random"),
+                        help="courses to score on (default both)")
     parser.add_argument("--quick", action="store_true", help="CPU smoke sizes (meaningless numbers)")
     args = parser.parse_args(argv)
     for name in args.variants:
-        if name != DEEPTRANSITION:
-            try:
-                variant_switches(name)
-            except ValueError as err:
-                parser.error(str(err))
+        try:
+            variant_switches(name)
+        except ValueError as err:
+            parser.error(str(err))
     return args
+
+
+def is_published(variant: str) -> bool:
+    """Whether the variant runs the authors' published policy (no training)."""
+    return variant.split("_")[0] == DEEPTRANSITION
 
 
 # ----- training -----------------------------------------------------------------------------------------------
@@ -157,10 +176,10 @@ def load_variant(out: pathlib.Path, variant: str, course: str):
 
     overrides = {"curriculum": {"enabled": False}, "course": functools.partial(eval_course, course=course),
                  "randomization": {"added_mass_range": None}}
-    if variant == DEEPTRANSITION:
+    if is_published(variant):
         path = mlp_policy.DEEPTRANSITION_POLICY
-        return envs.make("gap", setups.authors_gap_config(), **overrides), mlp_policy.deeptransition_policy(path), \
-            str(path)
+        env_cfg, _ = setups.revert(setups.authors_gap_config(), {}, variant_switches(variant))
+        return envs.make("gap", env_cfg, **overrides), mlp_policy.deeptransition_policy(path), str(path)
     path = run_dir(out, variant) / "policy"
     policy, meta = load_policy(path)
     return envs.from_checkpoint(path, metadata=meta, task="gap", **overrides), policy, str(path)
@@ -204,7 +223,7 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
     from experiments import gap_study  # pylint: disable=import-outside-toplevel
 
     rows, gait_rows, pooled = [], [], []
-    for course in ("authors", "random"):
+    for course in args.eval_on:
         env, policy, path = load_variant(out, variant, course)
         cfg = study_config(args, course)
         head = {"variant": variant, "course": course}
@@ -225,8 +244,9 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
     saturation = float(np.nanmean([p[2] for p in pooled]))
     near = _pool([p[0] for p in pooled])
     away = _pool([p[1] for p in pooled])
-    verdict_row = {"variant": variant, "switches_off": " ".join(variant_switches(variant))
-                   if variant != DEEPTRANSITION else "(published policy)",
+    switches = " ".join(variant_switches(variant))
+    verdict_row = {"variant": variant, "switches_off": f"(published policy) {switches}".strip()
+                   if is_published(variant) else switches,
                    **verdict(near, away, saturation, bar), "action_saturation": saturation, "policy": pooled[0][3]}
     return rows, gait_rows, verdict_row
 
@@ -289,17 +309,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     t0 = time.monotonic()
     try:
         for variant in args.variants:
-            if variant == DEEPTRANSITION or trained(out, variant):
+            if is_published(variant) or trained(out, variant):
                 continue
             left = None if args.time_limit is None else args.time_limit - (time.monotonic() - t0)
             if left is not None and left <= 0:
                 break
             train_variant(args, variant, left)
-        missing = [v for v in args.variants if v != DEEPTRANSITION and not trained(out, v)]
+        missing = [v for v in args.variants if not is_published(v) and not trained(out, v)]
         if missing and not args.evaluate:
             _LOG.info("not trained yet: %s; rerun with --resume (or --evaluate for the trained ones)", missing)
             return 0
-        ready = [v for v in args.variants if v == DEEPTRANSITION or v not in missing]
+        ready = [v for v in args.variants if is_published(v) or v not in missing]
         evaluate(args, ready, command)
     except common.USAGE_ERRORS as err:
         return common.usage_error(err)
