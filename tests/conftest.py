@@ -11,6 +11,8 @@ _FAST_COMPILE = "--xla_backend_optimization_level=0"
 if "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {_FAST_COMPILE}".strip()
 
+import logging  # noqa: E402
+
 import jax  # noqa: E402  (after XLA_FLAGS)
 import pytest  # noqa: E402
 
@@ -24,6 +26,16 @@ jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 def _scripts_keep_the_tests_jax_cache(monkeypatch):
     """Scripts' main() calls experiments.common.setup(), which points JAX at $CPGRL_JAX_CACHE: keep the tests' cache."""
     monkeypatch.setenv("CPGRL_JAX_CACHE", jax.config.jax_compilation_cache_dir)
+
+
+@pytest.fixture(autouse=True)
+def _restore_root_logging():
+    """The scripts' ``common.setup`` points the root logger at the stderr of the test that ran them (pytest's
+    capture, closed after it); later tests would print "Logging error" tracebacks. Restore the handlers after each."""
+    handlers, level = logging.root.handlers[:], logging.root.level
+    yield
+    logging.root.handlers[:] = handlers
+    logging.root.setLevel(level)
 
 
 @pytest.fixture(scope="session")
