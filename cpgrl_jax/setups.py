@@ -30,8 +30,9 @@ contacts          foot contacts of time constant 5 ms (PhysX's are       MuJoCo'
 ppo               value loss 1.0, value clip 0.2, no obs normaliser      brax's 0.5, no value clip, normaliser
 ================  =====================================================  =============================================
 
-The contacts are no choice of the authors but of their simulator: their policy, run in ours, survived 8 s of their
-course in 21% of 96 episodes with MuJoCo's default contacts and in 97% with 5 ms ones (results/deeptransition_policy).
+The contacts and passive joints are no choice of the authors but of their simulator and URDF: their policy, run in
+ours, crossed their course in 99.6% of 256 episodes in this setup, 3.1% with MuJoCo's default contacts and 0% with
+our MJCF's passive joints (results/deeptransition_policy/setup_parts).
 
 Commands: both draw the observed forward command per episode, the authors' U(1.0, 1.243) m/s (their progress cap
 is a fixed 1.2 m/s, part of the reward switch); the authors resample it every 5 s, we do not. Not matched: their

@@ -41,8 +41,8 @@ class PhysicsConfig:
         A1 URDF has damping and friction 0 and their Isaac Gym asset armature 0 (``authors_physics``).
       contact_timeconst: time constant of the foot-terrain contacts (s, MuJoCo solref[0] with damping
         ratio 1); None: MuJoCo's default 0.02 s. Stiffer contacts come closer to PhysX's rigid ones:
-        the authors' policy survived 8 s of their course in 21% of 96 episodes at 0.02 s and in 97% at
-        0.005 s (``authors_physics``; results/deeptransition_policy).
+        the authors' policy crossed their course in 3.1% of 256 episodes at 0.02 s and in 99.6% at
+        0.005 s (``authors_physics``; results/deeptransition_policy/setup_parts).
     """
 
     timestep: float = 0.001
