@@ -322,15 +322,17 @@ def test_deeptransition_policy_runs_the_authors_course_in_our_simulator():
 
         def body(s, k):
             s = jax.vmap(env.step)(s, policy(s.obs, k))
-            return s, (s.done, s.obs)
+            return s, (s.done, s.obs, s.pipeline_state.qpos[:, 0])
 
         return jax.lax.scan(body, state, jax.random.split(key, steps))
 
-    state, (done, obs) = run(jax.random.PRNGKey(0))
+    state, (done, obs, x) = run(jax.random.PRNGKey(0))
     assert obs.shape == (steps, n, 128) and bool(jnp.all(jnp.isfinite(obs)))
     assert not bool(jnp.any(done))  # nobody falls on the run-up
-    x = np.asarray(state.pipeline_state.qpos[:, 0])
-    assert np.all(x > 1.2), x  # their policy runs at about 1.2 m/s from a standstill: our obs and actions fit it
+    # Their policy gets up to its commanded speed (1.0-1.243 m/s) within a second: our obs and actions fit it.
+    speed = np.asarray(x[-1] - x[-51]) / 0.5  # m/s over the last 0.5 s
+    command = np.asarray(state.info["command"])
+    assert np.all(np.abs(speed / command - 1.0) < 0.25), (speed, command)
 
 
 @pytest.mark.slow

@@ -384,6 +384,25 @@ def test_no_event_loop_tracebacks_after_a_failed_restore(toy_run, tmp_path):
     assert "Event loop is closed" not in out.stderr and "Traceback" not in out.stderr, out.stderr[-2000:]
 
 
+
+def test_asyncio_does_not_log_a_reported_restore_error_again(caplog):
+    import asyncio
+    import gc
+
+    ckpt._quiet_closed_loop_errors()
+    reported = ValueError("DATA_LOSS: Error decoding manifest (a test)")
+    assert "could not be restored" in str(ckpt._restore_error("checkpoint", pathlib.Path("x"), reported))
+    loop = asyncio.new_event_loop()
+    for exc in (reported, ValueError("another error")):  # futures whose exception nobody retrieves
+        future = loop.create_future()
+        future.set_exception(exc)
+        del future
+        gc.collect()
+    loop.close()
+    logged = [r.exc_info[1] for r in caplog.records if r.name == "asyncio" and r.exc_info]
+    assert [str(e) for e in logged] == ["another error"]  # every other error still reaches the log
+
+
 # ---------------------------------------------------------------- NaN
 
 

@@ -209,29 +209,53 @@ def _process_local():
         yield
 
 
+_REPORTED_RESTORE_ERRORS: set[str] = set()  # str() of the orbax errors a restore turned into our ValueError
+
+
 def _is_closed_loop_error(unraisable: Any) -> bool:
     exc = getattr(unraisable, "exc_value", None)
     return isinstance(exc, RuntimeError) and str(exc) == "Event loop is closed"
 
 
+def _is_reported(exc: BaseException | None) -> bool:
+    return exc is not None and str(exc) in _REPORTED_RESTORE_ERRORS
+
+
+class _DropReportedAsyncioErrors(logging.Filter):
+    """Drops asyncio's "exception was never retrieved" record of an error a restore already reported."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        return not _is_reported(exc)
+
+
 def _quiet_closed_loop_errors() -> None:
-    """Drops the "RuntimeError: Event loop is closed" tracebacks orbax leaves behind a failed restore.
+    """Drops the tracebacks orbax leaves behind a failed restore, once its error has been reported.
 
     When tensorstore fails to read a damaged checkpoint, its threads still call back into the asyncio
-    loop that orbax already closed; Python reports each as an unraisable exception, a traceback on stderr
-    after (or among) the one-line error of the script. This wraps `sys.unraisablehook` once, for the rest
-    of the process, to drop exactly that error and pass every other one on.
+    loop that orbax already closed; Python reports each as an unraisable "RuntimeError: Event loop is
+    closed", and asyncio logs the read error again ("Future exception was never retrieved", with its
+    traceback) when the abandoned future is collected: tracebacks on stderr after (or among) the one-line
+    error of the script. This wraps `sys.unraisablehook` and filters the `asyncio` logger once, for the rest
+    of the process, to drop exactly those and pass every other one on.
     """
     previous = sys.unraisablehook
     if getattr(previous, "_cpgrl_quiet", False):
         return
 
     def hook(unraisable):
-        if not _is_closed_loop_error(unraisable):
+        if not (_is_closed_loop_error(unraisable) or _is_reported(getattr(unraisable, "exc_value", None))):
             previous(unraisable)
 
     hook._cpgrl_quiet = True  # type: ignore[attr-defined]
     sys.unraisablehook = hook
+    logging.getLogger("asyncio").addFilter(_DropReportedAsyncioErrors())
+
+
+def _restore_error(what: str, path: pathlib.Path, err: Exception) -> ValueError:
+    """Our one-line error for an orbax restore that failed; its later echoes are dropped (above)."""
+    _REPORTED_RESTORE_ERRORS.add(str(err))
+    return ValueError(f"{what} {path} could not be restored (corrupt or incomplete): {type(err).__name__}: {err}")
 
 
 def _host_arrays(params: Params) -> Params:
@@ -439,8 +463,7 @@ def load_checkpoint(path: str | os.PathLike
         with _process_local():
             params = brax_checkpoint.load(path)
     except Exception as err:  # orbax raises many types for damaged files.
-        raise ValueError(f"checkpoint {path} could not be restored (corrupt or "
-                         f"incomplete): {type(err).__name__}: {err}") from err
+        raise _restore_error("checkpoint", path, err) from err
     if len(params) != 3:
         raise ValueError(f"checkpoint {path} holds {len(params)} parameter sets; "
                          "expected (normalizer, policy, value)")
@@ -475,8 +498,7 @@ def load_optimizer_state(path: str | os.PathLike, metadata: CheckpointMetadata) 
         tree = checkpointer.restore(path, ocp.args.PyTreeRestore(restore_args=restore_args), item=None)
         leaves = [np.asarray(tree[name]) for name in sorted(tree)]
     except Exception as err:  # orbax raises many types for damaged files.
-        raise ValueError(f"optimizer state {path} could not be restored (corrupt or incomplete): "
-                         f"{type(err).__name__}: {err}") from err
+        raise _restore_error("optimizer state", path, err) from err
     if params_digest(leaves) != metadata.optimizer_sha256:
         raise ValueError(f"optimizer state {path} is corrupt: its sha256 differs from the one recorded when "
                          "it was saved")
