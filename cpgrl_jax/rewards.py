@@ -40,6 +40,18 @@ def mechanical_power(tau: jax.Array, dq: jax.Array) -> jax.Array:
     return jnp.sum(jnp.abs(tau * dq), axis=-1)
 
 
+def passive_power(dq: jax.Array, damping: jax.Array, frictionloss: jax.Array) -> jax.Array:
+    """Power the joints' passive terms dissipate, sum_j (b_j dq_j^2 + f_j |dq_j|) (W) over the last axis.
+
+    Args:
+      dq: (..., J) joint velocities (rad/s).
+      damping: (J,) viscous damping b (N m s/rad).
+      frictionloss: (J,) dry friction f (N m): the friction torque of a moving joint is f (a stuck one
+        dissipates nothing).
+    """
+    return jnp.sum(damping * jnp.square(dq) + frictionloss * jnp.abs(dq), axis=-1)
+
+
 def printed_power(tau: jax.Array, dq: jax.Array, dq_prev: jax.Array) -> jax.Array:
     """|tau . (dq_t - dq_{t-1})| as printed in Supplementary Method 2 (N m rad/s)."""
     return jnp.abs(jnp.sum(tau * (dq - dq_prev), axis=-1))

@@ -24,7 +24,8 @@ randomization     friction U(0.2, 1.5) averaged with 1.0, base mass      none
                   +U(-1, 6) kg, per episode
 episode           20 s; fall = base contact or base z < 0.19 m           10 s; base < 0.15 m above the ground,
                                                                          |roll|, |pitch| > 0.8 rad, trunk contact
-passive_joints    no joint damping, friction loss or armature            the MJCF's (2 / 0.2 / 0.01)
+passive_joints    the URDF's: no joint damping, friction loss or         the MJCF's (2 / 0.2 / 0.01): our default
+                  armature                                               until the URDF's became it (both setups)
 contacts          foot contacts of time constant 5 ms (PhysX's are       MuJoCo's default 20 ms
                   rigid)
 ppo               value loss 1.0, value clip 0.2, no obs normaliser      brax's 0.5, no value clip, normaliser
@@ -32,7 +33,9 @@ ppo               value loss 1.0, value clip 0.2, no obs normaliser      brax's 
 
 The contacts and passive joints are no choice of the authors but of their simulator and URDF: their policy, run in
 ours, crossed their course in 99.6% of 256 episodes in this setup, 3.1% with MuJoCo's default contacts and 0% with
-our MJCF's passive joints (results/deeptransition_policy/setup_parts).
+the MJCF's passive joints (results/deeptransition_policy/setup_parts), which is why every env now simulates the
+URDF's joints by default (``scene.PhysicsConfig.passive_joints``) and ``without_passive_joints`` turns the MJCF's
+back on.
 
 Commands: both draw the observed forward command per episode, the authors' U(1.0, 1.243) m/s (their progress cap
 is a fixed 1.2 m/s, part of the reward switch); the authors resample it every 5 s, we do not. Not matched: their
@@ -153,7 +156,8 @@ def _revert_episode(env: GapEnvConfig, ppo: PPOOverrides):
 
 
 def _revert_passive_joints(env: GapEnvConfig, ppo: PPOOverrides):
-    physics = dataclasses.replace(env.physics, joint_damping=None, joint_armature=None, joint_frictionloss=None)
+    physics = dataclasses.replace(env.physics, passive_joints="mjcf", joint_damping=None, joint_armature=None,
+                                  joint_frictionloss=None)
     return dataclasses.replace(env, physics=physics), ppo
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import csv
+import dataclasses
 import json
 import logging
 import os
@@ -13,6 +14,7 @@ import sys
 from typing import Any, Callable, Mapping, Sequence
 
 from cpgrl_jax import validation
+from cpgrl_jax.envs.scene import PASSIVE_JOINT_SOURCES
 from cpgrl_jax.robots import ROBOTS
 from cpgrl_jax.setups import SETUPS
 from cpgrl_jax.training import presets
@@ -69,6 +71,9 @@ def add_training_args(parser: argparse.ArgumentParser, default_preset: str,
     parser.add_argument("--setup", default="ours", choices=SETUPS,
                         help="named setup (cpgrl_jax.setups): ours (every config's default) or authors (the "
                              "study authors' training choices, with the 'authors' PPO preset)")
+    parser.add_argument("--passive_joints", default=None, choices=PASSIVE_JOINT_SOURCES,
+                        help="the leg joints' passive damping, friction and armature: the robot's URDF's (default: "
+                             "A1 none, Go1 0.01 N m s/rad and 0.2 N m) or the MJCF's (2 / 0.2 N m / 0.01 kg m^2)")
     parser.add_argument("--preset", default=None, choices=sorted(presets.PRESETS),
                         help=f"PPO hyperparameters: Supplementary Table 2 (pybullet) or 3 (isaacgym), or the "
                              f"authors' rsl_rl run of Table 3 (authors); default {default_preset}, with --setup "
@@ -203,10 +208,18 @@ def training_setup(args: argparse.Namespace, env_config_from_args: Callable[[arg
             validation.require_float("--time_limit", args.time_limit, low=0.0, open_low=True)
         init_distributed(args)
         setup()
-        return env_config_from_args(args), ppo_config_from_args(args)
+        return with_physics_args(args, env_config_from_args(args)), ppo_config_from_args(args)
     except USAGE_ERRORS as err:
         usage_error(err)
         return None
+
+
+def with_physics_args(args: argparse.Namespace, env_config: Any) -> Any:
+    """``env_config`` with --passive_joints applied (unchanged without it)."""
+    if getattr(args, "passive_joints", None) is None:
+        return env_config
+    physics = dataclasses.replace(env_config.physics, passive_joints=args.passive_joints)
+    return dataclasses.replace(env_config, physics=physics)
 
 
 def finished_status(result: Any) -> int:

@@ -150,7 +150,6 @@ def test_termination_and_physics_options():
     assert np.all(model.dof_damping == 0) and np.all(model.dof_frictionloss == 0) and np.all(model.dof_armature == 0)
     np.testing.assert_allclose(model.pair_solref[:, 0], 0.005)
     default = scene.flat_scene(get_robot("a1"), scene.PhysicsConfig())
-    assert default.dof_damping[6] == 1.0 and default.dof_damping[7] == 2.0
     np.testing.assert_allclose(default.pair_solref[:, 0], 0.02)  # MuJoCo's default
     with pytest.raises(ValueError, match="contact_timeconst"):
         scene.PhysicsConfig(contact_timeconst=0.001)

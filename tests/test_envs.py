@@ -47,12 +47,15 @@ def test_no_nan_over_200_random_steps(flat_env):
     def rollout(state, key):
         def body(s, k):
             s = step(s, jax.random.uniform(k, (N, env.action_size), minval=-1.0, maxval=1.0))
-            return s, (s.obs, s.reward, s.done)
+            return s, (s.obs, s.reward, s.done, s.metrics["passive_power"], s.metrics["power"])
         return jax.lax.scan(body, state, jax.random.split(key, 200))
 
-    state, (obs, rew, done) = rollout(state, key)
+    state, (obs, rew, done, passive, motor) = rollout(state, key)
     assert np.all(np.isfinite(np.asarray(obs))) and np.all(np.isfinite(np.asarray(rew)))
     assert set(np.unique(np.asarray(done))) <= {0.0, 1.0}
+    # The Go1 URDF's joints (friction 0.2 N m, damping 0.01) dissipate a little of what the motors put in.
+    passive, motor = np.asarray(passive), np.asarray(motor)
+    assert np.all(passive >= 0.0) and passive.mean() > 0.0 and passive.mean() < motor.mean()
 
 
 def test_reward_is_the_sum_of_reported_terms(flat_env):
@@ -71,7 +74,7 @@ def test_standing_robot_has_four_feet_in_contact_and_carries_its_weight(flat_env
     env, reset, step = flat_env
     state = reset(jax.random.split(jax.random.PRNGKey(4), N))
     stand = -jnp.ones((N, env.action_size))  # mu = mu_low (zero stride), omega = 0
-    for _ in range(30):
+    for _ in range(100):  # 1 s: the drop from the reset height has settled (0.5-0.8 s with the URDF's joints)
         state = step(state, stand)
     data = jax.tree.map(lambda x: x[0], state.pipeline_state)
     from cpgrl_jax.envs.base import foot_forces

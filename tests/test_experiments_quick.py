@@ -9,6 +9,7 @@ import sys
 import types
 
 import jax
+import numpy as np
 import pytest
 
 from experiments import fixed_cpg, flat_gait_transition, gap_study, study_policies
@@ -30,33 +31,53 @@ def _rows(path):
 @pytest.mark.slow
 def test_flat_gait_transition_quick_writes_everything(tiny_policy_path, tmp_path):
     p = str(tiny_policy_path)
-    assert flat_gait_transition.main(["--quick", "--walk_policy", p, "--trot_policy", p, "--out", str(tmp_path)]) == 0
-    for name in ("per_speed.csv", "per_speed.md", "push_survival.csv", "push_survival.md", "dcm_and_push.png",
-                 "cot.png", "gait_walk_0.5.png", "gait_trot_0.5.png", "report.md", "summary.json"):
+    # Two "seeds" of the walk (the same policy twice: identical rows, a zero-width interval), one of the trot.
+    argv = ["--quick", "--walk_policy", p, p, "--trot_policy", p, "--out", str(tmp_path)]
+    assert flat_gait_transition.main(argv) == 0
+    for name in ("per_speed.csv", "per_speed.md", "across_seeds.csv", "across_seeds.md", "push_survival.csv",
+                 "push_survival.md", "gait_transition.png", "gait_walk_0.5.png", "gait_trot_0.5.png", "report.md",
+                 "summary.json"):
         assert (tmp_path / name).stat().st_size > 0, name
     rows = _rows(tmp_path / "per_speed.csv")
-    assert [(r["gait"], float(r["speed"])) for r in rows] == [("walk", 0.5), ("walk", 1.0), ("trot", 0.5),
-                                                             ("trot", 1.0)]
-    assert {"cot", "dcm_lateral_m", "max_push_N", "observed_gait", "fall_rate", "phase_FR", "phase_HL", "phase_HR",
-            "phase_coherence"} <= set(rows[0])
+    assert [(r["gait"], int(r["seed"]), float(r["speed"])) for r in rows] == [
+        ("walk", 0, 0.5), ("walk", 0, 1.0), ("walk", 1, 0.5), ("walk", 1, 1.0), ("trot", 0, 0.5), ("trot", 0, 1.0)]
+    assert {"cot", "cot_passive", "dcm_lateral_m", "max_push_N", "max_push_bracket_N", "observed_gait", "fall_rate",
+            "phase_FR", "phase_HL", "phase_HR", "phase_coherence"} <= set(rows[0])
     for r in rows:
         assert all(0.0 <= float(r[k]) < 1.0 for k in ("phase_FR", "phase_HL", "phase_HR"))
         assert 0.0 <= float(r["phase_coherence"]) <= 1.0
-    assert len(_rows(tmp_path / "push_survival.csv")) == 2 * 2 * 2  # gaits x speeds x forces
+        assert float(r["max_push_bracket_N"]) <= 20.0 or float(r["max_push_bracket_N"]) == float("inf")
+    for key in ("cot", "dcm_lateral_m", "max_push_N"):  # the same policy, the same key: the same numbers
+        assert [r[key] for r in rows[:2]] == [r[key] for r in rows[2:4]]
+    seeds = _rows(tmp_path / "across_seeds.csv")
+    assert [(r["gait"], int(r["seeds"])) for r in seeds] == [("walk", 2), ("walk", 2), ("trot", 1), ("trot", 1)]
+    assert seeds[0]["cot_low"] == seeds[0]["cot"] == seeds[0]["cot_high"] == rows[0]["cot"]
+    assert seeds[2]["cot_low"] == "nan"  # one seed: no interval
+    survival = _rows(tmp_path / "push_survival.csv")
+    assert sum(r["stage"] == "grid" for r in survival) == 3 * 2 * 2  # policies x speeds x forces
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert set(summary["comparison"]) == {"cot", "dcm_lateral_m", "max_push_N"}
+    assert set(summary["verdict"]) == {"v_star", "cot_walk_cheaper_below", "cot_trot_cheaper_above",
+                                       "push_differs_at"}
     report = (tmp_path / "report.md").read_text()
     assert "cost of transport" in report and "lateral DCM offset" in report and "push" in report
 
 
 @pytest.mark.slow
 def test_flat_gait_transition_one_gait(tiny_policy_path, tmp_path):
-    argv = ["--quick", "--gaits", "walk", "--walk_policy", str(tiny_policy_path), "--out", str(tmp_path)]
+    # The uncoupled CPG ("none"): its rows show the gait it chose, footfalls and CPG phase lags.
+    argv = ["--quick", "--gaits", "none", "--none_policy", str(tiny_policy_path), "--out", str(tmp_path)]
     assert flat_gait_transition.main(argv) == 0
-    assert {r["gait"] for r in _rows(tmp_path / "per_speed.csv")} == {"walk"}
+    rows = _rows(tmp_path / "per_speed.csv")
+    assert {r["gait"] for r in rows} == {"none"}
+    for r in rows:
+        assert all(0.0 <= float(r[f"cpg_lag_{leg}"]) < 1.0 for leg in ("FR", "HL", "HR"))
+        assert 0.0 <= float(r["cpg_lag_coherence"]) <= 1.0
     assert json.loads((tmp_path / "summary.json").read_text())["comparison"] == {}
     assert "no comparison" in (tmp_path / "report.md").read_text()
-    assert (tmp_path / "cot.png").stat().st_size > 0 and not (tmp_path / "gait_trot_0.5.png").exists()
+    assert json.loads((tmp_path / "summary.json").read_text())["verdict"] is None
+    assert (tmp_path / "gait_transition.png").stat().st_size > 0 and (tmp_path / "gait_none_0.5.png").exists()
+    assert not (tmp_path / "gait_trot_0.5.png").exists()
 
 
 @pytest.mark.slow
@@ -99,12 +120,75 @@ def test_flat_gait_transition_compare_names_each_gaits_speeds():
     assert flat_gait_transition._sentence(c["max_push_N"]).startswith("trot beats walk from 1.0 m/s on")
 
 
+def test_seed_interval_is_students_t_over_the_finite_seeds():
+    mean, low, high = flat_gait_transition.seed_interval([1.0, 2.0, 3.0, float("nan")])
+    half = 4.302652729911275 * 1.0 / 3 ** 0.5  # t(0.975, 2) * sd / sqrt(n)
+    assert mean == 2.0 and abs(low - (2.0 - half)) < 1e-9 and abs(high - (2.0 + half)) < 1e-9
+    one = flat_gait_transition.seed_interval([5.0])
+    assert one[0] == 5.0 and all(x != x for x in one[1:])
+    assert all(x != x for x in flat_gait_transition.seed_interval([float("nan")]))
+
+
+def test_cpg_lags_are_each_legs_phase_behind_fl():
+    t = np.arange(300) * 0.01
+    locked = 2 * np.pi * 2.0 * t[:, None] - 2 * np.pi * np.array([0.0, 0.5, 0.5, 0.0])  # a trot at 2 Hz
+    drifting = locked + np.stack([np.zeros_like(t), 2 * np.pi * 0.7 * t, np.zeros_like(t), np.zeros_like(t)], -1)
+    traj = types.SimpleNamespace(cpg_theta=np.stack([locked, drifting], axis=1), alive=np.ones((300, 2), bool),
+                                 dt=0.01)
+    lag, coherence = flat_gait_transition.cpg_lags(traj, warmup_s=0.5)
+    np.testing.assert_allclose(np.minimum(lag[0], 1.0 - lag[0]), [0.0, 0.5, 0.5, 0.0], atol=1e-5)
+    np.testing.assert_allclose(coherence[0], 1.0, atol=1e-5)
+    assert coherence[1, 1] < 0.5 and coherence[1, 2] > 0.99  # FR's lag slides 0.7 cycles/s; HL's holds
+
+
+def test_crossovers_are_interpolated_between_tested_speeds():
+    speeds = (0.3, 0.5, 0.7, 0.9)
+    walk, trot = [1.0, 1.0, 1.0, 1.0], [1.2, 1.1, 0.9, 1.05]  # trot cheaper only at 0.7
+    found = flat_gait_transition.crossover_speeds(speeds, walk, trot)
+    assert [c["to"] for c in found] == ["trot", "walk"]
+    assert abs(found[0]["speed"] - 0.6) < 1e-9 and abs(found[1]["speed"] - (0.7 + 0.2 * 0.1 / 0.15)) < 1e-9
+    assert flat_gait_transition.crossover_speeds(speeds, walk, [0.5] * 4) == []
+    # higher is better (push): the trot overtaking the walk is a crossover "to trot"
+    assert flat_gait_transition.crossover_speeds((0.3, 0.5), [30.0, 30.0], [20.0, 40.0], False)[0]["to"] == "trot"
+
+
+def test_verdict_needs_the_seed_intervals_apart_on_both_sides_of_v_star():
+    speeds = (0.3, 0.5, 0.7, 0.9, 1.1)
+    walk = {"cot": [1.0, 1.1, 1.2, 1.3, 1.4], "dcm_lateral_m": [0.05] * 5, "max_push_N": [30.0] * 5}
+    trot = {"cot": [1.3, 1.3, 1.2 - 1e-3, 1.1, 1.0], "dcm_lateral_m": [0.02] * 5,
+            "max_push_N": [30.0, 31.0, 35.0, 40.0, 45.0]}
+
+    def rows(half):  # every interval +-half around the mean
+        return [{"gait": g, "speed": v, **{f"{m}{end}": x[m][i] + d for m in x
+                                            for end, d in (("", 0.0), ("_low", -half[m]), ("_high", half[m]))},
+                 "max_push_bracket_N": 2.5}
+                for g, x in (("walk", walk), ("trot", trot)) for i, v in enumerate(speeds)]
+
+    narrow = {"cot": 0.02, "dcm_lateral_m": 0.001, "max_push_N": 1.0}
+    c = flat_gait_transition.compare(rows(narrow), speeds)
+    verdict = flat_gait_transition.study_verdict(c, speeds)
+    assert abs(verdict["v_star"] - 0.7) < 1e-2
+    assert verdict["cot_walk_cheaper_below"] and verdict["cot_trot_cheaper_above"]  # 0.3 below, 1.1 above
+    assert verdict["push_differs_at"] == [0.7, 0.9, 1.1]  # 31 vs 30 N at 0.5 m/s: within the 2.5 N bracket
+    wide = {**narrow, "cot": 0.5}
+    verdict = flat_gait_transition.study_verdict(flat_gait_transition.compare(rows(wide), speeds), speeds)
+    assert verdict["cot_walk_cheaper_below"] is False and verdict["cot_trot_cheaper_above"] is False
+    never_cheaper = [{**r, "cot": 2.0} if r["gait"] == "trot" else r for r in rows(narrow)]
+    assert flat_gait_transition.study_verdict(flat_gait_transition.compare(never_cheaper, speeds), speeds) == {
+        "v_star": None, "cot_walk_cheaper_below": None, "cot_trot_cheaper_above": None, "push_differs_at": None}
+
+
 def test_gait_policy_env_is_the_trained_one_with_the_studied_gait(tiny_policy_path, tmp_path):
     # envs.from_checkpoint: the stored config (robot, CPG, ...) with the gait's coupling.
     args = flat_gait_transition.parse_args(["--quick", "--walk_policy", str(tiny_policy_path), "--out", str(tmp_path)])
-    gp = study_policies.gait_policy(args, "walk", tmp_path, (0.2, 2.2))
+    gp, = study_policies.gait_policies(args, "walk", tmp_path, (0.2, 2.2))
     assert (gp.env.config.robot, gp.env.config.cpg.gait, gp.env.config.cpg.coupling_strength) == ("go1", "walk", 1.0)
     assert gp.path == tiny_policy_path and gp.env.env_name == "flat"
+    assert gp.env.config.physics.passive_joints == "urdf"  # the tiny policy's config records the field
+    args = flat_gait_transition.parse_args(["--quick", "--walk_policy", str(tiny_policy_path), "--eval_passive_joints",
+                                            "mjcf", "--out", str(tmp_path)])
+    gp, = study_policies.gait_policies(args, "walk", tmp_path, (0.2, 2.2))
+    assert gp.env.config.physics.passive_joints == "mjcf" and float(gp.env.mj_model.dof_damping[-1]) == 2.0
 
 
 def test_missing_policy_without_train_is_a_usage_error(tmp_path, capsys):
@@ -132,6 +216,13 @@ def test_train_flag_trains_the_missing_gait_on_the_flat_env(tiny_policy_path, tm
     args = flat_gait_transition.parse_args(["--quick", "--train", "--train_coupling_strength", "2", "--out", "x"])
     study_policies.gait_policy(args, "trot", tmp_path, (0.5, 1.0))
     assert calls[-1][0].config.cpg.coupling_strength == 2.0 and calls[-1][0].config.cpg.gait == "trot"
+    # --train_seeds: one run per seed from --seed on, each in its own directory; --passive_joints reaches the env
+    args = flat_gait_transition.parse_args(["--quick", "--train", "--train_seeds", "2", "--seed", "7",
+                                            "--passive_joints", "mjcf", "--out", "x"])
+    del calls[:]
+    assert len(study_policies.gait_policies(args, "trot", tmp_path, (0.5, 1.0))) == 2
+    assert [(c[1].seed, c[2].name) for c in calls] == [(7, "train_trot_seed7"), (8, "train_trot_seed8")]
+    assert {c[0].config.physics.passive_joints for c in calls} == {"mjcf"}
 
 
 @pytest.mark.slow

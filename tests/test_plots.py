@@ -84,27 +84,23 @@ def test_orientation(tmp_path, series):
         P.plot_orientation(t, np.zeros(T), np.zeros(T), tmp_path / "bad.png", shade=np.zeros(3, bool))
 
 
-def test_dcm_and_push(tmp_path):
+def test_gait_transition_three_panels(tmp_path):
     speeds = np.linspace(0.2, 1.6, 8)
-    dcm = {"walk": 0.02 + 0.01 * speeds, "trot": np.random.default_rng(0).random((8, 5)) * 0.02}
-    force = {"walk": 80 - 20 * speeds, "trot": 90 - 10 * speeds}
-    fig = P.plot_dcm_and_push(speeds, dcm, force, tmp_path / "push.png")
-    assert_png(tmp_path / "push.png")
-    ax_dcm, ax_force = fig.axes[:2]
-    assert ax_force.yaxis_inverted() and not ax_dcm.yaxis_inverted()
-    assert "(m)" in ax_dcm.get_ylabel() and "(N)" in ax_force.get_ylabel()
-    assert ax_dcm.get_xlabel() == "speed (m/s)"
-    with pytest.raises(ValueError, match="max_force_by_gait"):
-        P.plot_dcm_and_push(speeds, dcm, {"walk": np.zeros(3)}, tmp_path / "bad.png")
-
-
-def test_cot(tmp_path):
-    speeds = np.linspace(0.2, 1.6, 8)
-    fig = P.plot_cot(speeds, {"walk": 1.0 / speeds, "trot": 0.8 / speeds}, tmp_path / "cot.png")
-    assert_png(tmp_path / "cot.png")
-    assert fig.axes[0].get_ylabel() == "cost of transport (-)"
-    with pytest.raises(ValueError, match="cot_by_gait"):
-        P.plot_cot(speeds, {}, tmp_path / "bad.png")
+    band = lambda m: (m, m - 0.1 * np.abs(m), m + 0.1 * np.abs(m))  # noqa: E731
+    bands = {"cot": {"walk": band(1.0 / speeds), "trot": band(0.8 / speeds)},
+             "dcm_lateral_m": {"walk": band(0.02 + 0.01 * speeds), "trot": band(0.01 + 0.0 * speeds)},
+             "max_push_N": {"walk": band(80 - 20 * speeds), "trot": (90 - 10 * speeds, *[np.full(8, np.nan)] * 2)}}
+    fig = P.plot_gait_transition(speeds, bands, tmp_path / "gt.png", transition_speed=0.9, title="t")
+    assert_png(tmp_path / "gt.png")
+    ax_cot, ax_dcm, ax_push = fig.axes[:3]
+    assert ax_cot.get_ylabel() == "cost of transport (-)" and "(m)" in ax_dcm.get_ylabel()
+    assert ax_push.yaxis_inverted() and not ax_dcm.yaxis_inverted() and ax_cot.get_xlabel() == "speed (m/s)"
+    assert len(ax_cot.collections) == 2 and len(ax_push.collections) == 1  # no band for a single seed
+    assert any(list(line.get_xdata()) == [0.9, 0.9] for line in ax_cot.lines)  # v*
+    with pytest.raises(ValueError, match="lacks the measures"):
+        P.plot_gait_transition(speeds, {"cot": bands["cot"]}, tmp_path / "bad.png")
+    with pytest.raises(ValueError, match="three"):
+        P.plot_gait_transition(speeds, {**bands, "cot": {"walk": band(np.ones(3))}}, tmp_path / "bad.png")
 
 
 def test_training_curves_and_plot_runs_cli(tmp_path):

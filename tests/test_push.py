@@ -35,6 +35,33 @@ def test_max_survived_force_is_the_largest_level_reaching_the_threshold():
         push.max_survived_force(forces, rates[:, :3])
 
 
+def test_grid_bracket_spans_the_largest_level_survived_and_the_next():
+    forces = (0.0, 10.0, 20.0, 30.0)
+    rates = np.array([[1.0, 0.8, 0.4, 0.0], [1.0, 1.0, 1.0, 0.9], [0.2, 0.0, 0.0, 0.0]])
+    np.testing.assert_array_equal(push.grid_bracket(forces, rates, 0.5),
+                                  [[10.0, 20.0], [30.0, np.inf], [np.nan, np.nan]])
+
+
+def test_bisection_finds_a_threshold_force_to_the_resolution():
+    true = np.array([37.3, 3.0, 80.0, np.nan])  # a robot survives every force below its threshold (N)
+    cfg = push.PushTestConfig(forces=(0.0, 20.0, 40.0, 60.0), resolution=2.5)
+    assert cfg.refinement_rounds() == 3  # 20 -> 10 -> 5 -> 2.5 N
+    rate_at = lambda f: np.where(np.isnan(true), 0.0, (f < true).astype(float))  # noqa: E731
+    grid_rates = np.stack([rate_at(np.full(4, f)) for f in cfg.forces], axis=-1)
+    bracket = push.grid_bracket(cfg.forces, grid_rates)
+    calls = []
+    bracket, tried, rates = push.bisect_brackets(bracket, lambda f: calls.append(f) or rate_at(f),
+                                                 cfg.refinement_rounds())
+    assert len(calls) == 3 and tried.shape == rates.shape == (3, 4)
+    np.testing.assert_allclose(bracket[:2], [[35.0, 37.5], [2.5, 5.0]])
+    assert (bracket[:2, 0] < true[:2]).all() and (bracket[:2, 1] >= true[:2]).all()
+    assert np.ptp(bracket[:2], axis=-1).max() <= cfg.resolution
+    np.testing.assert_array_equal(bracket[2], [60.0, np.inf])  # survives the strongest level: a lower bound
+    assert np.isnan(bracket[3]).all() and np.isnan(tried[:, 2:]).all()
+    assert push.PushTestConfig(forces=(0.0, 20.0), resolution=None).refinement_rounds() == 0
+    assert push.PushTestConfig(forces=(0.0, 2.0, 4.0), resolution=2.5).refinement_rounds() == 0
+
+
 def test_sampled_pushes_stay_in_the_start_range_and_go_both_ways():
     cfg = push.PushTestConfig(seconds=7.0, duration_s=0.7, earliest_start_s=1.0, recovery_s=1.0)
     start, direction = push.sample_pushes(jax.random.PRNGKey(0), 2000, cfg, 0.01)
@@ -47,6 +74,7 @@ def test_sampled_pushes_stay_in_the_start_range_and_go_both_ways():
 @pytest.mark.parametrize("kwargs, match", [
     ({"forces": (10.0, 5.0)}, "increasing"), ({"forces": ()}, "non-empty"), ({"trials": 0}, "trials"),
     ({"seconds": 1.0}, "cover"), ({"survival_threshold": 0.0}, "survival_threshold"),
+    ({"resolution": 0.0}, "resolution"), ({"resolution": float("nan")}, "finite"),
 ])
 def test_config_rejects_bad_values(kwargs, match):
     with pytest.raises(ValueError, match=match):
@@ -159,14 +187,18 @@ def test_pushed_robot_drifts_the_way_the_force_points(drift):
 @pytest.mark.slow
 def test_sweep_survives_no_push_and_falls_to_a_huge_one(flat_env, tiny_policy, drift):
     env = flat_env[0]
+    # 12 runs in 2 chunks (exercises the padding), then one bisection round of 6 runs at 200 N
     cfg = push.PushTestConfig(forces=(0.0, 400.0), trials=6, seconds=SECONDS, earliest_start_s=0.5, recovery_s=0.5,
-                              chunk_size=CHUNK)  # 12 runs in 2 chunks: exercises the padding
+                              resolution=200.0, chunk_size=CHUNK)
     result = push.push_sweep(env, tiny_policy, (0.5,), cfg, jax.random.PRNGKey(0))
-    assert result.survived.shape == result.start_s.shape == (1, 2, 6)
+    assert result.survived.shape == (1, 2, 6) and result.start_s.shape == (1, 6)
     assert result.survived[0, 0].all() and not result.survived[0, 1].any()
     np.testing.assert_array_equal(result.survival_rate, [[1.0, 0.0]])
-    np.testing.assert_array_equal(result.max_force, [0.0])
+    np.testing.assert_array_equal(result.refined_forces, [[200.0]])
+    survived_200 = result.refined_rate[0, 0] >= 0.5
+    np.testing.assert_array_equal(result.max_force_bracket, [[200.0, 400.0] if survived_200 else [0.0, 200.0]])
+    assert result.max_force[0] == result.max_force_bracket[0, 0]
     assert ((result.start_s >= 0.5 - 1e-6) & (result.start_s <= 0.8 + 1e-6)).all()  # [0.5, 2 - 0.7 - 0.5] s
     assert (result.lateral_drift[0, 1] > 1.0).all(), "400 N throws the robot the way it pushes"
     rows = push.survival_rows(result)
-    assert [(r["speed"], r["force"]) for r in rows] == [(0.5, 0.0), (0.5, 400.0)]
+    assert [(r["stage"], r["force"]) for r in rows] == [("grid", 0.0), ("grid", 400.0), ("bisection", 200.0)]

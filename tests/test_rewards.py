@@ -43,3 +43,10 @@ def test_flat_weights_are_table4_and_validated():
         rewards.FlatRewardWeights(orientation=0.02)
     with pytest.raises(ValueError, match="progress_overshoot must be >= 0, got -1"):
         rewards.FlatRewardWeights(progress_overshoot=-1.0)
+
+
+def test_passive_power_is_viscous_plus_dry_friction_dissipation():
+    dq = np.array([[2.0, -1.0, 0.0], [0.5, 0.5, -3.0]])
+    b, f = np.array([0.1, 2.0, 1.0]), np.array([0.2, 0.0, 0.5])
+    expected = [0.1 * 4 + 0.2 * 2 + 2.0 * 1, 0.1 * 0.25 + 0.2 * 0.5 + 2.0 * 0.25 + 1.0 * 9 + 0.5 * 3]
+    np.testing.assert_allclose(rewards.passive_power(dq, b, f), expected, rtol=1e-6)

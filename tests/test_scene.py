@@ -1,6 +1,9 @@
 """Physics options reach the compiled MuJoCo model; bad options are clear errors."""
 
+import dataclasses
+
 import mujoco
+import numpy as np
 import pytest
 
 from cpgrl_jax.envs import scene
@@ -53,3 +56,29 @@ def test_only_the_feet_collide_unless_the_trunk_asks_for_pairs():
     assert scene.gap_scene(robot, physics, num_boxes=5, per_body=False, trunk_pairs=True).npair == 25
     assert scene.platform_geom_names(2, per_body=True) == tuple(
         f"platform_{leg}_{i}" for leg in ("FL", "FR", "HL", "HR") for i in range(2))
+
+
+# ----- passive joint terms ------------------------------------------------------------------------
+@pytest.mark.parametrize("robot, urdf", [("go1", (0.01, 0.2, 0.0)), ("a1", (0.0, 0.0, 0.0))])
+def test_leg_joints_get_the_urdfs_passive_terms_by_default_and_the_mjcfs_on_request(robot, urdf):
+    legs = slice(6, 18)  # after the free joint's 6 dofs
+    terms = lambda m: (m.dof_damping[legs], m.dof_frictionloss[legs], m.dof_armature[legs])  # noqa: E731
+    for value, expected in zip(terms(scene.flat_scene(get_robot(robot), scene.PhysicsConfig())), urdf):
+        np.testing.assert_array_equal(value, np.full(12, expected, np.float64))
+    damping, friction, armature = terms(scene.flat_scene(get_robot(robot), scene.PhysicsConfig(passive_joints="mjcf")))
+    np.testing.assert_array_equal(damping, np.tile([1.0, 2.0, 2.0], 4))  # the MJCF: abduction 1, hip and knee 2
+    assert np.all(friction == 0.2) and np.all(armature == 0.01)
+    mixed = scene.flat_scene(get_robot(robot), scene.PhysicsConfig(passive_joints="mjcf", joint_damping=0.5))
+    assert np.all(mixed.dof_damping[legs] == 0.5) and np.all(mixed.dof_frictionloss[legs] == 0.2)
+    assert np.all(scene.flat_scene(get_robot(robot), scene.PhysicsConfig()).dof_damping[:6] == 0.0)  # free joint
+    with pytest.raises(ValueError, match="passive_joints"):
+        scene.PhysicsConfig(passive_joints="sdf")
+
+
+def test_configs_saved_before_passive_joints_existed_load_with_the_mjcfs():
+    from cpgrl_jax.envs.flat import FlatEnvConfig
+
+    saved = dataclasses.asdict(FlatEnvConfig())
+    del saved["physics"]["passive_joints"]
+    assert FlatEnvConfig.from_dict(saved).physics.passive_joints == "mjcf"
+    assert FlatEnvConfig.from_dict(dataclasses.asdict(FlatEnvConfig())).physics.passive_joints == "urdf"

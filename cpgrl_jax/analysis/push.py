@@ -7,11 +7,15 @@ acts on all ``physics.substeps`` physics steps of that policy step. :class:`Push
 inside the env's ``step``; each episode's push (start step and force vector) lives in
 ``State.info`` and is set through reset overrides, so one batched rollout holds many pushes.
 
-The test (:func:`push_sweep`): at every commanded speed and every force level, ``trials`` runs of
+The test (:func:`push_sweep`): at every commanded speed and every force level, ``trials`` (50) runs of
 ``seconds`` (7 s) with a push of ``duration_s`` (0.7 s) along +y or -y (drawn at random) starting at
 a random moment; a run has fallen when its base height drops below ``fall_height`` (0.15 m) at
 any sample. The largest force survived at a speed is the largest level whose survival rate is at
-least ``survival_threshold`` (0.5); the whole survival curve is returned as well.
+least ``survival_threshold`` (0.5), then refined by bisection between it and the next level until the
+bracket is at most ``resolution`` wide (2.5 N); the whole survival curve is returned as well. The
+runs of one speed share their ``trials`` push moments, directions and episode keys at every force
+(common random numbers): two forces differ only by the force, so survival falls with force as the
+policy does, not as the draws do.
 
 All episodes go through one compiled program: batches are cut into chunks of ``chunk_size``
 episodes (the last one padded), and the compiled rollout is cached per (env, policy, steps), so
@@ -22,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from collections.abc import Callable, Mapping
 from typing import Any, NamedTuple
 
@@ -170,6 +175,8 @@ class PushTestConfig:
         random policy step in ``[earliest_start_s, seconds - duration_s - recovery_s]``.
       fall_height: base height below which a run has fallen (m).
       survival_threshold: survival rate a force level needs to count as survived (0..1).
+      resolution: width the bracket of the largest force survived is bisected down to (N); None: the
+        grid's level, a bracket as wide as its spacing.
       chunk_size: episodes per compiled rollout call; every batch is padded up to a multiple of
         it, so all calls of one env and policy share one compiled program.
     """
@@ -182,6 +189,7 @@ class PushTestConfig:
     recovery_s: float = 1.0
     fall_height: float = 0.15
     survival_threshold: float = 0.5
+    resolution: float | None = 2.5
     chunk_size: int = 1024
 
     def __post_init__(self):
@@ -198,6 +206,15 @@ class PushTestConfig:
                              f"({self.earliest_start_s} + {self.duration_s} + {self.recovery_s})")
         if self.fall_height < 0.0 or not 0.0 < self.survival_threshold <= 1.0:
             raise ValueError("fall_height must be >= 0 (m) and survival_threshold in (0, 1]")
+        if self.resolution is not None and not self.resolution > 0.0:
+            raise ValueError(f"resolution must be None or positive (N), got {self.resolution}")
+
+    def refinement_rounds(self) -> int:
+        """Bisection rounds that narrow the widest grid bracket to ``resolution``."""
+        if self.resolution is None or len(self.forces) < 2:
+            return 0
+        widest = float(np.max(np.diff(np.asarray(self.forces, dtype=float))))
+        return max(0, math.ceil(math.log2(widest / self.resolution))) if widest > self.resolution else 0
 
     def num_steps(self, dt: float) -> int:
         """Policy steps per run."""
@@ -322,19 +339,25 @@ def max_survived_force(forces, survival_rate, threshold: float = 0.5) -> np.ndar
 
 
 class PushSweepResult(NamedTuple):
-    """Outcome of :func:`push_sweep`; S speeds, M force levels, K trials each.
+    """Outcome of :func:`push_sweep`; S speeds, M force levels, K trials each, R bisection rounds.
 
     Attributes:
       speeds: (S,) commanded speeds (m/s).
-      forces: (M,) push magnitudes (N).
+      forces: (M,) push magnitudes of the grid (N).
       survived: (S, M, K) bool, base height stayed >= fall_height for the whole run.
       terminated: (S, M, K) bool, the env's own fall test fired (low base, tilt or trunk contact).
-      start_s: (S, M, K) push start (s).
-      direction: (S, M, K) +1 (+y) or -1 (-y).
+      start_s: (S, K) push start (s), the same at every force.
+      direction: (S, K) +1 (+y) or -1 (-y), the same at every force.
       lateral_drift: (S, M, K) base y displacement from the push start to the end of the run
         times the push direction (m): positive when pushed the way the force points.
       survival_rate: (S, M) fraction of runs survived.
-      max_force: (S,) largest force level survived at ``survival_threshold`` (N), NaN if none.
+      max_force: (S,) largest force survived at ``survival_threshold`` (N), after the bisection; NaN
+        where not even the weakest level is survived.
+      max_force_bracket: (S, 2) the force survived and the weakest force found not survived above it
+        (N): the measurement's resolution is their difference; inf where the strongest level is survived
+        (``max_force`` is then only a lower bound), NaN where none is.
+      refined_forces: (R, S) forces of the bisection rounds (N).
+      refined_rate: (R, S) survival rate at them.
     """
 
     speeds: np.ndarray
@@ -346,6 +369,9 @@ class PushSweepResult(NamedTuple):
     lateral_drift: np.ndarray
     survival_rate: np.ndarray
     max_force: np.ndarray
+    max_force_bracket: np.ndarray
+    refined_forces: np.ndarray
+    refined_rate: np.ndarray
 
 
 def _sweep_reduce(fall_height: float, start_steps: jax.Array) -> Callable[[Trajectory, jax.Array], dict]:
@@ -360,9 +386,60 @@ def _sweep_reduce(fall_height: float, start_steps: jax.Array) -> Callable[[Traje
     return reduce
 
 
+def grid_bracket(forces, survival_rate, threshold: float = 0.5) -> np.ndarray:
+    """(..., 2) [largest level survived, the next level up] of each survival curve.
+
+    Args:
+      forces: (M,) force levels, increasing (N).
+      survival_rate: (..., M) fraction of runs survived at each level.
+      threshold: rate needed (0..1).
+
+    Returns:
+      (..., 2) forces (N); the upper end is inf where the strongest level is survived, both NaN where
+      no level is.
+    """
+    forces = np.asarray(forces, dtype=float)
+    low = max_survived_force(forces, survival_rate, threshold)
+    index = np.searchsorted(forces, np.nan_to_num(low, nan=-1.0), side="right")
+    high = np.where(index < forces.size, forces[np.minimum(index, forces.size - 1)], np.inf)
+    return np.stack([low, np.where(np.isnan(low), np.nan, high)], axis=-1)
+
+
+def bisect_brackets(bracket, survival_rate_at: Callable[[np.ndarray], np.ndarray], rounds: int,
+                    threshold: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Narrows each [survived, not survived] force bracket by bisection.
+
+    Args:
+      bracket: (S, 2) forces (N), e.g. from :func:`grid_bracket`; rows with a non-finite end stay as they are.
+      survival_rate_at: (S,) forces (N) -> (S,) survival rates; called once per round with every row's
+        midpoint (0 N for rows left as they are).
+      rounds: bisection rounds R; each halves every open bracket.
+      threshold: rate a force needs to count as survived (0..1).
+
+    Returns:
+      (bracket (S, 2), forces tried (R, S), their rates (R, S)); NaN in the last two where a row stayed.
+    """
+    bracket = np.array(bracket, dtype=float)
+    forces, rates = [], []
+    for _ in range(rounds):
+        open_ = np.isfinite(bracket).all(axis=-1)
+        mid = np.where(open_, bracket.mean(axis=-1), 0.0)
+        rate = np.asarray(survival_rate_at(mid), dtype=float)
+        survived = rate >= threshold
+        bracket[open_ & survived, 0] = mid[open_ & survived]
+        bracket[open_ & ~survived, 1] = mid[open_ & ~survived]
+        forces.append(np.where(open_, mid, np.nan))
+        rates.append(np.where(open_, rate, np.nan))
+    num = bracket.shape[0]
+    return bracket, np.asarray(forces).reshape(-1, num), np.asarray(rates).reshape(-1, num)
+
+
 def push_sweep(env: CpgEnv, policy: Policy, speeds: tuple[float, ...], config: PushTestConfig,
                key: jax.Array) -> PushSweepResult:
-    """Survival rate vs push force at each speed; all ``S * M * K`` runs in parallel.
+    """Survival rate vs push force at each speed, and the largest force survived to ``config.resolution``.
+
+    The grid's ``S * M * K`` runs go in parallel, then each bisection round's ``S * K`` runs (one force per
+    speed, the midpoint of its bracket).
 
     Args:
       env: a task env with a "command" (m/s) in its info (e.g. FlatEnv).
@@ -377,33 +454,52 @@ def push_sweep(env: CpgEnv, policy: Policy, speeds: tuple[float, ...], config: P
     speeds_a = np.asarray(speeds, dtype=float)
     if speeds_a.ndim != 1 or speeds_a.size == 0 or (speeds_a < 0).any():
         raise ValueError(f"speeds must be a non-empty sequence of speeds >= 0 (m/s), got {speeds}")
-    shape = (speeds_a.size, len(config.forces), config.trials)
+    num_speeds, trials = speeds_a.size, config.trials
     k_push, k_run = jax.random.split(key)
-    start, direction = sample_pushes(k_push, int(np.prod(shape)), config, env.dt)
-    s_idx, m_idx, _ = np.meshgrid(*(np.arange(n) for n in shape), indexing="ij")
-    commands = speeds_a[s_idx.ravel()]
-    forces = lateral_force(np.asarray(config.forces)[m_idx.ravel()], direction)
-    out = push_rollout(env, policy, k_run, commands, start, forces, config.num_steps(env.dt),
-                       duration_s=config.duration_s, chunk_size=config.chunk_size,
-                       reduce=_sweep_reduce(config.fall_height, start))
-    survived = out["survived"].reshape(shape)
-    rate = survived.mean(axis=-1)
-    direction = np.asarray(direction).reshape(shape)
+    start, direction = (np.asarray(x).reshape(num_speeds, trials)
+                        for x in sample_pushes(k_push, num_speeds * trials, config, env.dt))
+    episode_keys = np.asarray(jax.random.split(k_run, num_speeds * trials)).reshape(num_speeds, trials, -1)
+
+    def run(magnitudes: np.ndarray) -> dict:
+        """Outcomes of every speed's K runs at each of its forces: magnitudes (S, L) -> (S, L, K) arrays."""
+        levels = magnitudes.shape[1]
+        tile = lambda x: np.broadcast_to(x[:, None], (num_speeds, levels, *x.shape[1:])).reshape(  # noqa: E731
+            num_speeds * levels * trials, *x.shape[2:])
+        starts = tile(start)
+        forces = lateral_force(np.repeat(magnitudes.reshape(-1), trials), tile(direction))
+        out = push_rollout(env, policy, jnp.asarray(tile(episode_keys)), np.repeat(speeds_a, levels * trials),
+                           starts, forces, config.num_steps(env.dt), duration_s=config.duration_s,
+                           chunk_size=config.chunk_size, reduce=_sweep_reduce(config.fall_height, jnp.asarray(starts)))
+        return {name: value.reshape(num_speeds, levels, trials) for name, value in out.items()}
+
+    grid = np.asarray(config.forces, dtype=float)
+    out = run(np.broadcast_to(grid, (num_speeds, grid.size)))
+    rate = out["survived"].mean(axis=-1)
+    bracket = grid_bracket(grid, rate, config.survival_threshold)
+    bracket, refined_forces, refined_rate = bisect_brackets(
+        bracket, lambda f: run(f[:, None])["survived"].mean(axis=-1)[:, 0], config.refinement_rounds(),
+        config.survival_threshold)
     return PushSweepResult(
-        speeds=speeds_a, forces=np.asarray(config.forces, dtype=float), survived=survived,
-        terminated=out["terminated"].reshape(shape), start_s=np.asarray(start).reshape(shape) * env.dt,
-        direction=direction, lateral_drift=out["drift"].reshape(shape) * direction, survival_rate=rate,
-        max_force=max_survived_force(config.forces, rate, config.survival_threshold))
+        speeds=speeds_a, forces=grid, survived=out["survived"], terminated=out["terminated"],
+        start_s=start * env.dt, direction=direction, lateral_drift=out["drift"] * direction[:, None, :],
+        survival_rate=rate, max_force=bracket[:, 0], max_force_bracket=bracket,
+        refined_forces=np.asarray(refined_forces).reshape(-1, num_speeds),
+        refined_rate=np.asarray(refined_rate).reshape(-1, num_speeds))
 
 
 def survival_rows(result: PushSweepResult) -> list[dict]:
-    """One record per (speed, force): survival rate, env-termination rate, mean drift (m)."""
-    rows = []
+    """One record per (speed, force) of the grid (``stage`` "grid": survival rate, env-termination rate, mean
+    drift in m) and per bisection round (``stage`` "bisection": survival rate)."""
+    rows, trials = [], int(result.survived.shape[-1])
     for s, speed in enumerate(result.speeds):
         for m, force in enumerate(result.forces):
-            rows.append({"speed": float(speed), "force": float(force),
+            rows.append({"speed": float(speed), "stage": "grid", "force": float(force),
                          "survival_rate": float(result.survival_rate[s, m]),
                          "termination_rate": float(result.terminated[s, m].mean()),
-                         "mean_drift": float(np.mean(result.lateral_drift[s, m])),
-                         "trials": int(result.survived.shape[-1])})
+                         "mean_drift": float(np.mean(result.lateral_drift[s, m])), "trials": trials})
+        for force, rate in zip(result.refined_forces[:, s], result.refined_rate[:, s]):
+            if np.isfinite(force):
+                rows.append({"speed": float(speed), "stage": "bisection", "force": float(force),
+                             "survival_rate": float(rate), "termination_rate": float("nan"),
+                             "mean_drift": float("nan"), "trials": trials})
     return rows

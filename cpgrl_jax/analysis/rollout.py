@@ -45,7 +45,8 @@ class Trajectory:
         distribution, the Gaussian's mean (or a sample) for "normal", which the env clips to [-1, 1].
       torque: (T, N, 12) joint torques of the last physics substep (N m).
       joint_vel: (T, N, 12) joint velocities (rad/s).
-      power: (T, N) substep-mean mechanical power sum |tau dq| (W).
+      power: (T, N) substep-mean mechanical power of the motors, sum |tau dq| (W).
+      passive_power: (T, N) substep-mean power the joints' passive damping and friction dissipate (W).
       reward: (T, N) reward per step.
       alive: (T, N) False from the step that ended in the first fall on, that step included (gap
         records' ``live`` instead keeps the ending step).
@@ -76,6 +77,7 @@ class Trajectory:
     torque: jax.Array
     joint_vel: jax.Array
     power: jax.Array
+    passive_power: jax.Array
     reward: jax.Array
     alive: jax.Array
     command: jax.Array
@@ -96,6 +98,7 @@ def _record(env: CpgEnv, state, action: jax.Array, alive: jax.Array) -> dict:
         foot_force=foot_forces(data, env.index), contact=env.foot_contact(data),
         cpg_r=cpg.r, cpg_dr=cpg.dr, cpg_theta=cpg.theta, cpg_dtheta=cpg.dtheta, mu=mu, omega=omega, x_off=x_off,
         action=action, torque=data.ctrl, joint_vel=data.qvel[env.index.joint_dof], power=state.metrics["power"],
+        passive_power=state.metrics["passive_power"],
         reward=state.reward, alive=alive, command=state.info.get("command", jnp.nan * jnp.ones(())),
         qpos=data.qpos,
     )

@@ -156,10 +156,15 @@ class CpgEnvConfig:
 
 
 def _dataclass_from_dict(cls, data: dict[str, Any]):
-    """cls(**data) with nested dataclass fields rebuilt from dicts and lists turned into tuples."""
+    """cls(**data) with nested dataclass fields rebuilt from dicts and lists turned into tuples; a field missing
+    from ``data`` takes ``cls.LEGACY_DEFAULTS``' value where it has one (what configs saved before the field
+    existed ran with), else its default."""
     kwargs = {}
+    legacy = getattr(cls, "LEGACY_DEFAULTS", {})
     for field in dataclasses.fields(cls):
         if field.name not in data:
+            if field.name in legacy:
+                kwargs[field.name] = legacy[field.name]
             continue
         value = data[field.name]
         default = field.default_factory() if field.default_factory is not dataclasses.MISSING else field.default
@@ -420,11 +425,13 @@ class CpgEnv(Env):
         """Runs ``substeps`` of CPG -> pattern -> IK -> PD -> mjx.step.
 
         Returns:
-          (data, cpg, loop stats): loop stats hold the substep means of mechanical power (W),
-          the last torque (N m) and each foot's normal force ((4,) N): the max over the substeps
+          (data, cpg, loop stats): loop stats hold the substep means of the motors' mechanical power
+          sum |tau dq| ("power", W) and of the power the joints' passive damping and friction dissipate
+          ("passive_power", W), the last torque (N m) and each foot's normal force ((4,) N): the max over the substeps
           with ``_track_peak_foot_force``, else the last substep's.
         """
         cfg, index = self.config, self.index
+        damping, frictionloss = model.dof_damping[index.joint_dof], model.dof_frictionloss[index.joint_dof]
 
         def substep(carry, _):
             data, cpg = carry
@@ -434,18 +441,22 @@ class CpgEnv(Env):
             q, dq = data.qpos[index.joint_qpos], data.qvel[index.joint_dof]
             tau = control.pd_torque(q_des, q, dq, cfg.pd, self._torque_limit)
             data = mjx.step(model, data.replace(ctrl=tau))
-            power = rewards.mechanical_power(tau, data.qvel[index.joint_dof])
+            dq_next = data.qvel[index.joint_dof]
+            power = jnp.stack([rewards.mechanical_power(tau, dq_next),
+                               rewards.passive_power(dq_next, damping, frictionloss)])
             # Per-substep foot forces only for tasks that penalise peaks (static flag: no cost otherwise).
             forces = foot_forces(data, index) if self._track_peak_foot_force else jnp.zeros(4)
             return (data, cpg), (power, tau, forces)
 
         (data, cpg), (power, tau, forces) = jax.lax.scan(substep, (data, cpg), None, length=cfg.physics.substeps)
         peak = jnp.max(forces, axis=0) if self._track_peak_foot_force else foot_forces(data, index)
-        return data, cpg, {"power": jnp.mean(power), "tau": tau[-1], "peak_foot_force": peak}
+        motor, passive = jnp.mean(power, axis=0)
+        return data, cpg, {"power": motor, "passive_power": passive, "tau": tau[-1], "peak_foot_force": peak}
 
     @staticmethod
     def _zero_loop_stats():
-        return {"power": jnp.zeros(()), "tau": jnp.zeros(12), "peak_foot_force": jnp.zeros(4)}
+        return {"power": jnp.zeros(()), "passive_power": jnp.zeros(()), "tau": jnp.zeros(12),
+                "peak_foot_force": jnp.zeros(4)}
 
     # ----- state quantities ------------------------------------------------------------------
     def base_pose(self, data: mjx.Data):

@@ -67,5 +67,6 @@ class FlatEnv(CpgEnv):
             "reward/power": w.power * power,
             "reward/orientation": w.orientation * rewards.orientation_deviation(roll, pitch),
         }
-        extras = {"forward_speed": v_x, "command": info["command"], "power": loop["power"]}
+        extras = {"forward_speed": v_x, "command": info["command"], "power": loop["power"],
+                  "passive_power": loop["passive_power"]}
         return sum(terms.values()), terms, extras

@@ -438,6 +438,7 @@ class GapEnv(CpgEnv):
             "gaps_crossed": (gaps.gaps_crossed(layout, x) - gaps.gaps_crossed(layout, x_prev)).astype(jnp.float32),
             "peak_foot_force": jnp.max(forces),
             "power": loop["power"],
+            "passive_power": loop["passive_power"],
             "command": info["command"],
             "width_scale": info["width_scale"],
             "finished": (x >= finish_x(layout, self.config.finish_distance)).astype(jnp.float32),

@@ -35,10 +35,16 @@ class PhysicsConfig:
       jacobian: constraint Jacobian and mass matrix layout, "auto" (MJX: dense below 60 dofs off
         TPU, so dense for our 18-dof robots), "dense" or "sparse".
       impl: MJX implementation ("jax").
-      joint_damping: passive damping of every leg joint (N m s/rad); None: the MJCF's (2, abduction 1).
-      joint_armature: armature of every leg joint (kg m^2); None: the MJCF's (0.01).
-      joint_frictionloss: dry friction of every leg joint (N m); None: the MJCF's (0.2). The authors'
-        A1 URDF has damping and friction 0 and their Isaac Gym asset armature 0 (``authors_physics``).
+      passive_joints: whose passive joint terms the leg joints get: "urdf" (default), the robot's URDF
+        (``RobotSpec.urdf_joints``: A1 none, Go1 damping 0.01 N m s/rad and friction 0.2 N m, armature 0), what
+        the study's Isaac Gym and PyBullet simulated, so that the robot's energy goes into motor work against
+        the ground and its own inertia; or "mjcf", the MJCF files' (MuJoCo Menagerie's damping 2, abduction 1,
+        armature 0.01, friction loss 0.2), which every policy trained before this option existed ran (a config
+        saved without this field loads as "mjcf"). The authors' policy crosses their course in 99.6% of 256
+        episodes with its URDF's joints and in 0% with the MJCF's (results/deeptransition_policy/setup_parts).
+      joint_damping: passive damping of every leg joint (N m s/rad), in place of ``passive_joints``'; None: theirs.
+      joint_armature: armature of every leg joint (kg m^2), likewise.
+      joint_frictionloss: dry friction of every leg joint (N m), likewise.
       contact_timeconst: time constant of the foot-terrain contacts (s, MuJoCo solref[0] with damping
         ratio 1); None: MuJoCo's default 0.02 s. Stiffer contacts come closer to PhysX's rigid ones:
         the authors' policy crossed their course in 3.1% of 256 episodes at 0.02 s and in 99.6% at
@@ -53,6 +59,7 @@ class PhysicsConfig:
     integrator: str = "euler"
     jacobian: str = "auto"
     impl: str = "jax"
+    passive_joints: str = "urdf"
     joint_damping: float | None = None
     joint_armature: float | None = None
     joint_frictionloss: float | None = None
@@ -74,6 +81,9 @@ class PhysicsConfig:
         if self.impl not in _IMPLS:
             raise ValueError(f"PhysicsConfig.impl must be one of {list(_IMPLS)}, got {self.impl!r} (MJX's Warp "
                              "implementation needs warp-lang and is not supported by these envs)")
+        if self.passive_joints not in PASSIVE_JOINT_SOURCES:
+            raise ValueError(f"PhysicsConfig.passive_joints must be one of {PASSIVE_JOINT_SOURCES}, got "
+                             f"{self.passive_joints!r}")
         for name in _PASSIVE_FIELDS:
             value = getattr(self, name)
             if value is not None and not 0.0 <= value < 100.0:
@@ -82,6 +92,15 @@ class PhysicsConfig:
         if tc is not None and not 2.0 * self.timestep <= tc <= 1.0:
             raise ValueError(f"PhysicsConfig.contact_timeconst must be None or in [2 timestep, 1] s (MuJoCo needs "
                              f">= 2 timesteps), got {tc!r}")
+
+    LEGACY_DEFAULTS = {"passive_joints": "mjcf"}
+    """Values of fields that configs saved before the field existed ran with (``CpgEnvConfig.from_dict``)."""
+
+    def joint_terms(self, robot: RobotSpec) -> dict[str, float | None]:
+        """MjsJoint attribute -> the value every leg joint gets, None where the MJCF's stays."""
+        source = dataclasses.asdict(robot.urdf_joints) if self.passive_joints == "urdf" else {}
+        return {attribute: getattr(self, field) if getattr(self, field) is not None else source.get(attribute)
+                for field, attribute in _PASSIVE_FIELDS.items()}
 
     @property
     def pair_solref(self) -> list[float] | None:
@@ -95,13 +114,15 @@ class PhysicsConfig:
 
 
 def authors_physics() -> PhysicsConfig:
-    """1 ms physics with the passive joint terms of the authors' URDF and asset options (none) and stiff
-    foot contacts (time constant 5 ms)."""
-    return PhysicsConfig(joint_damping=0.0, joint_armature=0.0, joint_frictionloss=0.0, contact_timeconst=0.005)
+    """1 ms physics with the passive joint terms of the robot's URDF (the authors' A1: none; their Isaac Gym asset
+    armature 0) and stiff foot contacts (time constant 5 ms)."""
+    return PhysicsConfig(passive_joints="urdf", contact_timeconst=0.005)
 
 
 _PASSIVE_FIELDS = {"joint_damping": "damping", "joint_armature": "armature", "joint_frictionloss": "frictionloss"}
 """PhysicsConfig field -> MjsJoint attribute set on every leg (hinge) joint."""
+PASSIVE_JOINT_SOURCES = ("urdf", "mjcf")
+"""Values of ``PhysicsConfig.passive_joints``."""
 _IMPLS = ("jax",)
 _SOLVERS = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG}
 _INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
@@ -122,8 +143,7 @@ def robot_spec(robot: RobotSpec, physics: PhysicsConfig) -> mujoco.MjSpec:
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
     spec.visual.global_.offwidth = 640
     spec.visual.global_.offheight = 480
-    for field, attribute in _PASSIVE_FIELDS.items():
-        value = getattr(physics, field)
+    for attribute, value in physics.joint_terms(robot).items():
         if value is None:
             continue
         for joint in spec.joints:

@@ -1,6 +1,6 @@
 """Unitree A1 constants (ROBOTS.md; MuJoCo Menagerie unitree_a1 and the A1 URDF)."""
 
-from cpgrl_jax.robots.spec import RobotSpec
+from cpgrl_jax.robots.spec import PassiveJoints, RobotSpec
 
 A1 = RobotSpec(
     name="a1",
@@ -16,4 +16,6 @@ A1 = RobotSpec(
     nominal_foot_height=0.27,
     total_mass=12.453,
     body_length=0.36,
+    # unitree_ros a1_description (xacro/const.xacro) and the authors' legged_gym a1.urdf: damping 0, friction 0
+    urdf_joints=PassiveJoints(),
 )

@@ -1,6 +1,6 @@
 """Unitree Go1 constants (ROBOTS.md; MuJoCo Menagerie unitree_go1 and the Go1 URDF)."""
 
-from cpgrl_jax.robots.spec import RobotSpec
+from cpgrl_jax.robots.spec import PassiveJoints, RobotSpec
 
 GO1 = RobotSpec(
     name="go1",
@@ -16,4 +16,5 @@ GO1 = RobotSpec(
     nominal_foot_height=0.30,
     total_mass=12.743,
     body_length=0.376,
+    urdf_joints=PassiveJoints(damping=0.01, frictionloss=0.2),  # unitree_ros go1_description/urdf/go1.urdf
 )

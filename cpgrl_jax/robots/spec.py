@@ -66,6 +66,27 @@ FLOOR_GEOM = "floor"
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
+class PassiveJoints:
+    """Passive terms of every leg joint.
+
+    Attributes:
+      damping: viscous damping (N m s/rad).
+      frictionloss: dry (Coulomb) friction (N m).
+      armature: rotor inertia added to the joint (kg m^2).
+    """
+
+    damping: float = 0.0
+    frictionloss: float = 0.0
+    armature: float = 0.0
+
+    def __post_init__(self):
+        for name in ("damping", "frictionloss", "armature"):
+            value = getattr(self, name)
+            if not 0.0 <= value < 100.0:
+                raise ValueError(f"PassiveJoints.{name} must be in [0, 100), got {value!r}")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class RobotSpec:
     """Physical facts of one quadruped (values from ROBOTS.md).
 
@@ -88,6 +109,10 @@ class RobotSpec:
       total_mass: expected total mass (kg), checked against the compiled model (envs use the
         compiled model's, ``CpgEnv.mass``).
       body_length: body length (m) against which the study quotes gap widths (0.30 m = 83% of the A1's).
+      urdf_joints: the passive joint terms of the robot's URDF (``<dynamics damping friction>``; URDFs carry no
+        armature, and legged_gym's asset option ``armature`` is 0), which the envs simulate by default
+        (``scene.PhysicsConfig.passive_joints``); the MJCF files keep MuJoCo Menagerie's (damping 2,
+        abduction 1, armature 0.01, friction loss 0.2).
     """
 
     name: str
@@ -105,6 +130,7 @@ class RobotSpec:
     nominal_foot_height: float = 0.30
     total_mass: float
     body_length: float
+    urdf_joints: PassiveJoints
 
     def __post_init__(self):
         lengths = (self.abduction_offset, self.thigh_length, self.calf_length, self.foot_radius)

@@ -203,21 +203,6 @@ def plot_orientation(t, roll, pitch, path, shade=None, title: str | None = None)
     return _save(fig, path)
 
 
-def _speed_curves(ax, speeds: np.ndarray, by_gait: Mapping[str, object], name: str) -> None:
-    """Plot one curve per gait; a (S, K) array is drawn as mean ± std over its K trials."""
-    if not by_gait:
-        raise ValueError(f"{name} must map at least one gait name to an array")
-    for gait, values in by_gait.items():
-        values = np.asarray(values, dtype=float)
-        if values.ndim not in (1, 2) or values.shape[0] != speeds.size:
-            raise ValueError(f"{name}[{gait!r}] must have shape ({speeds.size},) or ({speeds.size}, K), got {values.shape}")
-        if values.ndim == 1:
-            ax.plot(speeds, values, "o-", label=gait)
-        else:
-            ax.errorbar(speeds, np.nanmean(values, 1), yerr=np.nanstd(values, 1), fmt="o-", capsize=3, label=gait)
-    ax.legend(title="gait")
-
-
 def _speeds(speeds) -> np.ndarray:
     speeds = np.asarray(speeds, dtype=float)
     if speeds.ndim != 1 or speeds.size == 0:
@@ -225,50 +210,52 @@ def _speeds(speeds) -> np.ndarray:
     return speeds
 
 
-def plot_dcm_and_push(speeds, dcm_offset_by_gait, max_force_by_gait, path) -> Figure:
-    """Lateral DCM offset and largest survived lateral push vs speed (Supplementary Fig. 3).
+TRANSITION_PANELS = (("cot", "cost of transport (-)", False), ("dcm_lateral_m", "lateral DCM offset (m)", False),
+                     ("max_push_N", "max lateral push survived (N), reversed", True))
+"""(measure, axis label, axis reversed) of :func:`plot_gait_transition`'s panels, left to right."""
 
-    The force axis is reversed, as in the study, so the two panels can be compared directly.
+
+def plot_gait_transition(speeds, bands: Mapping[str, Mapping[str, tuple]], path,
+                         transition_speed: float | None = None, title: str | None = None) -> Figure:
+    """The study's Fig. 2 f-g layout: cost of transport, lateral DCM offset and largest lateral push survived vs
+    speed, one curve per gait with its seed interval.
 
     Args:
       speeds: (S,) commanded speeds (m/s).
-      dcm_offset_by_gait: gait name -> (S,) or (S, K) mean lateral DCM offset (m).
-      max_force_by_gait: gait name -> (S,) or (S, K) largest survived lateral force (N).
+      bands: measure (``TRANSITION_PANELS``' names) -> gait -> (mean, low, high), each (S,); NaN bounds (one
+        seed) draw the mean alone.
       path: output PNG path.
+      transition_speed: the walk -> trot cost-of-transport crossover (m/s), drawn as a dashed line; None: none.
+      title: optional figure title.
 
     Returns:
-      The figure (already written to ``path``); axes[0] DCM offset, axes[1] force.
+      The figure (already written to ``path``); axes in ``TRANSITION_PANELS`` order.
     """
     speeds = _speeds(speeds)
-    fig = Figure(figsize=(10, 4), layout="constrained")
-    ax_dcm, ax_force = fig.subplots(1, 2, sharex=True)
-    _speed_curves(ax_dcm, speeds, dcm_offset_by_gait, "dcm_offset_by_gait")
-    ax_dcm.set_ylabel("lateral DCM offset (m)")
-    _speed_curves(ax_force, speeds, max_force_by_gait, "max_force_by_gait")
-    ax_force.set_ylabel("max lateral push survived (N), reversed")
-    ax_force.invert_yaxis()
-    for ax in (ax_dcm, ax_force):
+    missing = [name for name, _, _ in TRANSITION_PANELS if name not in bands]
+    if missing:
+        raise ValueError(f"bands lacks the measures {missing}")
+    fig = Figure(figsize=(13, 4), layout="constrained")
+    axes = fig.subplots(1, len(TRANSITION_PANELS), sharex=True)
+    for ax, (name, label, reversed_) in zip(axes, TRANSITION_PANELS):
+        if not bands[name]:
+            raise ValueError(f"bands[{name!r}] must map at least one gait to (mean, low, high)")
+        for gait, band in bands[name].items():
+            mean, low, high = (np.asarray(x, dtype=float) for x in band)
+            if not mean.shape == low.shape == high.shape == speeds.shape:
+                raise ValueError(f"bands[{name!r}][{gait!r}] must be three ({speeds.size},) arrays")
+            (line,) = ax.plot(speeds, mean, "o-", label=gait)
+            if np.isfinite(low).any():
+                ax.fill_between(speeds, low, high, color=line.get_color(), alpha=0.25, linewidth=0)
+        if transition_speed is not None:
+            ax.axvline(transition_speed, color="0.4", linestyle="--", linewidth=1)
+        if reversed_:
+            ax.invert_yaxis()
         ax.set_xlabel("speed (m/s)")
-    return _save(fig, path)
-
-
-def plot_cot(speeds, cot_by_gait, path) -> Figure:
-    """Cost of transport vs speed per gait.
-
-    Args:
-      speeds: (S,) speeds (m/s).
-      cot_by_gait: gait name -> (S,) or (S, K) cost of transport (dimensionless).
-      path: output PNG path.
-
-    Returns:
-      The figure (already written to ``path``).
-    """
-    speeds = _speeds(speeds)
-    fig = Figure(figsize=(6, 4), layout="constrained")
-    ax = fig.add_subplot()
-    _speed_curves(ax, speeds, cot_by_gait, "cot_by_gait")
-    ax.set_xlabel("speed (m/s)")
-    ax.set_ylabel("cost of transport (-)")
+        ax.set_ylabel(label)
+        ax.legend(title="gait (band: 95% over seeds)")
+    if title:
+        fig.suptitle(title)
     return _save(fig, path)
 
 
