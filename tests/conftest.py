@@ -11,6 +11,7 @@ _FAST_COMPILE = "--xla_backend_optimization_level=0"
 if "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {_FAST_COMPILE}".strip()
 
+import gc  # noqa: E402
 import logging  # noqa: E402
 
 import jax  # noqa: E402  (after XLA_FLAGS)
@@ -26,6 +27,22 @@ jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 def _scripts_keep_the_tests_jax_cache(monkeypatch):
     """Scripts' main() calls experiments.common.setup(), which points JAX at $CPGRL_JAX_CACHE: keep the tests' cache."""
     monkeypatch.setenv("CPGRL_JAX_CACHE", jax.config.jax_compilation_cache_dir)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _free_compiled_programs():
+    """Drops every compiled program after each test module (they load back from the persistent cache).
+
+    A worker of CI's ``-n 2`` runs about 250 tests; the XLA executables of all of them stayed in its jit
+    caches, each worker grew past 3.5 GB by 15% of the suite and two workers were killed near the end of it
+    on the 24 GB machine ("node down: Not properly terminated").
+    """
+    yield
+    from cpgrl_jax.analysis import push  # pylint: disable=import-outside-toplevel
+
+    push.clear_compiled()
+    jax.clear_caches()
+    gc.collect()
 
 
 @pytest.fixture(autouse=True)

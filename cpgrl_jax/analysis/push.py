@@ -258,6 +258,12 @@ def _compiled(env: PushWrapper, policy: Policy, num_steps: int) -> Callable:
     return compile_rollout(env, policy, num_steps)
 
 
+def clear_compiled() -> None:
+    """Forgets the cached wrapped envs and compiled rollouts (their memory goes with the next ``gc``)."""
+    _wrapped.cache_clear()
+    _compiled.cache_clear()
+
+
 def push_rollout(env: CpgEnv, policy: Policy, key: jax.Array, commands, start_steps, forces, num_steps: int, *,
                  duration_s: float = 0.7, chunk_size: int = 1024,
                  reduce: Callable[[Trajectory, jax.Array], Any] | None = None) -> Any:
