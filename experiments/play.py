@@ -51,6 +51,10 @@ GAP_CAMERA = {"distance": 2.2, "azimuth": 60.0, "elevation": -20.0, "lookat_heig
 """Gaps: from behind and to the side, so the gaps ahead and the legs over them show."""
 
 
+DEFAULT_WIDTH = 0.25
+"""Gap width of a random course when --width is not given (m)."""
+
+
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--policy", required=True, help="shipped policy name or checkpoint directory")
@@ -59,7 +63,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--speed", type=float, default=None,
                         help="m/s: the command on flat ground, v_max on gaps (default: the middle / top of the "
                              "policy's training range)")
-    parser.add_argument("--width", type=float, default=0.25, help="gap width, m (gaps only)")
+    parser.add_argument("--width", type=float, default=None,
+                        help=f"gap width, m (gaps only; default {DEFAULT_WIDTH}; a fixed course such as the authors' "
+                             "has its own widths)")
     parser.add_argument("--seconds", type=float, default=None, help="rollout length, s (default 5 flat, 9 gaps)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the course's landings and the rollout")
     parser.add_argument("--out", default=None, help="clip path, .mp4 or .gif (default runs/play/NAME_TERRAIN.mp4)")
@@ -120,9 +126,14 @@ def run_episode(env, policy, args: argparse.Namespace):
     overrides: dict[str, Any] = {"command": jnp.full((1,), speed, jnp.float32)}
     course = None
     if env.env_name == "gap":
-        if not 0.0 < args.width < 1.0:
-            raise ValueError(f"--width must be in (0, 1) m, got {args.width}")
-        course = eval_layouts(env.config.course, (args.width,), 1, key_course)  # batched over 1 course
+        fixed = env.config.course.repeat_unit is not None
+        if fixed and args.width is not None:
+            raise ValueError(f"{args.policy} runs a fixed course (the authors'), whose gaps have their own widths: "
+                             "leave out --width")
+        width = DEFAULT_WIDTH if args.width is None else args.width
+        if not 0.0 < width < 1.0:
+            raise ValueError(f"--width must be in (0, 1) m, got {width}")
+        course = eval_layouts(env.config.course, () if fixed else (width,), 1, key_course)  # batched over 1 course
         overrides["layout"] = course
         course = jax.tree.map(lambda x: np.asarray(x)[0], course)
     traj = rollout(env, policy, key_run, 1, int(round(seconds / env.dt)), overrides=overrides)
@@ -158,7 +169,8 @@ def episode_story(traj, course, speed: float, env) -> tuple[list[str], dict[str,
     for t in range(len(x)):
         line = f"{what} {speed:.2f} m/s   speed {smooth[t]:.2f} m/s   gait {labels[t]}"
         if crossed is not None:
-            line += f"   gaps {int(crossed[t])}/{len(course.gap_start)} of {float(course.gap_width[0]):.2f} m"
+            line += f"   gaps {int(crossed[t])}/{len(course.gap_start)}" + (
+                f" of {float(course.gap_width[0]):.2f} m" if np.ptp(course.gap_width) < 1e-6 else "")
         if not alive[t]:
             line += "   (fell)" if t and not _finished(course, x[t]) else "   (done)"
         captions.append(f"t {t * dt:4.1f} s   {line}")
@@ -168,8 +180,9 @@ def episode_story(traj, course, speed: float, env) -> tuple[list[str], dict[str,
                "fell": bool(not alive.all() and not _finished(course, x[max(end - 1, 0)])),
                "gait": max(set(labels) - {"-"}, key=labels.count) if set(labels) - {"-"} else "-"}
     if crossed is not None:
+        widths = sorted({round(float(w), 3) for w in course.gap_width})
         numbers.update(gaps_crossed=int(crossed[max(end - 1, 0)]), gaps=len(course.gap_start),
-                       width_m=float(course.gap_width[0]))
+                       **({"width_m": widths[0]} if len(widths) == 1 else {"widths_m": widths}))
     return captions, numbers
 
 

@@ -219,6 +219,26 @@ def test_deeptransition_leg_reordering(tmp_path):
         mlp_policy.load_mlp(tmp_path / "missing.npz")
 
 
+def test_deeptransition_as_our_checkpoint_acts_as_the_published_weights(tmp_path):
+    from cpgrl_jax import pretrained
+    from cpgrl_jax.training import checkpoint as ckpt
+    from cpgrl_jax.training.policy import load_policy
+
+    path = mlp_policy.save_deeptransition_checkpoint(tmp_path / "policy")
+    reference = mlp_policy.deeptransition_policy()
+    obs = 3.0 * jax.random.normal(jax.random.PRNGKey(0), (32, 128))
+    for checkpoint in (path, pretrained.info("deeptransition_a1").path):  # written here, and the shipped copy
+        policy, meta = load_policy(checkpoint)
+        assert (meta.env_name, meta.step, meta.ppo_config["distribution"]) == ("gap", 0, "fixed_normal")
+        np.testing.assert_allclose(policy(obs, jax.random.PRNGKey(1)), reference(obs, jax.random.PRNGKey(1)),
+                                   atol=2e-5, rtol=1e-5)
+    shipped = ckpt.load_checkpoint(pretrained.info("deeptransition_a1").path)[0]
+    assert ckpt.params_digest(shipped[:2]) == ckpt.params_digest(ckpt.load_checkpoint(path)[0][:2])
+    from cpgrl_jax.envs.gap import GapEnvConfig
+
+    assert GapEnvConfig.from_dict(dict(meta.env_config)) == setups.authors_gap_config()
+
+
 # ----- PPO: the fixed-std network and the preset --------------------------------------------------------------
 def test_fixed_std_network():
     cfg = presets.make_ppo_config("authors", num_envs=64, batch_size=16)

@@ -102,3 +102,8 @@ def test_play_refuses_the_other_tasks_terrain(capsys):
     assert "--size must be WIDTHxHEIGHT" in capsys.readouterr().err
     assert play.main(["--policy", "nothing_here"]) == 2
     assert "nothing_here" in capsys.readouterr().err
+
+
+def test_play_refuses_a_width_for_the_authors_fixed_course(capsys):
+    assert play.main(["--policy", "deeptransition_a1", "--width", "0.3", "--seconds", "0.1"]) == 2
+    assert "fixed course (the authors')" in capsys.readouterr().err

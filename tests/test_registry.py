@@ -78,7 +78,7 @@ def test_shipped_policy_is_a_small_copy_of_its_result(name):
 
     meta = load_metadata(path)
     assert (meta.env_name, meta.env_config["robot"]) == (entry.task, entry.robot)
-    assert entry.samples >= meta.step  # all training phases; the checkpoint counts its own phase only
+    assert entry.samples is None or entry.samples >= meta.step  # all phases; the checkpoint counts its own only
     source = REPO / entry.source
     assert source.is_dir(), f"{entry.source} is gone from results/"
     for f in files:  # the very files of the result it stands for

@@ -34,7 +34,7 @@ class PretrainedPolicy:
       task: env name it was trained on ("flat" or "gap", ``cpgrl_jax.envs.ENV_NAMES``).
       robot: "go1" or "a1".
       description: what it does, in a few words.
-      samples: environment steps it was trained on, all training phases together.
+      samples: environment steps it was trained on, all training phases together; None where not published.
       score: what it was measured at, with the measurement.
       source: the ``results/`` folder it was copied from (its README has the commands and the full tables).
     """
@@ -43,7 +43,7 @@ class PretrainedPolicy:
     task: str
     robot: str
     description: str
-    samples: int
+    samples: int | None
     score: str
     source: str
 
@@ -90,6 +90,15 @@ _ENTRIES = (
         score="crossed all 8 gaps in 100 / 100 / 96.9 / 85.9% of 256 courses at 0.10 / 0.15 / 0.25 / 0.30 m "
               "(gap_study, H100; 99.2 / 100 / 96.5 / 90.6% on the 2-core CPU)",
         source="results/gap_go1_heightmap_ft_h100/seed1/full_range/policy"),
+    PretrainedPolicy(
+        name="deeptransition_a1", task="gap", robot="a1",
+        description="the study authors' published gap policy (MiladShafiee/DeepTransition, MIT) in their setup "
+                    "(setups.authors_gap_config: their 128 observations, course and CPG ranges); trots, pronks over "
+                    "gaps; value network untrained (their critic is not published)",
+        samples=None,
+        score="crossed all 12 gaps of their course in 99.2 / 100% of 256 episodes at 1.0 / 1.243 m/s, flight before "
+              "83-85% of the crossings (transition_ablation, NVIDIA H200)",
+        source="results/deeptransition_policy/policy"),
 )
 
 POLICIES: dict[str, PretrainedPolicy] = {p.name: p for p in _ENTRIES}

@@ -116,3 +116,58 @@ def deeptransition_policy(path: str | os.PathLike = DEEPTRANSITION_POLICY) -> ja
         raise ValueError(f"{path}: a DeepTransition gap policy takes {AUTHORS_OBS_SIZE} observations to 12 actions, "
                          f"this one {params.input_size} -> {params.output_size}")
     return jax.tree_util.Partial(jax.jit(_deeptransition_act), params)
+
+
+def deeptransition_brax_params(path: str | os.PathLike = DEEPTRANSITION_POLICY) -> dict:
+    """The authors' actor as brax policy-MLP parameters (``{"params": {"hidden_<i>": {"kernel", "bias"}}}``, kernels
+    (in, out)) that read our observation and write our actions: their leg-order permutations folded into the first
+    layer's inputs and the last layer's outputs, so brax's MLP on our observation gives ``deeptransition_policy``'s
+    action."""
+    params = load_mlp(path)
+    if (params.input_size, params.output_size) != (AUTHORS_OBS_SIZE, 12):
+        raise ValueError(f"{path}: a DeepTransition gap policy takes {AUTHORS_OBS_SIZE} observations to 12 actions, "
+                         f"this one {params.input_size} -> {params.output_size}")
+    kernels = [np.asarray(k) for k in params.kernels]
+    biases = [np.asarray(b) for b in params.biases]
+    first = np.zeros_like(kernels[0])
+    first[:, _OBS_INDEX] = kernels[0]  # theirs @ ours[index] == first @ ours
+    kernels[0] = first
+    kernels[-1], biases[-1] = kernels[-1][_ACTION_INDEX], biases[-1][_ACTION_INDEX]
+    return {"params": {f"hidden_{i}": {"kernel": jnp.asarray(k.T), "bias": jnp.asarray(b)}
+                       for i, (k, b) in enumerate(zip(kernels, biases))}}
+
+
+def save_deeptransition_checkpoint(out: str | os.PathLike, path: str | os.PathLike = DEEPTRANSITION_POLICY,
+                                   seed: int = 0) -> pathlib.Path:
+    """Writes the authors' policy as a checkpoint of ours (``training.load_policy``, ``envs.from_checkpoint``,
+    ``--policy``, ``--init_from``): the "authors" PPO preset's networks (fixed std 1, no observation normaliser) with
+    their actor's weights, the gap env of ``setups.authors_gap_config()`` in the metadata. Their critic is not
+    published: the value network is brax's initialisation from ``seed``, so a fine-tuning run starts with an
+    untrained critic. ``step`` is 0: their training budget is not recorded with the weights.
+
+    Returns:
+      The checkpoint directory ``out``.
+    """
+    import dataclasses  # pylint: disable=import-outside-toplevel
+
+    from brax.training.acme import running_statistics, specs  # pylint: disable=import-outside-toplevel
+
+    from cpgrl_jax import setups  # pylint: disable=import-outside-toplevel
+    from cpgrl_jax.training import checkpoint as ckpt  # pylint: disable=import-outside-toplevel
+    from cpgrl_jax.training import policy as policy_lib  # pylint: disable=import-outside-toplevel
+    from cpgrl_jax.training import presets  # pylint: disable=import-outside-toplevel
+
+    env_config = setups.authors_gap_config()
+    ppo = presets.make_ppo_config("authors", **setups.authors_ppo_overrides())
+    meta = ckpt.CheckpointMetadata(step=0, wall_time_s=0.0, observation_size=(AUTHORS_OBS_SIZE,), action_size=12,
+                                   ppo_config=ppo.to_dict(), env_name="gap",
+                                   env_config=dataclasses.asdict(env_config))
+    network = policy_lib.make_ppo_network(meta)
+    policy = deeptransition_brax_params(path)
+    init = network.policy_network.init(jax.random.PRNGKey(seed))
+    if jax.tree.map(jnp.shape, init) != jax.tree.map(jnp.shape, policy):
+        raise ValueError(f"the authors' actor does not fit the 'authors' preset's policy network: "
+                         f"{jax.tree.map(jnp.shape, policy)} vs {jax.tree.map(jnp.shape, init)}")
+    value = network.value_network.init(jax.random.fold_in(jax.random.PRNGKey(seed), 1))
+    normalizer = running_statistics.init_state(specs.Array((AUTHORS_OBS_SIZE,), jnp.float32))
+    return ckpt.save_checkpoint(pathlib.Path(out), (normalizer, policy, value), meta)
