@@ -85,7 +85,7 @@ class StudyConfig:
 
 QUICK = StudyConfig(speeds=(0.5, 1.0), episodes=4, warmup_s=0.5, diagram_speeds=(0.5,), diagram_s=1.0,
                     push=push.PushTestConfig(forces=(0.0, 40.0), trials=2, seconds=2.0, earliest_start_s=0.5,
-                                             recovery_s=0.5, chunk_size=8))
+                                             recovery_s=0.5, resolution=10.0, chunk_size=8))
 """CPU smoke sizes: unpushed and pushed batches are both 8 episodes, so they share one compile."""
 
 
@@ -408,8 +408,9 @@ def compare(rows: list[dict], speeds: tuple[float, ...]) -> dict[str, dict]:
         if f"{key}_low" in by["walk"][float(speeds[0])]:
             band = {g: tuple([by[g][float(v)][f"{key}{end}"] for v in speeds] for end in ("", "_low", "_high"))
                     for g in GAITS}
-            margin = max(r.get("max_push_bracket_N", 0.0) for g in GAITS for r in by[g].values()) \
-                if key == "max_push_N" else 0.0
+            brackets = [r.get("max_push_bracket_N", 0.0) for g in GAITS for r in by[g].values()]
+            finite = [b for b in brackets if np.isfinite(b)]  # inf: a force survived at the top of the grid
+            margin = max(finite, default=0.0) if key == "max_push_N" else 0.0
             result[key]["separated"] = separated_speeds(speeds, band["walk"], band["trot"], lower, margin)
     return result
 

@@ -46,7 +46,7 @@ def test_flat_gait_transition_quick_writes_everything(tiny_policy_path, tmp_path
     for r in rows:
         assert all(0.0 <= float(r[k]) < 1.0 for k in ("phase_FR", "phase_HL", "phase_HR"))
         assert 0.0 <= float(r["phase_coherence"]) <= 1.0
-        assert float(r["max_push_bracket_N"]) <= 20.0 or float(r["max_push_bracket_N"]) == float("inf")
+        assert float(r["max_push_bracket_N"]) <= 10.0 or float(r["max_push_bracket_N"]) == float("inf")
     for key in ("cot", "dcm_lateral_m", "max_push_N"):  # the same policy, the same key: the same numbers
         assert [r[key] for r in rows[:2]] == [r[key] for r in rows[2:4]]
     seeds = _rows(tmp_path / "across_seeds.csv")
