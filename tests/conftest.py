@@ -11,6 +11,7 @@ _FAST_COMPILE = "--xla_backend_optimization_level=0"
 if "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {_FAST_COMPILE}".strip()
 
+import ctypes  # noqa: E402
 import gc  # noqa: E402
 import logging  # noqa: E402
 
@@ -29,13 +30,28 @@ def _scripts_keep_the_tests_jax_cache(monkeypatch):
     monkeypatch.setenv("CPGRL_JAX_CACHE", jax.config.jax_compilation_cache_dir)
 
 
+def _glibc():
+    """glibc (for ``malloc_trim``), None elsewhere (macOS, musl)."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        return libc if hasattr(libc, "malloc_trim") else None
+    except OSError:
+        return None
+
+
+_LIBC = _glibc()
+
+
 @pytest.fixture(autouse=True, scope="module")
 def _free_compiled_programs():
-    """Drops every compiled program after each test module (they load back from the persistent cache).
+    """Drops every compiled program after each test module (they load back from the persistent cache) and hands
+    the freed heap back to the system.
 
     A worker of CI's ``-n 2`` runs about 250 tests; the XLA executables of all of them stayed in its jit
     caches, each worker grew past 3.5 GB by 15% of the suite and two workers were killed near the end of it
-    on the 24 GB machine ("node down: Not properly terminated").
+    on the 24 GB machine ("node down: Not properly terminated"). Clearing the caches alone frees little
+    resident memory: glibc keeps the freed heap (compiling and dropping a flat env's reset and step left a
+    process at 1032 MB; ``malloc_trim`` took it to 427 MB).
     """
     yield
     from cpgrl_jax.analysis import push  # pylint: disable=import-outside-toplevel
@@ -43,6 +59,16 @@ def _free_compiled_programs():
     push.clear_compiled()
     jax.clear_caches()
     gc.collect()
+    if _LIBC is not None:
+        _LIBC.malloc_trim(0)
+
+
+@pytest.fixture(autouse=True)
+def _trim_heap():
+    """Hands the heap a test freed (e.g. compilation's temporaries) back to the system."""
+    yield
+    if _LIBC is not None:
+        _LIBC.malloc_trim(0)
 
 
 @pytest.fixture(autouse=True)
