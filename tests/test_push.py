@@ -150,10 +150,18 @@ def test_apply_body_force_sets_one_body_wrench():
 
 
 # ----- in MJX: pushed runs and a sweep share one compiled rollout ------------------------------------
-# The sizes are flat_gait_transition's --quick ones (2 s runs, chunks of 8, the tiny policy, trot), so
-# these runs also share the compiled rollout with tests/test_experiments_quick.py through the JAX cache.
+# The sizes are flat_gait_transition's --quick ones (2 s runs, chunks of 8, the tiny policy, trot). The env has the
+# MJCF's damped joints: with the URDF's (the default) the untrained policy does not stay up for 2 s unpushed.
 SECONDS, PUSH_AT, CHUNK = 2.0, 50, 8
 MJX_FORCE = 20.0  # N, for 0.7 s: a clear drift; stronger pushes roll the untrained policy over
+
+
+@pytest.fixture(scope="module")
+def damped_env():
+    from cpgrl_jax.envs.flat import FlatEnv, FlatEnvConfig
+    from cpgrl_jax.envs.scene import PhysicsConfig
+
+    return FlatEnv(FlatEnvConfig(physics=PhysicsConfig(passive_joints="mjcf")))
 
 
 @pytest.fixture(scope="module")
@@ -164,9 +172,9 @@ def tiny_policy(tiny_policy_path):
 
 
 @pytest.fixture(scope="module")
-def drift(flat_env, tiny_policy):
+def drift(damped_env, tiny_policy):
     """Runs from one reset key, pushed +y, unpushed and pushed -y with MJX_FORCE for 0.7 s."""
-    env = flat_env[0]
+    env = damped_env
     keys = jnp.tile(jax.random.PRNGKey(3)[None], (3, 1))
     forces = jnp.array([[0.0, MJX_FORCE, 0.0], [0.0, 0.0, 0.0], [0.0, -MJX_FORCE, 0.0]])
     traj = push.push_rollout(env, tiny_policy, keys, jnp.full(3, 0.5), PUSH_AT, forces, int(SECONDS / env.dt),
@@ -185,8 +193,8 @@ def test_pushed_robot_drifts_the_way_the_force_points(drift):
 
 
 @pytest.mark.slow
-def test_sweep_survives_no_push_and_falls_to_a_huge_one(flat_env, tiny_policy, drift):
-    env = flat_env[0]
+def test_sweep_survives_no_push_and_falls_to_a_huge_one(damped_env, tiny_policy, drift):
+    env = damped_env
     # 12 runs in 2 chunks (exercises the padding), then one bisection round of 6 runs at 200 N
     cfg = push.PushTestConfig(forces=(0.0, 400.0), trials=6, seconds=SECONDS, earliest_start_s=0.5, recovery_s=0.5,
                               resolution=200.0, chunk_size=CHUNK)

@@ -37,17 +37,33 @@ def fake_trajectory(model, steps: int = 20) -> Trajectory:
     return Trajectory(**{**fields, "qpos": qpos[:, None]}, dt=0.01, mass=1.0)
 
 
-def test_render_frames_or_a_clear_error():
+_FRAMES_SCRIPT = textwrap.dedent(f"""
+    import sys
+    sys.path.insert(0, {str(REPO)!r})
+    from tests.test_video import _model, fake_trajectory
+    from cpgrl_jax.viz import video
     model = _model()
     qpos = video.qpos_sequence(fake_trajectory(model))
-    config = video.VideoConfig(width=64, height=48, fps=50)
     try:
-        frames = video.render_frames(model, qpos, config, dt=0.01)
+        frames = video.render_frames(model, qpos, video.VideoConfig(width=64, height=48, fps=50), dt=0.01)
     except video.RenderingUnavailable as err:
-        assert "MUJOCO_GL=egl" in str(err) and "osmesa" in str(err)
-        pytest.skip(f"offscreen rendering unavailable here: {err}")
-    assert frames.shape == (10, 48, 64, 3) and frames.dtype == np.uint8
-    assert frames.std() > 0
+        print("unavailable:", err)
+        sys.exit({SKIP_CODE})
+    print(frames.shape, frames.dtype, float(frames.std()))
+""")
+
+
+def test_render_frames_or_a_clear_error():
+    # In a fresh process with the environment's own MUJOCO_GL (often none: GLFW without a display): in the test
+    # worker's process, earlier tests' GL state once turned that clear error into a crash of the worker.
+    out = subprocess.run([sys.executable, "-c", _FRAMES_SCRIPT], capture_output=True, text=True, timeout=120,
+                         cwd=REPO)
+    if out.returncode == SKIP_CODE:
+        assert "MUJOCO_GL=egl" in out.stdout and "osmesa" in out.stdout, out.stdout
+        pytest.skip(f"offscreen rendering unavailable here: {out.stdout.strip()}")
+    assert out.returncode == 0, out.stderr[-2000:]
+    last = out.stdout.strip().splitlines()[-1]  # shape, dtype, std of the frames
+    assert last.startswith("(10, 48, 64, 3) uint8") and float(last.split()[-1]) > 0, last
 
 
 def test_bad_inputs_are_value_errors(tmp_path):
