@@ -93,8 +93,8 @@ _ENTRIES = (
     PretrainedPolicy(
         name="deeptransition_a1", task="gap", robot="a1",
         description="the study authors' published gap policy (MiladShafiee/DeepTransition, MIT) in their setup "
-                    "(setups.authors_gap_config: their 128 observations, course and CPG ranges); trots, pronks over "
-                    "gaps; value network untrained (their critic is not published)",
+                    "(setups.authors_gap_config: their 128 observations, course and CPG ranges); leaps (all four feet "
+                    "airborne) before the gaps; value network untrained (their critic is not published)",
         samples=None,
         score="crossed all 12 gaps of their course in 99.2 / 100% of 256 episodes at 1.0 / 1.243 m/s, flight before "
               "83-85% of the crossings (transition_ablation, NVIDIA H200)",
