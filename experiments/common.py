@@ -16,6 +16,7 @@ from cpgrl_jax import validation
 from cpgrl_jax.robots import ROBOTS
 from cpgrl_jax.setups import SETUPS
 from cpgrl_jax.training import presets
+from cpgrl_jax.training.cadence import Cadence
 
 DEFAULT_EPISODE_LENGTH = 1000
 """Policy steps per episode of ``--setup ours`` (10 s at 100 Hz)."""
@@ -40,10 +41,25 @@ def usage_error(err: Exception) -> int:
     return 2
 
 
-def setup(cache_dir: str | None = None) -> None:
-    """Logging to stderr and JAX's persistent compilation cache (``$CPGRL_JAX_CACHE`` or ``~/.cache``).
+CACHE_ENV = "CPGRL_JAX_CACHE"
+"""Environment variable naming JAX's persistent compilation cache directory (default ``~/.cache/cpgrl_jax``)."""
 
-    In a multi-process run (after ``init_distributed``) only process 0 logs at INFO; the others log warnings only.
+CACHE_MIN_COMPILE_S = 1.0
+"""Compilations shorter than this (s) are not written to the cache (JAX's ``persistent_cache_min_compile_time``)."""
+
+
+def cache_dir() -> pathlib.Path:
+    """JAX's persistent compilation cache of the scripts: ``$CPGRL_JAX_CACHE``, else ``~/.cache/cpgrl_jax``."""
+    return pathlib.Path(os.environ.get(CACHE_ENV) or pathlib.Path.home() / ".cache" / "cpgrl_jax")
+
+
+def setup(cache: str | os.PathLike | None = None) -> None:
+    """Logging to stderr and JAX's persistent compilation cache (``cache``, else ``cache_dir()``).
+
+    A second launch of the same command reads its compiled programs from the cache instead of compiling them
+    (the cache key holds the program, the JAX version and the device kind, so a directory copied to a machine
+    with the same kind of device serves it too). In a multi-process run (after ``init_distributed``) only
+    process 0 logs at INFO; the others log warnings only.
     """
     import jax
 
@@ -51,9 +67,10 @@ def setup(cache_dir: str | None = None) -> None:
     logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s", force=True)
     for noisy in ("absl", "jax._src", "orbax", "etils"):
         logging.getLogger(noisy).setLevel(logging.WARNING)
-    cache = cache_dir or os.environ.get("CPGRL_JAX_CACHE", str(pathlib.Path.home() / ".cache" / "cpgrl_jax"))
-    jax.config.update("jax_compilation_cache_dir", cache)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    path = pathlib.Path(cache) if cache is not None else cache_dir()
+    jax.config.update("jax_compilation_cache_dir", str(path))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", CACHE_MIN_COMPILE_S)
+    logging.getLogger("cpgrl_jax").info("JAX compilation cache: %s ($%s)", path, CACHE_ENV)
 
 
 def add_training_args(parser: argparse.ArgumentParser, default_preset: str,
@@ -96,6 +113,17 @@ def add_training_args(parser: argparse.ArgumentParser, default_preset: str,
                              "parameters, e.g. to fine-tune "
                              "it under other reward weights; needs the same networks, --obs and action size; "
                              "samples count from 0")
+    default = Cadence()
+    parser.add_argument("--eval_share", type=float, default=default.eval_share, metavar="FRACTION",
+                        help="most share of the training wall time spent in brax's evaluations, compilation "
+                             "included (default %(default)s; 1: an evaluation at every report and at step 0, "
+                             "brax's cadence; training.cadence)")
+    parser.add_argument("--checkpoint_minutes", type=float, default=default.checkpoint_s / 60.0, metavar="MINUTES",
+                        help="wall time between checkpoints (default %(default)g; 0: at every report); the last "
+                             "report and a --time_limit stop always save one")
+    parser.add_argument("--final_eval", action="store_true",
+                        help="also run brax's evaluation at the end of training (the script evaluates the final "
+                             "policy itself)")
     parser.add_argument("--time_limit", type=float, default=None, metavar="SECONDS",
                         help="stop at the last checkpoint that leaves another interval inside this wall time "
                              f"(e.g. a batch-job limit) with exit status {EXIT_INCOMPLETE}; rerun with --resume "
@@ -142,6 +170,15 @@ def is_main_process() -> bool:
     import jax
 
     return not jax.distributed.is_initialized() or jax.process_index() == 0
+
+
+def cadence_from_args(args: argparse.Namespace) -> Cadence:
+    """The training cadence of --eval_share, --checkpoint_minutes and --final_eval (``training.cadence``); --eval_share
+    1 evaluates at every report, the untrained policy's included (brax's cadence)."""
+    minutes = validation.require_float("--checkpoint_minutes", args.checkpoint_minutes, low=0.0)
+    share = validation.require_float("--eval_share", args.eval_share, low=0.0, high=1.0)
+    return Cadence(eval_share=share, checkpoint_s=60.0 * minutes, initial_eval=share >= 1.0,
+                   final_eval=args.final_eval)
 
 
 OWN_FLAGS = frozenset({"seed", "episode_length", "distribution", "num_timesteps", "num_evals", "num_envs"})
@@ -201,6 +238,7 @@ def training_setup(args: argparse.Namespace, env_config_from_args: Callable[[arg
     try:
         if args.time_limit is not None:
             validation.require_float("--time_limit", args.time_limit, low=0.0, open_low=True)
+        cadence_from_args(args)  # refused before any JAX work
         init_distributed(args)
         setup()
         return env_config_from_args(args), ppo_config_from_args(args)
@@ -234,7 +272,8 @@ def train_and_summarize(args: argparse.Namespace, env: Any, env_config: Any,
         result = train(env, ppo_cfg, out, eval_env=eval_env, resume=args.resume, env_name=env.env_name,
                        env_config=dataclasses.asdict(env_config), time_limit_s=args.time_limit,
                        init_from=policy_path(args.init_from), loggers=loggers,
-                       allow_config_change=getattr(args, "allow_config_change", False))
+                       allow_config_change=getattr(args, "allow_config_change", False),
+                       cadence=cadence_from_args(args))
     log.info("trained %d samples in %.1f s (this call %.1f s); policy at %s", result.num_samples,
              result.total_wall_time_s, result.wall_time_s, result.policy_path)
     if not is_main_process():  # multi-host: process 0 writes the summary and evaluates.

@@ -63,6 +63,7 @@ def main(argv=None) -> int:
     from cpgrl_jax.cpg import CPGParams
     from cpgrl_jax.envs.flat import FlatEnv, FlatEnvConfig
     from cpgrl_jax.training import presets
+    from cpgrl_jax.training.cadence import Cadence
     from cpgrl_jax.training.train import train
 
     out = pathlib.Path(args.out)
@@ -74,7 +75,7 @@ def main(argv=None) -> int:
             num_evals=3, num_eval_envs=args.num_envs, episode_length=400, seed=args.seed,
             policy_hidden_layer_sizes=(128, 128), value_hidden_layer_sizes=(128, 128))
         env = FlatEnv(env_cfg)
-        result = train(env, ppo_cfg, out, resume=True, env_name=env.env_name, env_config=env_cfg)
+        result = train(env, ppo_cfg, out, resume=True, env_name=env.env_name, env_config=env_cfg, cadence=Cadence())
     except common.USAGE_ERRORS as err:  # e.g. --num_envs 30 (not a multiple of 4), a changed config in a used --out
         return common.usage_error(err)
     report(args, result, env, out)

@@ -90,7 +90,8 @@ def train_gait(args: argparse.Namespace, gait: str, run_dir: pathlib.Path, speed
     with common.scalar_loggers(args, run_dir, {"env": dataclasses.asdict(env_cfg), "ppo": ppo_cfg.to_dict()}) as loggers:
         result = train(FlatEnv(env_cfg), ppo_cfg, run_dir, resume=args.resume, env_name=FlatEnv.env_name,
                        env_config=dataclasses.asdict(env_cfg), progress=not args.quick,
-                       init_from=common.policy_path(args.init_from), loggers=loggers)
+                       init_from=common.policy_path(args.init_from), loggers=loggers,
+                       cadence=common.cadence_from_args(args))
     return result.policy_path
 
 

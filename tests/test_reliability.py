@@ -494,14 +494,14 @@ TOY_CLI = ["--num_envs", "8", "--num_timesteps", "640", "--num_evals", "3", "--e
 def test_a_time_limited_sweep_never_marks_an_unfinished_run_done(tmp_path, monkeypatch, capsys):
     """The sweep gives each run what is left of its --time_limit; train_flat, stopped by it, exits 3; the sweep then
     stops (exit 3) without marking the run done, and --resume finishes it."""
-    from cpgrl_jax.training.train import _IntervalClock as train_module
+    from cpgrl_jax.training.cadence import Schedule
     from experiments import common, sweep, train_flat
 
     monkeypatch.setattr(train_flat, "FlatEnv", lambda cfg: _ToyFlat())
     out = tmp_path / "sweep"
     argv = ["--task", "flat", "--seeds", "0", "1", "--out", str(out), *TOY_CLI]
     with monkeypatch.context() as m:  # every interval seems longer than the sweep's hour: stop at a checkpoint
-        m.setattr(train_module, "checkpoint", lambda self, now: 1e9)
+        m.setattr(Schedule, "_past_limit", lambda self, now, evaluate: True)
         assert sweep.main([*argv, "--time_limit", "3600"]) == common.EXIT_INCOMPLETE
     assert json.loads((out / "go1_trot_seed0" / "train_summary.json").read_text())["complete"] is False
     rows = _rows(out / "sweep.csv")

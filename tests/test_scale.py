@@ -209,7 +209,8 @@ def test_flat_sweep_trains_two_runs_and_resumes(tmp_path, monkeypatch):
     # Two seeds of one gait: the second run compiles the same programs, read from the persistent cache.
     argv = ["--task", "flat", "--gaits", "trot", "--seeds", "0", "1", "--out", str(out), "--num_envs", "8",
             "--num_timesteps", "400", "--num_evals", "2", "--episode_length", "50", "--eval_episodes", "2",
-            "--eval_speeds", "0.5", "--eval_seconds", "1.5"]  # > the 1 s warm-up
+            "--eval_speeds", "0.5", "--eval_seconds", "1.5",  # > the 1 s warm-up
+            "--final_eval"]  # brax's evaluation at the end: the table's final_episode_reward
     assert sweep.main(argv) == 0
     with open(out / "sweep.csv", newline="") as f:
         rows = list(csv.DictReader(f))

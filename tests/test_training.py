@@ -24,8 +24,7 @@ from brax import envs as brax_envs
 from cpgrl_jax.training import checkpoint as ckpt
 from cpgrl_jax.training import presets
 from cpgrl_jax.training.policy import load_policy
-from cpgrl_jax.training.train import (_EVAL_TIME_KEY, RESET_RNG_KEY, _IntervalClock, train,
-                                      wrap_for_training)
+from cpgrl_jax.training.train import _EVAL_TIME_KEY, RESET_RNG_KEY, train, wrap_for_training
 from toy_env import TINY, PointMass  # noqa: F401  (also imported from here by subprocesses)
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
@@ -525,18 +524,3 @@ def test_checkpoint_metadata_errors_name_the_problem(trained, tmp_path):
             load_policy(tmp_path / name)
     with pytest.raises(FileNotFoundError, match=rf"run directory, not a checkpoint: did you mean .*{ckpt.POLICY_DIR}\?"):
         load_policy(trained.run_dir)
-
-
-def test_interval_clock_leaves_the_setup_out_of_the_next_interval():
-    # A Go1 call on the H100 (s since its start): the initial evaluation (64.7 s, compilation included)
-    # ended at 98 s, the first checkpoint came at 207 s, later ones 38 s apart. The old estimate, 207 s
-    # from the call's start, stopped that call at 207 s of its 430 s limit; 207 + 1.1 x 173.7 s goes on.
-    clock = _IntervalClock(t0=0.0)
-    clock.initial_eval_s = 64.7
-    clock.training_starts(98.0)
-    assert clock.checkpoint(207.0) == pytest.approx(109.0 + 64.7)  # first epoch + the evaluation
-    assert clock.checkpoint(245.0) == pytest.approx(38.0)  # evaluation + epoch, measured
-    assert clock.first == 207.0  # the call's first checkpoint (TrainResult.first_interval_s counts to it)
-    no_eval = _IntervalClock(t0=5.0)  # num_evals 1: no initial evaluation
-    no_eval.training_starts(12.0)
-    assert no_eval.checkpoint(30.0) == pytest.approx(18.0)

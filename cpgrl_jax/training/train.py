@@ -7,11 +7,15 @@ through its callbacks:
   the auto-reset calls the env's own `reset` with a fresh key, so per-episode
   randomisation (commands, CPG initial states, terrain) is redrawn every episode,
   and resets only the envs that are done;
-* `policy_params_fn`: a checkpoint `<run_dir>/checkpoints/<step>/` after every
-  training interval (`ppo_cfg.num_evals - 1` intervals);
+* `policy_params_fn`: a checkpoint `<run_dir>/checkpoints/<step>/` at brax's reports
+  (after each of the `ppo_cfg.num_evals - 1` training intervals) as the `cadence`
+  says (`training.cadence`: every report, the default, or on a wall-clock interval),
+  and always at the run's last report and where a time limit stops the call;
+* brax's evaluator runs only where the cadence asks for it (every report by default;
+  a share of the wall time otherwise), `cadence.evaluations_on_request`;
 * `progress_fn`: a row of `<run_dir>/metrics.csv` and the progress line after
-  every evaluation; the same row goes to each of `loggers` (`training.loggers`:
-  TensorBoard, wandb).
+  every report (`eval/...` columns where it evaluated); the same row goes to each of
+  `loggers` (`training.loggers`: TensorBoard, wandb).
 
 A killed run loses at most the work since its last checkpoint: call `train`
 again with `resume=True` (same `run_dir`, same config; `num_timesteps` may grow).
@@ -56,6 +60,7 @@ from jax.experimental import multihost_utils
 from cpgrl_jax import validation
 from cpgrl_jax.training import checkpoint as ckpt
 from cpgrl_jax.training import compat
+from cpgrl_jax.training.cadence import EVERY_REPORT, Cadence, Schedule, evaluations_on_request
 from cpgrl_jax.training.autoreset import RESET_RNG_KEY, wrap_for_training
 from cpgrl_jax.training import policy as policy_lib
 from cpgrl_jax.training.presets import PPOConfig
@@ -130,8 +135,8 @@ class _Progress:
         if steps_per_s > 0:
             eta = max(self._total - step, 0) / steps_per_s
         eta_text = "?" if math.isnan(eta) else _format_seconds(eta)
-        text = (f"{steps_per_s:,.0f} steps/s, reward {reward:.4g}, "
-                f"ETA {eta_text}")
+        text = f"{steps_per_s:,.0f} steps/s, " + (f"reward {reward:.4g}, " if math.isfinite(reward) else "") \
+            + f"ETA {eta_text}"
         _LOG.info("step %d/%d: %s", step, self._total, text)
         if self._bar is not None:
             self._bar.n = min(step, self._total)
@@ -178,9 +183,10 @@ class TrainResult:
       complete: False when `time_limit_s` stopped the call before
         `num_timesteps` (the policy is then the last checkpoint's; resume to go on).
       first_interval_s: wall time from the start of this call to its first
-        checkpoint (setup, compilation, the first evaluation and one training
-        interval), s; None when the call saved none. What another call of this
-        kind needs at least: the time limit is checked only after an interval.
+        report (setup, compilation, the step-0 evaluation if the cadence has one
+        and one training interval), s; None when the call reached none. What
+        another call of this kind needs at least: the time limit is checked only
+        at reports.
       optimizer_restored: this call resumed with the checkpoint's optimizer
         state (Adam's moments, the adaptive learning rate) instead of a fresh one.
     """
@@ -300,48 +306,21 @@ class _BraxStateHook:
             yield self
 
 
-class _IntervalClock:
-    """How long the next training interval of a call will take, for the time limit.
-
-    brax runs: initial evaluation -> `policy_params_fn(0)` -> (training epoch ->
-    `policy_params_fn(step)` -> evaluation) per interval. An interval between two
-    checkpoints is one evaluation plus one training epoch. Before the second
-    checkpoint there is no such pair yet: the estimate is then the first training
-    epoch plus the initial evaluation, both with their compilation (the evaluator
-    compiles again at its second run) and without the call's setup, which comes only once.
-    Times are monotonic seconds.
-    """
-
-    def __init__(self, t0: float):
-        self.last = t0  # end of the previous interval
-        self.initial_eval_s = 0.0  # the initial evaluation's duration, added to the first interval
-        self.first: float | None = None  # time of the call's first checkpoint
-
-    def training_starts(self, now: float) -> None:
-        """brax's `policy_params_fn` at step 0: the first training epoch starts now."""
-        self.last = now
-
-    def checkpoint(self, now: float) -> float:
-        """A checkpoint at `now`; returns the estimated next interval, s."""
-        interval = now - self.last + self.initial_eval_s
-        self.last, self.initial_eval_s = now, 0.0
-        if self.first is None:
-            self.first = now
-        return interval
-
-
 class _Session:
     """State shared by brax's callbacks during one `train` call."""
 
     def __init__(self, *, run_dir, cfg, start, env_name, env_config,
                  action_size, progress, keep, keep_rows_before,
-                 time_limit_s=None, hook=None, loggers=()):
+                 time_limit_s=None, hook=None, loggers=(), cadence=EVERY_REPORT, planned_steps=0,
+                 eval_epochs=1.0):
         self.run_dir, self.cfg, self.start = run_dir, cfg, start
         self.hook = hook or _BraxStateHook()
         self.env_name, self.env_config = env_name, env_config
         self.action_size, self.keep = action_size, keep
         self.t0 = time.monotonic()
-        self.time_limit_s, self.clock = time_limit_s, _IntervalClock(self.t0)
+        self.time_limit_s = time_limit_s
+        self.schedule = Schedule(cadence, self.t0, time_limit_s, eval_epochs=eval_epochs)
+        self.planned_steps = planned_steps  # brax's num_timesteps of this call: its last report's step
         self.stop_params: ckpt.Params | None = None  # set when the time limit ends this call
         self.last_step = start.step
         self.last_report: tuple[int, float] | None = None
@@ -362,19 +341,25 @@ class _Session:
             config_changes=self.start.config_changes)
 
     def on_params(self, step: int, make_policy: Any, params: ckpt.Params) -> None:
-        """brax `policy_params_fn`: checkpoint after every training interval."""
+        """brax `policy_params_fn`: a report; checkpoints (and sets up the evaluation after it) as the schedule says.
+
+        Every report checks that the parameters are finite, whether it checkpoints or not.
+        """
         del make_policy
         if jax.process_index() != 0:  # not the writer.
             return
         if step == 0:  # nothing new: brax's call after its initial evaluation.
-            self.clock.training_starts(time.monotonic())
+            self.schedule.training_starts(time.monotonic())
             return
         self.last_step = self.start.step + int(step)
-        optimizer = self.hook.optimizer_state()
+        decision = self.schedule.report(time.monotonic(), last=int(step) >= self.planned_steps)
         try:
-            ckpt.save_step(self.run_dir, params, self.metadata(self.last_step, params), keep=self.keep,
-                           optimizer_state=None if optimizer is None else optimizer[0],
-                           optimizer_treedef="" if optimizer is None else optimizer[1])
+            if decision.checkpoint:
+                t_save = time.monotonic()
+                self._save(params)
+                self.schedule.checkpointed(t_save, time.monotonic())
+            else:
+                ckpt.check_finite_params(params, f"parameters at step {self.last_step}")
         except ckpt.NonFiniteParametersError as err:
             latest = ckpt.latest_checkpoint(self.run_dir)
             raise ckpt.NonFiniteParametersError(
@@ -382,13 +367,16 @@ class _Session:
                 + (f"the latest checkpoint ({latest}) holds finite parameters and a resume continues from it "
                    "(e.g. with a lower learning_rate, allowed on purpose)" if latest else
                    "no checkpoint was saved before it")) from None
-        now = time.monotonic()
-        interval = self.clock.checkpoint(now)
-        if (self.time_limit_s is not None and self.last_step < self.cfg.num_timesteps
-                and now - self.t0 + 1.1 * interval > self.time_limit_s):
-            _LOG.info("time limit: another interval (~%.0f s) would end after %.0f s; stopping "
-                      "at step %d (resume to go on)", interval, self.time_limit_s, self.last_step)
+        if decision.stop:
+            _LOG.info("time limit: another training interval (~%.0f s) would end after %.0f s; stopping "
+                      "at step %d (resume to go on)", self.schedule.epoch_s, self.time_limit_s, self.last_step)
             self.stop_params = params  # on_progress, which brax calls next, stops after writing the row
+
+    def _save(self, params: ckpt.Params) -> None:
+        optimizer = self.hook.optimizer_state()
+        ckpt.save_step(self.run_dir, params, self.metadata(self.last_step, params), keep=self.keep,
+                       optimizer_state=None if optimizer is None else optimizer[0],
+                       optimizer_treedef="" if optimizer is None else optimizer[1])
 
     def on_progress(self, step: int, metrics: Mapping[str, Any]) -> None:
         """brax `progress_fn`: one metrics row and a progress update.
@@ -407,8 +395,6 @@ class _Session:
                     name = _TRAIN_EPISODE_RENAMES.get(name, f"episode_{name}")
                     self.train_metrics[f"train/{name}"] = float(value)
             return
-        if int(step) == 0:  # the initial evaluation, compilation included
-            self.clock.initial_eval_s = float(metrics.get(_EVAL_TIME_KEY, 0.0))
         step = self.start.step + int(step)
         wall = self.wall_time()
         rate = math.nan
@@ -630,6 +616,15 @@ def _plan(cfg: PPOConfig, start_step: int) -> tuple[int, int] | None:
     return epochs * updates_per_epoch * per_update, epochs + 1
 
 
+def _eval_epochs(cfg: PPOConfig, plan: tuple[int, int] | None) -> float:
+    """An evaluation's sequential env steps (episode_length) over a training epoch's (unroll_length x the
+    epoch's updates) in the `plan` of `_plan`; 1 without one."""
+    if plan is None:
+        return 1.0
+    updates = plan[0] // max(plan[1] - 1, 1) // cfg.samples_per_update
+    return cfg.episode_length / (cfg.unroll_length * max(updates, 1))
+
+
 def _result(session: _Session, make_policy, params, t_call: float
             ) -> TrainResult:
     """Saves the final policy and assembles the result."""
@@ -640,7 +635,7 @@ def _result(session: _Session, make_policy, params, t_call: float
                              params, session.metadata(session.last_step, params))
     rows = session.csv.rows
     final = {k: float(v) for k, v in rows[-1].items() if v != ""} if rows else {}
-    first = session.clock.first
+    first = session.schedule.first_report
     return TrainResult(
         run_dir=run_dir, policy_path=policy_path,
         checkpoint_paths=ckpt.list_checkpoints(run_dir),
@@ -689,7 +684,8 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
           randomization_fn: Callable[..., Any] | None = None,
           time_limit_s: float | None = None,
           init_from: str | os.PathLike | None = None,
-          allow_config_change: bool = False, loggers: Sequence[Any] = ()) -> TrainResult:
+          allow_config_change: bool = False, loggers: Sequence[Any] = (),
+          cadence: Cadence = EVERY_REPORT) -> TrainResult:
     """Trains a PPO policy on `env` with brax, checkpointing into `run_dir`.
 
     Resuming (`resume=True`) restores the normaliser, policy and value params of
@@ -718,10 +714,11 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
       progress: show a progress line (tqdm) besides the INFO log lines.
       keep_checkpoints: number of most recent checkpoints kept.
       randomization_fn: brax domain-randomisation function, or None.
-      time_limit_s: stop this call at the last checkpoint after which another
-        training interval (as long as the previous one; `_IntervalClock`) would
-        end past this many seconds; the result then has `complete=False` and `policy/` holds
-        that checkpoint. Single-process runs only. None: no limit.
+      time_limit_s: stop this call, with a checkpoint, at the last report after which
+        another training interval (as long as the previous one, plus the evaluation and
+        checkpoints it would hold; `cadence.Schedule`) would end past this many seconds;
+        the result then has `complete=False` and `policy/` holds that checkpoint.
+        Single-process runs only. None: no limit.
       init_from: a `policy/` or checkpoint directory of a compatible run (same
         networks, observation and action sizes, env_name) whose normaliser,
         policy and value params a fresh run starts from (fine-tuning, e.g. under
@@ -734,6 +731,10 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
         optimizer state afresh.
       loggers: `training.loggers.ScalarLogger`s that get every metrics.csv row (same names, at its
         step) on the process that writes; the caller closes them.
+      cadence: when brax's evaluator runs and checkpoints are saved (`training.cadence`); the
+        default, EVERY_REPORT, is brax's own (an evaluation and a checkpoint at every report, and
+        an evaluation at step 0). The training scripts pass `Cadence()`: evaluations within 3% of
+        the wall time, a checkpoint every 5 minutes and at the end.
 
     Returns:
       TrainResult with paths, final metrics, sample count and wall times.
@@ -764,12 +765,13 @@ def train(env: Env, ppo_cfg: PPOConfig, run_dir: str | os.PathLike, *,
         return _train_locked(env, ppo_cfg, run_dir, eval_env=eval_env, resume=resume, env_name=env_name,
                              env_config=env_config, progress=progress, keep_checkpoints=keep_checkpoints,
                              randomization_fn=randomization_fn, time_limit_s=time_limit_s, init_from=init_from,
-                             allow_config_change=allow_config_change, loggers=loggers, t_call=t_call)
+                             allow_config_change=allow_config_change, loggers=loggers, t_call=t_call,
+                             cadence=cadence)
 
 
 def _train_locked(env: Env, ppo_cfg: PPOConfig, run_dir: pathlib.Path, *, eval_env, resume, env_name,
                   env_config, progress, keep_checkpoints, randomization_fn, time_limit_s, init_from,
-                  allow_config_change, loggers, t_call) -> TrainResult:
+                  allow_config_change, loggers, t_call, cadence) -> TrainResult:
     """`train` once `run_dir` is locked."""
     action_size = int(env.action_size)
     start = _resume_point(run_dir, ppo_cfg, resume, env_name, action_size,
@@ -783,7 +785,8 @@ def _train_locked(env: Env, ppo_cfg: PPOConfig, run_dir: pathlib.Path, *, eval_e
                        progress=progress and bool(plan) and jax.process_index() == 0,
                        keep=keep_checkpoints,
                        keep_rows_before=start.step if plan else math.inf,
-                       time_limit_s=time_limit_s, hook=hook, loggers=loggers)
+                       time_limit_s=time_limit_s, hook=hook, loggers=loggers, cadence=cadence,
+                       planned_steps=plan[0] if plan else 0, eval_epochs=_eval_epochs(ppo_cfg, plan))
     if plan is None:
         _LOG.info("%s already holds %d >= %d samples; nothing to train", run_dir,
                   start.step, ppo_cfg.num_timesteps)
@@ -797,7 +800,7 @@ def _train_locked(env: Env, ppo_cfg: PPOConfig, run_dir: pathlib.Path, *, eval_e
         progress_fn=session.on_progress, policy_params_fn=session.on_params)
     logging.getLogger().addFilter(_drop_brax_episode_log)
     try:
-        with hook.installed():
+        with hook.installed(), evaluations_on_request(session.schedule):
             make_policy, params, _ = ppo_train.train(environment=env, **kwargs)
     except _TimeLimitReached:
         latest = ckpt.list_checkpoints(run_dir)[-1]
