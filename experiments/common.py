@@ -44,8 +44,10 @@ def usage_error(err: Exception) -> int:
 CACHE_ENV = "CPGRL_JAX_CACHE"
 """Environment variable naming JAX's persistent compilation cache directory (default ``~/.cache/cpgrl_jax``)."""
 
-CACHE_MIN_COMPILE_S = 1.0
-"""Compilations shorter than this (s) are not written to the cache (JAX's ``persistent_cache_min_compile_time``)."""
+CACHE_MIN_COMPILE_S = 0.0
+"""Compilations shorter than this (s) are not written to the cache (JAX's ``persistent_cache_min_compile_time``): 0,
+every one. At 1 s the ~95 small ones of a flat training launch were compiled again at every launch, 7.9 s of a warm
+launch on a 2-core CPU (``benchmarks/NOTES.md`` 17)."""
 
 
 def cache_dir() -> pathlib.Path:

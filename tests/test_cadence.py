@@ -172,7 +172,7 @@ def test_the_evaluator_is_built_and_run_only_on_request():
                                 key=jax.random.PRNGKey(3))
 
     schedule = Schedule(Cadence(), t0=0.0)
-    times = iter([10.0, 12.5])
+    times = iter([10.0, 12.5, 20.0, 21.0])
     with evaluations_on_request(schedule, clock=lambda: next(times)):
         evaluator = build()
         assert isinstance(evaluator, compat.PlacedEvaluator)
@@ -185,6 +185,9 @@ def test_the_evaluator_is_built_and_run_only_on_request():
     for name in ("eval/episode_reward", "eval/episode_distance", "eval/avg_episode_length"):
         np.testing.assert_allclose(got[name], want[name], rtol=1e-6)  # brax's evaluator, the same numbers
     assert schedule.evals == 1 and schedule.eval_s == pytest.approx(2.5)
+    evaluator.run_evaluation(params, {})
+    assert evaluator._generate_eval_unroll._cache_size() == 1  # the second evaluation compiles nothing
+    assert schedule.evals == 2 and schedule.latest_eval_s == pytest.approx(1.0)
 
 
 def _rows(path):
