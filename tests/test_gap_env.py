@@ -404,7 +404,7 @@ def test_train_gap_trains_on_over_the_whole_range_after_the_curriculum(tmp_path,
 
     out = tmp_path / "run"
     tiny = ["--num_envs", "8", "--num_timesteps", "400", "--episode_length", "100", "--num_evals", "2",
-            "--eval_courses", "0", "--full_range_timesteps", "400", "--eval_share", "1"]  # brax's evaluations
+            "--eval_courses", "0", "--eval_share", "1", "--full_range_timesteps", "400"]  # brax's evaluations too
     assert train_gap.main([*tiny, "--out", str(out)]) == 0
     # brax's evaluations draw every course from the whole range: the width scale is 1 at each of their steps
     # (the curriculum's envs start at 0), so the per-episode sum of the scale equals the episode length.
