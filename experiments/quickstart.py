@@ -1,7 +1,7 @@
 """The whole pipeline at laptop-CPU size: train a Go1 trot policy briefly, evaluate it, plot, report;
 then the same evaluation of the shipped Go1 trot policy (``cpgrl_jax.pretrained``) and a clip of it.
 
-    python -m experiments.quickstart            # ~5-8 minutes on a 2-core CPU
+    python -m experiments.quickstart            # ~6 minutes on a 2-core CPU, ~1.5 once JAX's cache holds its programs
     python -m experiments.quickstart --num_timesteps 2e6 --out runs/quickstart_long
 
 Writes into --out (default runs/quickstart): the run (checkpoints/, policy/, metrics.csv),
