@@ -29,8 +29,9 @@ Columns of the one table (``walltime.md``, ``walltime.json``):
 * eval_s / ckpt_s, evals / ckpts: time in (count of) evaluations (the evaluator's construction included) and
   saves during the ``train`` calls;
   share_pct: (eval_s + ckpt_s) / the ``train`` calls' wall time;
-* compile_s / compiles / cache_hits: XLA backend compilation (s, count) and persistent-cache hits of the
-  process; eval_compiles: compilations of brax's eval unroll (1 when it compiles once);
+* compile_s / compiles / cache_hits: XLA backend compilations of the process, persistent-cache loads included
+  (JAX's backend-compile event: s, count), and the cache hits among them; eval_compiles: those of brax's eval
+  unroll (1 when it compiles once);
 * post_train_s: after the last ``train`` call (the script's own evaluation, plots); total_s: launch to exit.
 """
 
@@ -121,7 +122,7 @@ def _instrument(record: dict[str, Any]) -> None:
     on_params = train_module._Session.on_params  # pylint: disable=protected-access
 
     def timed_on_params(self, step, *args):
-        if int(step) > 0 and jax_process_index() == 0:
+        if int(step) > 0 and _process_index() == 0:
             record["reports"].append((time.time(), self.start.step + int(step), len(record["train_calls"])))
         return on_params(self, step, *args)
 
@@ -142,7 +143,7 @@ def _instrument(record: dict[str, Any]) -> None:
     train_module.train = timed_train
 
 
-def jax_process_index() -> int:
+def _process_index() -> int:
     import jax
 
     return jax.process_index()

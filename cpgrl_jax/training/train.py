@@ -60,8 +60,8 @@ from jax.experimental import multihost_utils
 from cpgrl_jax import validation
 from cpgrl_jax.training import checkpoint as ckpt
 from cpgrl_jax.training import compat
-from cpgrl_jax.training.cadence import EVERY_REPORT, Cadence, Schedule, evaluations_on_request
 from cpgrl_jax.training.autoreset import RESET_RNG_KEY, wrap_for_training
+from cpgrl_jax.training.cadence import EVERY_REPORT, Cadence, Schedule, evaluations_on_request
 from cpgrl_jax.training import policy as policy_lib
 from cpgrl_jax.training.presets import PPOConfig
 
@@ -135,8 +135,8 @@ class _Progress:
         if steps_per_s > 0:
             eta = max(self._total - step, 0) / steps_per_s
         eta_text = "?" if math.isnan(eta) else _format_seconds(eta)
-        text = f"{steps_per_s:,.0f} steps/s, " + (f"reward {reward:.4g}, " if math.isfinite(reward) else "") \
-            + f"ETA {eta_text}"
+        reward_text = f"reward {reward:.4g}, " if math.isfinite(reward) else ""  # none: no evaluation here
+        text = f"{steps_per_s:,.0f} steps/s, {reward_text}ETA {eta_text}"
         _LOG.info("step %d/%d: %s", step, self._total, text)
         if self._bar is not None:
             self._bar.n = min(step, self._total)
