@@ -11,10 +11,10 @@ left=$(( limit - ($(date +%s) - t0) - 40 ))
 if [ "$stage" = train ]; then
   for seed in 0 1 2; do
     python -m experiments.train_flat --setup authors --gait walk --coupling_strength 5 --speed 0.3 1.5 \
-      --num_envs 2048 --num_timesteps 4e7 --num_evals 5 --eval_episodes 0 --seed $seed \
+      --num_envs 2048 --num_timesteps 4e7 --num_evals 20 --eval_episodes 0 --seed $seed \
       --out $root/walk_s$seed --resume --time_limit $left > $root/walk_s$seed.log 2>&1 &
     python -m experiments.train_flat --setup authors --gait trot --coupling_strength 5 --speed 0.3 2.2 \
-      --num_envs 2048 --num_timesteps 4e7 --num_evals 5 --eval_episodes 0 --seed $seed \
+      --num_envs 2048 --num_timesteps 4e7 --num_evals 20 --eval_episodes 0 --seed $seed \
       --out $root/trot_s$seed --resume --time_limit $left > $root/trot_s$seed.log 2>&1 &
   done
   wait

@@ -9,7 +9,7 @@ source docs/device_jobs/lib.sh && install_wheels || exit 9
 mkdir -p runs/ftdt
 left=$(( limit - ($(date +%s) - t0) - 120 ))
 python -m experiments.train_gap --setup authors --robot a1 --init_from deeptransition_a1 --num_envs 8192 \
-  --num_timesteps 5e7 --num_evals 6 --out runs/ftdt/authors --resume --time_limit $left 2>&1 \
+  --num_timesteps 5e7 --num_evals 10 --out runs/ftdt/authors --resume --time_limit $left 2>&1 \
   | grep -v "^\s*[0-9]*%|" | tail -30
 if [ -d runs/ftdt/authors/policy ]; then
   python -m experiments.eval_gap --policy runs/ftdt/authors/policy --course authors --courses 256 \
