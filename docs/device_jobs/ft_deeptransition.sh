@@ -2,14 +2,14 @@
 # Device job for issue 51: PPO in the authors' setup started from their own policy (deeptransition_a1). If our PPO
 # matches theirs, fine-tuning keeps their course crossed; if it destroys the policy, our PPO (or the untrained
 # critic) is what differs. Then the same on our random courses (--course ours): does their gait generalise?
-# usage: bash docs/device_jobs/ft_deeptransition.sh TIME_LIMIT_S     (carry .whl; runs/ftdt when the machine may be cold)
+# usage: bash docs/device_jobs/ft_deeptransition.sh TIME_LIMIT_S [SAMPLES]   (default 5e7; carry .whl; runs/ftdt when the machine may be cold)
 set -u
-t0=$(date +%s); limit=$1
+t0=$(date +%s); limit=$1; samples=${2:-5e7}
 source docs/device_jobs/lib.sh && install_wheels || exit 9
 mkdir -p runs/ftdt
 left=$(( limit - ($(date +%s) - t0) - 120 ))
 python -m experiments.train_gap --setup authors --robot a1 --init_from deeptransition_a1 --num_envs 8192 \
-  --num_timesteps 5e7 --num_evals 10 --out runs/ftdt/authors --resume --time_limit $left 2>&1 \
+  --num_timesteps $samples --num_evals 10 --out runs/ftdt/authors --resume --time_limit $left 2>&1 \
   | grep -v "^\s*[0-9]*%|" | tail -30
 if [ -d runs/ftdt/authors/policy ]; then
   python -m experiments.eval_gap --policy runs/ftdt/authors/policy --course authors --courses 256 \
