@@ -11,8 +11,11 @@ left=$(( limit - ($(date +%s) - t0) - 120 ))
 python -m experiments.train_gap --setup authors --robot a1 --init_from deeptransition_a1 --num_envs 8192 \
   --num_timesteps $samples --num_evals 10 --out runs/ftdt/authors --resume --time_limit $left 2>&1 \
   | grep -v "^\s*[0-9]*%|" | tail -30
-if [ -d runs/ftdt/authors/policy ]; then
-  python -m experiments.eval_gap --policy runs/ftdt/authors/policy --course authors --courses 256 \
+p=runs/ftdt/authors/policy  # or, where --time_limit stopped the run, its newest checkpoint
+[ -d $p ] || p=$(ls -d runs/ftdt/authors/checkpoints/[0-9]* 2>/dev/null | sort -t/ -k5 -n | tail -1)
+if [ -n "$p" ] && [ -d "$p" ]; then
+  echo "evaluating $p"
+  python -m experiments.eval_gap --policy $p --course authors --courses 256 \
     --out runs/ftdt/eval 2>&1 | tail -8
 fi
 tar --exclude='*/checkpoints' -czf $OUT/ftdt.tgz -C runs ftdt
