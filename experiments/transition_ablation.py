@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from cpgrl_jax import setups
+from cpgrl_jax.training import presets
 from experiments import common
 
 _LOG = logging.getLogger("transition_ablation")
@@ -107,9 +108,13 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                         help=f"authors, {DEEPTRANSITION} and without_<switch> (default: authors and every switch)")
     parser.add_argument("--out", default="runs/transition_ablation", help="output directory")
     parser.add_argument("--robot", default="a1", help="robot (the authors' A1)")
-    parser.add_argument("--num_envs", default="8192")
-    parser.add_argument("--num_timesteps", default="1e8", help="training samples per variant")
-    parser.add_argument("--num_evals", default="5", help="brax evaluations per training run")
+    parser.add_argument("--num_envs", default=None,
+                        help=f"training envs (default: the authors' {presets.AUTHORS_NUM_ENVS})")
+    parser.add_argument("--num_timesteps", default=None,
+                        help=f"training samples per variant (default: the authors' {presets.AUTHORS_ITERATIONS} "
+                             "updates of num_envs x 24 samples)")
+    parser.add_argument("--num_evals", default="40", help="progress reports per training run (where a --time_limit "
+                        "can stop it; evaluations follow --eval_share)")
     parser.add_argument("--seed", default="0")
     parser.add_argument("--resume", action="store_true", help="continue the runs in --out")
     parser.add_argument("--time_limit", type=float, default=None, metavar="SECONDS",
@@ -155,8 +160,12 @@ def train_variant(args: argparse.Namespace, variant: str, time_left: float | Non
     argv = ["--setup", "authors", "--robot", args.robot, "--out", str(run_dir(pathlib.Path(args.out), variant)),
             "--seed", args.seed, "--eval_courses", "0"]
     argv += ["--without", *switches] if switches else []
-    argv += QUICK_PPO if args.quick else ["--num_envs", args.num_envs, "--num_timesteps", args.num_timesteps,
-                                          "--num_evals", args.num_evals]
+    if args.quick:
+        argv += QUICK_PPO
+    else:
+        num_envs = int(args.num_envs) if args.num_envs is not None else presets.AUTHORS_NUM_ENVS
+        samples = args.num_timesteps or str(presets.AUTHORS_ITERATIONS * num_envs * presets.PRESETS["authors"].unroll_length)
+        argv += ["--num_envs", str(num_envs), "--num_timesteps", samples, "--num_evals", args.num_evals]
     argv += ["--resume"] if args.resume or args.quick else []
     argv += ["--time_limit", f"{time_left:.0f}"] if time_left is not None else []
     _LOG.info("train_gap %s", shlex.join(argv))

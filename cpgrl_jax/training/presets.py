@@ -377,12 +377,23 @@ PRESETS: dict[str, PPOConfig] = {
         value_hidden_layer_sizes=(512, 256, 128), activation="elu",
         num_evals=41, num_eval_envs=128, seed=0),
 }
+AUTHORS_NUM_ENVS = 2048
+"""Environments of the authors' run: their ``quadruped_config.py`` (``env.num_envs``) and their training log, whose
+``Perf/total_fps`` times the iteration's collection and learning time is 48,580-49,150 samples, 2048 x 24."""
+AUTHORS_ITERATIONS = 3000
+"""PPO updates of the authors' published run: their training log (``logs/quadruped/forceLowEnergyLowViabilityHigh``,
+iterations 0-2999, ``model_3000.pt``; ``cpgrl_jax/data/deeptransition/training_log.csv``), 1.47e8 samples."""
 PRESETS["authors"] = dataclasses.replace(
-    PRESETS["isaacgym"], episode_length=2000, distribution="fixed_normal", fixed_std=1.0,
-    vf_loss_coefficient=1.0, clipping_epsilon_value=0.2, normalize_observations=False)
+    PRESETS["isaacgym"], num_envs=AUTHORS_NUM_ENVS, batch_size=AUTHORS_NUM_ENVS // 4,
+    num_timesteps=AUTHORS_ITERATIONS * AUTHORS_NUM_ENVS * 24, episode_length=2000, distribution="fixed_normal",
+    fixed_std=1.0, vf_loss_coefficient=1.0, clipping_epsilon_value=0.2, normalize_observations=False,
+    log_training_metrics=True)
 """The presets of Supplementary Tables 2 and 3 (see module docstring), and "authors": Table 3 as the authors'
-rsl_rl config ran it (DeepTransition ``quadruped_config.py`` ``LeggedRobotCfgPPO``): 20 s episodes, a Gaussian of
-fixed std 1.0 (``networks``), value loss coefficient 1.0 with value clipping at 0.2, no observation normaliser.
+rsl_rl config and training log ran it (DeepTransition ``quadruped_config.py`` ``LeggedRobotCfgPPO``): 2048 envs x
+24 steps per update (49,152 samples, 4 minibatches of 12,288) for 3000 updates (1.47e8 samples, not Table 3's
+4096 envs and 3.64e8), 20 s episodes, a Gaussian of fixed std 1.0 (``networks``), value loss coefficient 1.0 with
+value clipping at 0.2, no observation normaliser; the training envs' episodes logged (``train/`` columns), as
+rsl_rl's ``Train/mean_reward`` logs them, to compare the learning curve with theirs per update.
 Left as brax does it: advantages normalised per minibatch (rsl_rl: per update), GAE recomputed per minibatch,
 trajectory-wise minibatches, brax's lecun-uniform initialisation (torch's ``Linear`` default differs)."""
 
