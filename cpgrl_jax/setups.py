@@ -28,7 +28,8 @@ passive_joints    the URDF's: no joint damping, friction loss or         the MJC
                   armature                                               until the URDF's became it (both setups)
 contacts          foot contacts of time constant 5 ms (PhysX's are       MuJoCo's default 20 ms
                   rigid)
-ppo               value loss 1.0, value clip 0.2, no obs normaliser      brax's 0.5, no value clip, normaliser
+ppo               rsl_rl's value loss 1.0 (brax 2.0), value clip 0.2,    brax's 0.5, no value clip, normaliser,
+                  no obs normaliser, torch's initial weights             lecun-uniform weights
 ================  =====================================================  =============================================
 
 The contacts and passive joints are no choice of the authors but of their simulator and URDF: their policy, run in
@@ -48,9 +49,13 @@ For the flat task the authors' PyBullet code is not public: ``"authors"`` there 
 
 from __future__ import annotations
 
+import csv
 import dataclasses
+import pathlib
 from collections.abc import Callable, Iterable
 from typing import Any
+
+import numpy as np
 
 from cpgrl_jax import rewards
 from cpgrl_jax.cpg import oscillator, pattern
@@ -58,6 +63,17 @@ from cpgrl_jax.envs import randomize, scene
 from cpgrl_jax.envs.base import TerminationConfig, authors_termination
 from cpgrl_jax.envs.gap import GapCurriculumConfig, GapEnvConfig, gap_action_ranges
 from cpgrl_jax.terrain import gaps
+
+AUTHORS_TRAINING_LOG = pathlib.Path(__file__).resolve().parent / "data" / "deeptransition" / "training_log.csv"
+"""The authors' published training run (``cpgrl_jax/data/deeptransition/README.md``), one row per PPO update."""
+
+AUTHORS_SAMPLES_PER_ITERATION = 48_576
+"""Samples per update of that run: 24 steps x 2024 envs, from its ``Perf/total_fps`` and iteration times."""
+
+AUTHORS_LOG_COLUMNS = {"mean_reward": "train/episode_reward", "mean_episode_length": "train/avg_episode_length",
+                       "learning_rate": "training/learning_rate", "mean_noise_std": "training/policy_dist_mean_std"}
+"""rsl_rl's columns of that log -> ours in ``metrics.csv`` (training episodes' return and length, as both log them:
+rsl_rl the last 100 finished episodes, brax's ``log_training_metrics`` likewise)."""
 
 SETUPS: tuple[str, ...] = ("ours", "authors")
 """Named setups (``--setup``)."""
@@ -93,6 +109,20 @@ def authors_gap_config(robot: str = "a1", **overrides: Any) -> GapEnvConfig:
     )
     fields.update(overrides)
     return GapEnvConfig(**fields)
+
+
+def authors_training_log(path: str | pathlib.Path = AUTHORS_TRAINING_LOG) -> dict[str, np.ndarray]:
+    """The authors' learning curve: column -> (3000,) values, one per PPO update, with ``updates`` (1, 2, ...),
+    ``step`` (samples so far) and, beside rsl_rl's names, ours (``AUTHORS_LOG_COLUMNS``)."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise ValueError(f"{path} has no rows")
+    log = {name: np.array([float(r[name]) for r in rows]) for name in rows[0]}
+    log["updates"] = log["iteration"] + 1.0
+    log["step"] = log["updates"] * AUTHORS_SAMPLES_PER_ITERATION
+    log.update({ours: log[theirs] for theirs, ours in AUTHORS_LOG_COLUMNS.items()})
+    return log
 
 
 def authors_ppo_overrides() -> PPOOverrides:
@@ -166,7 +196,8 @@ def _revert_contacts(env: GapEnvConfig, ppo: PPOOverrides):
 
 
 def _revert_ppo(env: GapEnvConfig, ppo: PPOOverrides):
-    return env, {**ppo, "vf_loss_coefficient": 0.5, "clipping_epsilon_value": None, "normalize_observations": True}
+    return env, {**ppo, "vf_loss_coefficient": 0.5, "clipping_epsilon_value": None, "normalize_observations": True,
+                 "kernel_init": "lecun_uniform"}
 
 
 GAP_SWITCHES: dict[str, Switch] = {

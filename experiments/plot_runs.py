@@ -2,6 +2,8 @@
 
 Examples:
   python -m experiments.plot_runs runs/gap_a runs/gap_b --out runs/compare.png
+  python -m experiments.plot_runs runs/abl/train_authors --authors_log --x updates \\
+      --metrics train/episode_reward train/avg_episode_length training/learning_rate --out curve.png
   python -m experiments.plot_runs runs/a runs/b --labels "entropy 0.01" "entropy 0.001" \\
       --metrics training/policy_dist_mean_std eval/episode_gaps_crossed eval/episode_fall --out fig.png
 
@@ -24,13 +26,53 @@ DEFAULT_METRICS = ("eval/episode_reward", "eval/avg_episode_length", "eval/episo
 """Columns plotted without --metrics (every training run writes them)."""
 
 
+AUTHORS_LABEL = "authors' run (their log)"
+AUTHORS_METRICS = ("train/episode_reward", "train/avg_episode_length", "training/learning_rate",
+                   "training/policy_dist_mean_std")
+"""metrics.csv columns the authors' log has (``setups.AUTHORS_LOG_COLUMNS``); NaN in their curve for the others."""
+
+
+def authors_run(metrics, x: str) -> dict[str, list[float]]:
+    """The authors' training log as a run of ``plot_training_curves`` (``step`` in samples, or updates)."""
+    from cpgrl_jax import setups  # pylint: disable=import-outside-toplevel
+
+    log = setups.authors_training_log()
+    steps = log["updates"] if x == "updates" else log["step"]
+    nan = [math.nan] * len(steps)
+    return {"step": list(steps), **{name: list(log[name]) if name in log else nan for name in metrics}}
+
+
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", help="run directories (each with a metrics.csv)")
     parser.add_argument("--labels", nargs="+", default=None, help="legend labels, one per run (default: run names)")
     parser.add_argument("--metrics", nargs="+", default=list(DEFAULT_METRICS), help="metrics.csv columns")
+    parser.add_argument("--x", default="samples", choices=("samples", "updates"),
+                        help="horizontal axis: samples, or PPO updates (each run's from its checkpoint's PPO config)")
+    parser.add_argument("--authors_log", action="store_true",
+                        help="add the study authors' published training run (cpgrl_jax.setups.authors_training_log: "
+                             + ", ".join(AUTHORS_METRICS) + ")")
     parser.add_argument("--out", required=True, help="output PNG path")
     return parser.parse_args(argv)
+
+
+def samples_per_update(run_dir: pathlib.Path) -> int:
+    """Samples per PPO update of a training run, from its final policy's or newest checkpoint's PPO config.
+
+    Raises:
+      FileNotFoundError: the run has neither.
+    """
+    from cpgrl_jax.training import checkpoint  # pylint: disable=import-outside-toplevel
+
+    run_dir = pathlib.Path(run_dir)
+    path = run_dir / checkpoint.POLICY_DIR
+    if not path.is_dir():
+        path = checkpoint.latest_checkpoint(run_dir)
+    if path is None:
+        raise FileNotFoundError(f"{run_dir} has no policy/ or checkpoint to read its PPO config from (needed by --x "
+                                "updates)")
+    ppo = checkpoint.load_metadata(path).ppo_config
+    return int(ppo["batch_size"] * ppo["num_minibatches"] * ppo["unroll_length"])
 
 
 def read_metrics(run_dir: pathlib.Path) -> dict[str, list[float]]:
@@ -63,7 +105,15 @@ def main(argv=None) -> int:
         if len(set(labels)) != len(labels):
             raise ValueError(f"labels must differ, got {labels} (pass --labels)")
         runs = {label: read_metrics(pathlib.Path(run)) for label, run in zip(labels, args.runs)}
-        plot_training_curves(runs, args.metrics, args.out)
+        if args.x == "updates":
+            for label, run in zip(labels, args.runs):
+                per_update = samples_per_update(pathlib.Path(run))
+                runs[label]["step"] = [step / per_update for step in runs[label]["step"]]
+        if args.authors_log:
+            runs[AUTHORS_LABEL] = authors_run(args.metrics, args.x)
+        plot_training_curves(runs, args.metrics, args.out,
+                             x_label="PPO updates" if args.x == "updates" else "samples (millions)",
+                             x_scale=1.0 if args.x == "updates" else 1e6)
     except common.USAGE_ERRORS as err:
         return common.usage_error(err)
     print(f"wrote {args.out}")

@@ -15,14 +15,15 @@ windows away from gaps (either classifier), pronk or a flight in at least 30% of
 least three times as often as away, at most 20% of the steps saturated.
 
 Examples:
-  python -m experiments.transition_ablation --variants authors without_action_noise --num_envs 8192 \\
-      --num_timesteps 1e8 --out results/transition_ablation --resume --time_limit 540
+  python -m experiments.transition_ablation --variants authors without_action_noise --out runs/abl \\
+      --resume --time_limit 540      # the authors' 2048 envs x 3000 updates (1.47e8 samples) per variant
   python -m experiments.transition_ablation --variants deeptransition authors without_action_noise \\
       --evaluate --out results/transition_ablation
   python -m experiments.transition_ablation --quick --variants authors deeptransition --out /tmp/ablation
 
 Training is resumable: repeat the command with --resume until every variant is trained (``--time_limit`` ends a
-call cleanly at a checkpoint); the evaluation runs (with --evaluate, or once all variants are trained) and writes
+call cleanly at a checkpoint, and the command exits with status 3 while a variant is left to train); the evaluation
+runs (with --evaluate, or once all variants are trained) and writes
 ablation.csv/.md, gaits.csv/.md, course plots per variant and report.md into --out.
 """
 
@@ -152,8 +153,9 @@ def trained(out: pathlib.Path, variant: str) -> bool:
     return path.is_file() and bool(json.loads(path.read_text()).get("complete"))
 
 
-def train_variant(args: argparse.Namespace, variant: str, time_left: float | None) -> None:
-    """One ``train_gap --setup authors [--without ...]`` run into ``run_dir`` (no evaluation there)."""
+def train_variant(args: argparse.Namespace, variant: str, time_left: float | None) -> bool:
+    """One ``train_gap --setup authors [--without ...]`` run into ``run_dir`` (no evaluation there); False where
+    ``time_left`` stopped it at a checkpoint before its samples were done (resume to go on)."""
     from experiments import train_gap  # pylint: disable=import-outside-toplevel
 
     switches = variant_switches(variant)
@@ -170,8 +172,11 @@ def train_variant(args: argparse.Namespace, variant: str, time_left: float | Non
     argv += ["--time_limit", f"{time_left:.0f}"] if time_left is not None else []
     _LOG.info("train_gap %s", shlex.join(argv))
     status = train_gap.main(argv)
+    if status == common.EXIT_INCOMPLETE:
+        return False
     if status != 0:
         raise ValueError(f"training {variant} failed (train_gap exit status {status})")
+    return True
 
 
 # ----- evaluation ---------------------------------------------------------------------------------------------
@@ -323,11 +328,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             left = None if args.time_limit is None else args.time_limit - (time.monotonic() - t0)
             if left is not None and left <= 0:
                 break
-            train_variant(args, variant, left)
+            if not train_variant(args, variant, left):
+                break  # the time limit stopped it: no time for the next
         missing = [v for v in args.variants if not is_published(v) and not trained(out, v)]
         if missing and not args.evaluate:
             _LOG.info("not trained yet: %s; rerun with --resume (or --evaluate for the trained ones)", missing)
-            return 0
+            return common.EXIT_INCOMPLETE
         ready = [v for v in args.variants if is_published(v) or v not in missing]
         evaluate(args, ready, command)
     except common.USAGE_ERRORS as err:

@@ -260,9 +260,88 @@ def test_fixed_std_network():
     np.testing.assert_allclose(kl, 3 * 0.01 / 2, atol=1e-4)  # rsl_rl's sum (dmu)^2 / (2 std^2) (brax adds 1e-5 per action)
     kwargs = cfg.to_brax_kwargs()
     assert (kwargs["vf_loss_coefficient"], kwargs["clipping_epsilon_value"], kwargs["normalize_observations"],
-            kwargs["episode_length"]) == (1.0, 0.2, False, 2000)
+            kwargs["episode_length"]) == (2.0, 0.2, False, 2000)
     with pytest.raises(ValueError, match="fixed_std"):
         presets.make_ppo_config("authors", fixed_std=0.0)
+
+
+def test_authors_preset_is_their_run_size_and_rsl_rl_value_loss():
+    cfg = presets.PRESETS["authors"]
+    assert (cfg.num_envs, cfg.samples_per_update, cfg.minibatch_samples) == (2048, 2048 * 24, 2048 * 24 // 4)
+    assert cfg.num_timesteps == presets.AUTHORS_ITERATIONS * cfg.samples_per_update == 3000 * 49152
+    assert cfg.log_training_metrics and cfg.kernel_init == "torch"
+    # rsl_rl: value_loss_coef * mean(max((V - R)^2, (V_clip - R)^2)), coef 1.0; brax halves it, hence 2.0 here.
+    from brax.training import types
+    from brax.training.agents.ppo import losses
+
+    small = presets.make_ppo_config("authors", num_envs=4, batch_size=1)
+    nets = small.make_networks(6, 2)
+    params = losses.PPONetworkParams(policy=nets.policy_network.init(jax.random.PRNGKey(0)),
+                                     value=nets.value_network.init(jax.random.PRNGKey(1)))
+    b, t = 3, 5
+    k = jax.random.split(jax.random.PRNGKey(2), 6)
+    obs = jax.random.normal(k[0], (b, t, 6))
+    logits = jax.vmap(lambda o: nets.policy_network.apply(None, params.policy, o))(obs)
+    raw = jax.random.normal(k[1], (b, t, 2))
+    old_values = jax.random.normal(k[2], (b, t))
+    data = types.Transition(
+        observation=obs, action=raw, reward=jax.random.normal(k[3], (b, t)), discount=jnp.ones((b, t)),
+        next_observation=jax.random.normal(k[4], (b, t, 6)),
+        extras={"state_extras": {"truncation": jnp.zeros((b, t))},
+                "policy_extras": {"raw_action": raw, "log_prob": nets.parametric_action_distribution.log_prob(
+                    logits, raw), "value": old_values, "distribution_params": logits}})
+    kw = small.to_brax_kwargs()
+    _, metrics = losses.compute_ppo_loss(
+        params, None, data, jax.random.PRNGKey(3), nets, entropy_cost=kw["entropy_cost"],
+        discounting=kw["discounting"], gae_lambda=kw["gae_lambda"], clipping_epsilon=kw["clipping_epsilon"],
+        vf_coefficient=kw["vf_loss_coefficient"], clipping_epsilon_value=kw["clipping_epsilon_value"])
+    # rsl_rl's value loss by hand, with GAE returns computed here (numpy, backwards over the 5 steps)
+    values = np.asarray(jax.vmap(lambda o: nets.value_network.apply(None, params.value, o))(obs))
+    boot = np.asarray(nets.value_network.apply(None, params.value, data.next_observation[:, -1]))
+    rew, gamma, lam = np.asarray(data.reward), kw["discounting"], kw["gae_lambda"]
+    adv, last = np.zeros((b, t)), np.zeros(b)
+    for i in reversed(range(t)):
+        nxt = boot if i == t - 1 else values[:, i + 1]
+        last = rew[:, i] + gamma * nxt - values[:, i] + gamma * lam * last
+        adv[:, i] = last
+    returns = adv + values
+    clipped = np.asarray(old_values) + np.clip(values - np.asarray(old_values), -0.2, 0.2)
+    rsl_rl = 1.0 * np.mean(np.maximum((values - returns) ** 2, (clipped - returns) ** 2))
+    np.testing.assert_allclose(float(metrics["v_loss"]), rsl_rl, rtol=1e-5)
+
+
+def test_torch_kernel_init():
+    from cpgrl_jax.training import networks
+
+    for distribution in ("fixed_normal", "normal"):
+        torch_cfg = presets.make_ppo_config("isaacgym", distribution=distribution, kernel_init="torch")
+        brax_cfg = dataclasses.replace(torch_cfg, kernel_init="lecun_uniform")
+        for cfg, bound in ((torch_cfg, 1.0), (brax_cfg, math.sqrt(3.0))):  # bound x 1/sqrt(fan_in)
+            nets = cfg.make_networks(128, 12)
+            for net in (nets.policy_network, nets.value_network):
+                params = net.init(jax.random.PRNGKey(0))
+                kernels = [x for path, x in jax.tree_util.tree_leaves_with_path(params) if "kernel" in str(path)]
+                assert len(kernels) == 4
+                for w in kernels:
+                    limit = bound / math.sqrt(w.shape[0])
+                    assert float(jnp.max(jnp.abs(w))) <= limit and float(jnp.max(jnp.abs(w))) > 0.95 * limit
+                    np.testing.assert_allclose(float(jnp.var(w)), limit**2 / 3.0, rtol=0.1)  # uniform's variance
+    with pytest.raises(ValueError, match="kernel_init"):
+        presets.make_ppo_config("authors", kernel_init="xavier")
+    with pytest.raises(ValueError, match="unknown kernel_init"):
+        networks.kernel_init_fn("he")
+
+
+def test_authors_training_log():
+    log = setups.authors_training_log()
+    assert len(log["updates"]) == presets.AUTHORS_ITERATIONS and log["updates"][0] == 1.0
+    np.testing.assert_array_equal(log["step"], log["updates"] * setups.AUTHORS_SAMPLES_PER_ITERATION)
+    # rsl_rl's fps = int(samples per iteration / (collection + learning time)): 48,576 samples per iteration
+    samples = log["total_fps"] * (log["collection_s"] + log["learning_s"])
+    assert np.all(np.abs(samples / setups.AUTHORS_SAMPLES_PER_ITERATION - 1.0) < 2e-4)
+    assert np.all(log["mean_noise_std"] == 1.0)  # their std is fixed
+    np.testing.assert_array_equal(log["train/episode_reward"], log["mean_reward"])
+    assert log["mean_reward"][-1] > 70.0 and log["mean_episode_length"][-1] > 1000.0  # the run they published
 
 
 # ----- the switches and the command line ----------------------------------------------------------------------
@@ -279,7 +358,8 @@ def test_each_switch_turns_back_one_choice():
     assert changed["reward"] == ({"rewards"}, set()) and changed["observation"] == ({"obs_layout"}, set())
     assert changed["course"] == ({"course", "curriculum"}, set())
     assert changed["episode"] == ({"termination", "episode_length"}, {"episode_length"})
-    assert changed["ppo"] == (set(), {"vf_loss_coefficient", "clipping_epsilon_value", "normalize_observations"})
+    assert changed["ppo"] == (set(), {"vf_loss_coefficient", "clipping_epsilon_value", "normalize_observations",
+                                      "kernel_init"})
     assert all(env_fields or ppo_fields for env_fields, ppo_fields in changed.values())
     every, _ = setups.revert(env, ppo, setups.GAP_SWITCHES)
     for field in ("ranges", "rewards", "obs_layout", "course", "curriculum", "randomization", "termination",
@@ -381,3 +461,20 @@ def test_transition_ablation_quick_trains_evaluates_and_reports(tmp_path):
     assert "--quick run" in report and "Bar (per variant" in report
     for name in ("course_cpg_deeptransition_authors.png", "course_footfalls_authors_random.png"):
         assert (tmp_path / name).stat().st_size > 0
+
+
+def test_transition_ablation_time_limit_stop_is_incomplete(tmp_path, monkeypatch):
+    from experiments import common, train_gap, transition_ablation
+
+    calls = []
+
+    def stopped(argv):
+        calls.append(argv)
+        return common.EXIT_INCOMPLETE  # train_gap's exit status where --time_limit stopped it at a checkpoint
+
+    monkeypatch.setattr(train_gap, "main", stopped)
+    status = transition_ablation.main(["--variants", "authors", "without_ppo", "--out", str(tmp_path),
+                                       "--time_limit", "100"])
+    assert status == common.EXIT_INCOMPLETE and len(calls) == 1  # no time is left for the second variant
+    argv = calls[0]
+    assert argv[argv.index("--num_envs") + 1] == "2048" and argv[argv.index("--num_timesteps") + 1] == str(3000 * 49152)

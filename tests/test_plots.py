@@ -103,7 +103,7 @@ def test_gait_transition_three_panels(tmp_path):
         P.plot_gait_transition(speeds, {**bands, "cot": {"walk": band(np.ones(3))}}, tmp_path / "bad.png")
 
 
-def test_training_curves_and_plot_runs_cli(tmp_path):
+def test_training_curves_and_plot_runs_cli(tmp_path, monkeypatch):
     from experiments import plot_runs
 
     for name, slope in (("a", 0.1), ("b", -0.1)):
@@ -124,6 +124,29 @@ def test_training_curves_and_plot_runs_cli(tmp_path):
     assert_png(tmp_path / "ab.png")
     with pytest.raises(ValueError, match="no column"):
         P.plot_training_curves({"a": columns}, ["eval/gaps"], tmp_path / "x.png")
+    assert plot_runs.main([str(tmp_path / "a"), "--authors_log", "--metrics", "train/episode_reward",
+                           "eval/episode_fall", "--out", str(tmp_path / "authors.png")]) == 2  # a has no train/ column
+    (tmp_path / "a" / "metrics.csv").write_text("step,train/episode_reward\n49152,-3.0\n98304,-1.0\n")
+    assert plot_runs.main([str(tmp_path / "a"), "--x", "updates", "--out", str(tmp_path / "u.png"),
+                           "--metrics", "train/episode_reward"]) == 2  # no checkpoint to read the update size from
+    from cpgrl_jax import pretrained
+
+    (tmp_path / "a" / "policy").symlink_to(pretrained.resolve("deeptransition_a1"), target_is_directory=True)
+    per_update = plot_runs.samples_per_update(tmp_path / "a")
+    runs = {}
+    original = P.plot_training_curves
+
+    def capture(r, metrics, path, **kw):
+        runs.update(r, kw=kw)
+        return original(r, metrics, path, **kw)
+
+    monkeypatch.setattr(P, "plot_training_curves", capture)
+    assert plot_runs.main([str(tmp_path / "a"), "--x", "updates", "--authors_log", "--metrics",
+                           "train/episode_reward", "--out", str(tmp_path / "u.png")]) == 0
+    assert_png(tmp_path / "u.png")
+    assert runs["a"]["step"] == [49152 / per_update, 98304 / per_update]
+    authors = runs[plot_runs.AUTHORS_LABEL]
+    assert authors["step"][0] == 1.0 and len(authors["step"]) == 3000 and runs["kw"]["x_label"] == "PPO updates"
     assert plot_runs.main([str(tmp_path / "missing"), "--out", str(tmp_path / "y.png")]) == 2
     assert plot_runs.main([str(tmp_path / "a"), str(tmp_path / "b"), "--labels", "x", "--out",
                            str(tmp_path / "z.png")]) == 2

@@ -18,13 +18,30 @@ the same tree as brax's tanh-Gaussian policy MLP.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
+import jax
 import jax.numpy as jnp
 from brax.training import distribution
 from brax.training import networks as brax_networks
 from brax.training import types
 from brax.training.agents.ppo import networks as ppo_networks
+
+
+def kernel_init_fn(name: str) -> tuple[Callable[..., Callable[..., Any]], dict[str, Any]]:
+    """(initialiser factory, its kwargs) of a ``presets.KERNEL_INITS`` name, as brax's ``make_ppo_networks`` takes
+    them: "lecun_uniform" (brax's), or "torch", torch ``nn.Linear``'s U(-1/sqrt(fan_in), 1/sqrt(fan_in)).
+
+    Raises:
+      ValueError: an unknown name.
+    """
+    if name == "lecun_uniform":
+        return jax.nn.initializers.lecun_uniform, {}
+    if name == "torch":
+        return jax.nn.initializers.variance_scaling, {"scale": 1.0 / 3.0, "mode": "fan_in",
+                                                      "distribution": "uniform"}
+    raise ValueError(f"unknown kernel_init {name!r}; choose lecun_uniform or torch")
 
 
 def make_fixed_std_ppo_networks(
@@ -37,10 +54,12 @@ def make_fixed_std_ppo_networks(
     policy_obs_key: str = "state",
     value_obs_key: str = "state",
     fixed_std: float = 1.0,
+    kernel_init: Callable[..., Any] = jax.nn.initializers.lecun_uniform(),
 ) -> ppo_networks.PPONetworks:
     """brax ``PPONetworks`` whose policy is N(MLP(obs), fixed_std^2 I), unsquashed (the env clips actions).
 
-    Args mirror brax's ``make_ppo_networks``; ``fixed_std`` is the Gaussian's std on every action.
+    Args mirror brax's ``make_ppo_networks``; ``fixed_std`` is the Gaussian's std on every action, ``kernel_init``
+    the weight initialiser of both MLPs (brax's default: lecun-uniform).
 
     Raises:
       ValueError: ``fixed_std`` is not a finite number > 0.
@@ -50,7 +69,7 @@ def make_fixed_std_ppo_networks(
     mean_network = brax_networks.make_policy_network(
         action_size, observation_size, preprocess_observations_fn=preprocess_observations_fn,
         hidden_layer_sizes=policy_hidden_layer_sizes, activation=activation, obs_key=policy_obs_key,
-        distribution_type="tanh_normal")  # brax's plain MLP head of width param_size = action_size
+        distribution_type="tanh_normal", kernel_init=kernel_init)  # brax's plain MLP head of width param_size = action_size
 
     def apply(processor_params, policy_params, obs):
         mean = mean_network.apply(processor_params, policy_params, obs)
@@ -58,7 +77,8 @@ def make_fixed_std_ppo_networks(
 
     value_network = brax_networks.make_value_network(
         observation_size, preprocess_observations_fn=preprocess_observations_fn,
-        hidden_layer_sizes=value_hidden_layer_sizes, activation=activation, obs_key=value_obs_key)
+        hidden_layer_sizes=value_hidden_layer_sizes, activation=activation, obs_key=value_obs_key,
+        kernel_init=kernel_init)
     return ppo_networks.PPONetworks(
         policy_network=brax_networks.FeedForwardNetwork(init=mean_network.init, apply=apply),
         value_network=value_network,

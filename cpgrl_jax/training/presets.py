@@ -105,6 +105,10 @@ DISTRIBUTIONS = ("tanh_normal", "normal", "fixed_normal")
 """Policy distributions, see PPOConfig.distribution: brax ``make_ppo_networks``'s ``distribution_type``
 ("tanh_normal", "normal") or ours with a constant std ("fixed_normal", ``training.networks``)."""
 ACTIVATIONS = ("tanh", "elu", "relu", "swish")
+KERNEL_INITS = ("lecun_uniform", "torch")
+"""Weight initialisations of every Dense layer (PPOConfig.kernel_init): brax's (variance 1 / fan_in) or torch
+``nn.Linear``'s default, kaiming-uniform with a = sqrt(5): U(-1/sqrt(fan_in), 1/sqrt(fan_in)), variance 1 / (3 fan_in),
+what rsl_rl's actor and critic start from. Biases start at 0 either way (brax's; torch draws them like the weights)."""
 MAX_SEED = 2**32 - 1
 """Largest seed: jax.random.PRNGKey keeps the low 32 bits, so 2**32 would be seed 0 again."""
 
@@ -172,6 +176,7 @@ class PPOConfig:
         curriculum's level, which the evaluations (fresh episodes) cannot show. Off by default:
         brax's host callback after every update cost 13-25% of the samples/s of a 64-env gap run
         on a 2-core CPU (``benchmarks/NOTES.md`` 14).
+      kernel_init: weight initialisation of the policy and value MLPs, one of KERNEL_INITS.
       seed: PRNG seed of networks, environments and evaluation.
     """
 
@@ -205,6 +210,7 @@ class PPOConfig:
     num_eval_envs: int = 128
     deterministic_eval: bool = True
     log_training_metrics: bool = False
+    kernel_init: str = "lecun_uniform"
     seed: int = 0
 
     def __post_init__(self):
@@ -224,13 +230,15 @@ class PPOConfig:
 
     def network_factory(self) -> functools.partial:
         """Returns brax's `make_ppo_networks` (ours for "fixed_normal") bound to our sizes and activation."""
+        init_fn, init_kwargs = networks.kernel_init_fn(self.kernel_init)
         if self.distribution == "fixed_normal":
             return functools.partial(
                 networks.make_fixed_std_ppo_networks,
                 policy_hidden_layer_sizes=self.policy_hidden_layer_sizes,
                 value_hidden_layer_sizes=self.value_hidden_layer_sizes,
                 activation=brax_networks.ACTIVATION[self.activation],
-                policy_obs_key=self.policy_obs_key, value_obs_key=self.value_obs_key, fixed_std=self.fixed_std)
+                policy_obs_key=self.policy_obs_key, value_obs_key=self.value_obs_key, fixed_std=self.fixed_std,
+                kernel_init=init_fn(**init_kwargs))
         return functools.partial(
             ppo_networks.make_ppo_networks,
             policy_hidden_layer_sizes=self.policy_hidden_layer_sizes,
@@ -239,6 +247,8 @@ class PPOConfig:
             distribution_type=self.distribution,
             policy_obs_key=self.policy_obs_key,
             value_obs_key=self.value_obs_key,
+            policy_network_kernel_init_fn=init_fn, policy_network_kernel_init_kwargs=init_kwargs,
+            value_network_kernel_init_fn=init_fn, value_network_kernel_init_kwargs=init_kwargs,
         )
 
     def make_networks(self, observation_size: Any, action_size: int) -> ppo_networks.PPONetworks:
@@ -333,6 +343,7 @@ def _validate(cfg: PPOConfig) -> None:
            f"clipping_epsilon_value must be None or > 0, got {cfg.clipping_epsilon_value!r}")
     for name in ("deterministic_eval", "log_training_metrics"):
         _check(isinstance(getattr(cfg, name), bool), f"{name} must be a bool, got {getattr(cfg, name)!r}")
+    _check(cfg.kernel_init in KERNEL_INITS, f"kernel_init must be one of {KERNEL_INITS}, got {cfg.kernel_init!r}")
     _check(cfg.activation in ACTIVATIONS, f"activation must be one of "
            f"{ACTIVATIONS}, got {cfg.activation!r}")
     _check_divisibility(cfg)
@@ -378,24 +389,27 @@ PRESETS: dict[str, PPOConfig] = {
         num_evals=41, num_eval_envs=128, seed=0),
 }
 AUTHORS_NUM_ENVS = 2048
-"""Environments of the authors' run: their ``quadruped_config.py`` (``env.num_envs``) and their training log, whose
-``Perf/total_fps`` times the iteration's collection and learning time is 48,580-49,150 samples, 2048 x 24."""
+"""Environments of the authors' run, as their ``quadruped_config.py`` sets them (``env.num_envs``). Their training log
+says 2024: its ``Perf/total_fps`` times each iteration's collection and learning time is 48,574-48,576 samples, 24 x
+2024 (rsl_rl truncates the fps to an integer); the 1.2% more here keeps the config file's number."""
 AUTHORS_ITERATIONS = 3000
 """PPO updates of the authors' published run: their training log (``logs/quadruped/forceLowEnergyLowViabilityHigh``,
 iterations 0-2999, ``model_3000.pt``; ``cpgrl_jax/data/deeptransition/training_log.csv``), 1.47e8 samples."""
 PRESETS["authors"] = dataclasses.replace(
     PRESETS["isaacgym"], num_envs=AUTHORS_NUM_ENVS, batch_size=AUTHORS_NUM_ENVS // 4,
     num_timesteps=AUTHORS_ITERATIONS * AUTHORS_NUM_ENVS * 24, episode_length=2000, distribution="fixed_normal",
-    fixed_std=1.0, vf_loss_coefficient=1.0, clipping_epsilon_value=0.2, normalize_observations=False,
-    log_training_metrics=True)
+    fixed_std=1.0, vf_loss_coefficient=2.0, clipping_epsilon_value=0.2, normalize_observations=False,
+    log_training_metrics=True, kernel_init="torch")
 """The presets of Supplementary Tables 2 and 3 (see module docstring), and "authors": Table 3 as the authors'
 rsl_rl config and training log ran it (DeepTransition ``quadruped_config.py`` ``LeggedRobotCfgPPO``): 2048 envs x
 24 steps per update (49,152 samples, 4 minibatches of 12,288) for 3000 updates (1.47e8 samples, not Table 3's
-4096 envs and 3.64e8), 20 s episodes, a Gaussian of fixed std 1.0 (``networks``), value loss coefficient 1.0 with
-value clipping at 0.2, no observation normaliser; the training envs' episodes logged (``train/`` columns), as
-rsl_rl's ``Train/mean_reward`` logs them, to compare the learning curve with theirs per update.
-Left as brax does it: advantages normalised per minibatch (rsl_rl: per update), GAE recomputed per minibatch,
-trajectory-wise minibatches, brax's lecun-uniform initialisation (torch's ``Linear`` default differs)."""
+4096 envs and 3.64e8), 20 s episodes, a Gaussian of fixed std 1.0 (``networks``), rsl_rl's value loss coefficient
+1.0 (brax's ``vf_loss_coefficient`` 2.0: brax halves the squared error, rsl_rl does not) with value clipping at 0.2,
+no observation normaliser, torch's weight initialisation (``KERNEL_INITS``); the training envs' episodes logged
+(``train/`` columns), as rsl_rl's ``Train/mean_reward`` logs them, to compare the learning curve with theirs per
+update (``experiments.plot_runs --authors_log``). Left as brax does it: advantages normalised per minibatch (rsl_rl:
+per update), GAE recomputed per minibatch with the current critic, trajectory-wise minibatches reshuffled every epoch
+(rsl_rl: one permutation of samples for all epochs), zero initial biases."""
 
 
 def make_ppo_config(preset: str, **overrides: Any) -> PPOConfig:

@@ -365,14 +365,16 @@ def plot_gait_shares(settings, gaits, near, away, airborne_near, airborne_away, 
     return _save(fig, path)
 
 
-def plot_training_curves(runs: Mapping[str, Mapping[str, object]], metrics, path) -> Figure:
+def plot_training_curves(runs: Mapping[str, Mapping[str, object]], metrics, path, *,
+                         x_label: str = "samples (millions)", x_scale: float = 1e6) -> Figure:
     """Training metrics against samples, one panel per metric and one curve per run.
 
     Args:
-      runs: run label -> column name -> (R,) values, with a "step" column (samples); NaN values
-        (e.g. training metrics missing from the row of step 0) are left out of the curve.
+      runs: run label -> column name -> (R,) values, with a "step" column (samples, or what ``x_label`` says);
+        NaN values (e.g. training metrics missing from the row of step 0) are left out of the curve.
       metrics: M column names, each present in every run.
       path: output PNG path.
+      x_label, x_scale: the horizontal axis' label, and what "step" is divided by for it.
 
     Returns:
       The figure (already written to ``path``); axes in the order of ``metrics``.
@@ -395,8 +397,8 @@ def plot_training_curves(runs: Mapping[str, Mapping[str, object]], metrics, path
                 raise ValueError(f"run {label!r}: step and {name!r} must be equal-length 1-D arrays, got "
                                  f"{steps.shape}, {values.shape}")
             keep = np.isfinite(values)
-            ax.plot(steps[keep] / 1e6, values[keep], ".-", label=label)
-        ax.set_xlabel("samples (millions)")
+            ax.plot(steps[keep] / x_scale, values[keep], ".-" if keep.sum() < 200 else "-", label=label)
+        ax.set_xlabel(x_label)
         ax.set_title(name, fontsize="small")
     axes[0].legend(fontsize="small")
     for ax in axes[len(metrics):]:
