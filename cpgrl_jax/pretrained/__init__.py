@@ -94,8 +94,9 @@ _ENTRIES = (
         name="deeptransition_a1", task="gap", robot="a1",
         description="the study authors' published gap policy (MiladShafiee/DeepTransition, MIT) in their setup "
                     "(setups.authors_gap_config: their 128 observations, course and CPG ranges); leaps (all four feet "
-                    "airborne) before the gaps; value network untrained (their critic is not published)",
-        samples=None,
+                    "airborne) before the gaps; value network untrained (their critic is not published); samples from "
+                    "their training log (3000 updates of 48,576, setups.authors_training_log)",
+        samples=145_728_000,
         score="crossed all 12 gaps of their course in 99.2 / 100% of 256 episodes at 1.0 / 1.243 m/s, flight before "
               "83-85% of the crossings (transition_ablation, NVIDIA H200)",
         source="results/deeptransition_policy/policy"),
