@@ -122,6 +122,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                         help="stop training at the last checkpoint that fits (rerun with --resume)")
     parser.add_argument("--evaluate", action="store_true",
                         help="evaluate the variants that are trained (default: only once all are)")
+    parser.add_argument("--train_only", action="store_true",
+                        help="train, never evaluate (e.g. one process per variant on one GPU)")
     parser.add_argument("--eval_courses", type=int, default=256, help="episodes per (course, width, speed)")
     parser.add_argument("--eval_speeds", type=float, nargs="+", default=[1.0, 1.3], help="m/s")
     parser.add_argument("--eval_widths", type=float, nargs="+", default=[0.25, 0.30], help="random courses, m")
@@ -129,6 +131,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                         help="courses to score on (default both)")
     parser.add_argument("--quick", action="store_true", help="CPU smoke sizes (meaningless numbers)")
     args = parser.parse_args(argv)
+    if args.train_only and args.evaluate:
+        parser.error("--train_only and --evaluate exclude each other")
     for name in args.variants:
         try:
             variant_switches(name)
@@ -331,6 +335,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             if not train_variant(args, variant, left):
                 break  # the time limit stopped it: no time for the next
         missing = [v for v in args.variants if not is_published(v) and not trained(out, v)]
+        if args.train_only:
+            _LOG.info("trained: %s; not trained yet: %s", [v for v in args.variants if v not in missing], missing)
+            return common.EXIT_INCOMPLETE if missing else 0
         if missing and not args.evaluate:
             _LOG.info("not trained yet: %s; rerun with --resume (or --evaluate for the trained ones)", missing)
             return common.EXIT_INCOMPLETE
