@@ -478,3 +478,24 @@ def test_transition_ablation_time_limit_stop_is_incomplete(tmp_path, monkeypatch
     assert status == common.EXIT_INCOMPLETE and len(calls) == 1  # no time is left for the second variant
     argv = calls[0]
     assert argv[argv.index("--num_envs") + 1] == "2048" and argv[argv.index("--num_timesteps") + 1] == str(3000 * 49152)
+
+
+def test_transition_ablation_train_only_never_evaluates(tmp_path, monkeypatch):
+    import json
+
+    from experiments import train_gap, transition_ablation
+
+    def done(argv):
+        out = tmp_path / "train_authors"
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "train_summary.json").write_text(json.dumps({"complete": True}))
+        return 0
+
+    def evaluate(*args, **kwargs):
+        raise AssertionError("--train_only evaluated")
+
+    monkeypatch.setattr(train_gap, "main", done)
+    monkeypatch.setattr(transition_ablation, "evaluate", evaluate)
+    assert transition_ablation.main(["--variants", "authors", "--out", str(tmp_path), "--train_only"]) == 0
+    with pytest.raises(SystemExit):
+        transition_ablation.parse_args(["--train_only", "--evaluate"])
