@@ -380,7 +380,9 @@ def test_train_gap_setup_flags():
     cfg = train_gap.env_config_from_args(args)
     assert cfg == setups.authors_gap_config(robot="a1")
     ppo = common.ppo_config_from_args(args)
-    assert (ppo.distribution, ppo.episode_length, ppo.vf_loss_coefficient) == ("fixed_normal", 2000, 1.0)
+    assert (ppo.distribution, ppo.episode_length, ppo.vf_loss_coefficient, ppo.kernel_init) == (
+        "fixed_normal", 2000, 2.0, "torch")
+    assert (ppo.num_envs, ppo.batch_size, ppo.num_timesteps) == (64, 16, 3000 * 2048 * 24)  # --num_envs rescales batches
     args = train_gap.parse_args(["--setup", "authors", "--without", "action_noise", "episode"])
     ppo = common.ppo_config_from_args(args)
     assert (ppo.distribution, ppo.episode_length) == ("normal", 1000)
