@@ -109,7 +109,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                         help=f"authors, {DEEPTRANSITION} and without_<switch> (default: authors and every switch)")
     parser.add_argument("--out", default="runs/transition_ablation", help="output directory")
     parser.add_argument("--robot", default="a1", help="robot (the authors' A1)")
-    parser.add_argument("--num_envs", default=None,
+    parser.add_argument("--num_envs", type=int, default=None,
                         help=f"training envs (default: the authors' {presets.AUTHORS_NUM_ENVS})")
     parser.add_argument("--num_timesteps", default=None,
                         help=f"training samples per variant (default: the authors' {presets.AUTHORS_ITERATIONS} "
@@ -169,7 +169,7 @@ def train_variant(args: argparse.Namespace, variant: str, time_left: float | Non
     if args.quick:
         argv += QUICK_PPO
     else:
-        num_envs = int(args.num_envs) if args.num_envs is not None else presets.AUTHORS_NUM_ENVS
+        num_envs = args.num_envs if args.num_envs is not None else presets.AUTHORS_NUM_ENVS
         samples = args.num_timesteps or str(presets.AUTHORS_ITERATIONS * num_envs * presets.PRESETS["authors"].unroll_length)
         argv += ["--num_envs", str(num_envs), "--num_timesteps", samples, "--num_evals", args.num_evals]
     argv += ["--resume"] if args.resume or args.quick else []
