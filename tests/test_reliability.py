@@ -403,6 +403,33 @@ def test_asyncio_does_not_log_a_reported_restore_error_again(caplog):
     assert [str(e) for e in logged] == ["another error"]  # every other error still reaches the log
 
 
+def test_asyncio_echoes_of_a_failing_restore_are_dropped_from_its_start(tmp_path, caplog):
+    import asyncio
+    import gc
+
+    broken, intact = tmp_path / "broken", tmp_path / "intact"
+
+    def echo(exc):  # a concurrent read's future whose exception nobody retrieves, collected at once
+        loop = asyncio.new_event_loop()
+        future = loop.create_future()
+        future.set_exception(exc)
+        del future
+        gc.collect()
+        loop.close()
+
+    sibling = ValueError(f'DATA_LOSS: Error reading "2.params.hidden_1.kernel" at local file "{broken.resolve()}/"')
+    with pytest.raises(ValueError, match="could not be restored"):
+        with ckpt._restoring("checkpoint", broken):
+            echo(sibling)  # logged before the restore's own error is raised
+            raise ValueError("DATA_LOSS: Error decoding manifest")
+    echo(ValueError(f"a later read of {broken.resolve()}/d/x failed"))  # after it, still its echo
+    with ckpt._restoring("checkpoint", intact):
+        pass  # a restore that succeeds leaves nothing dropped
+    echo(ValueError(f"reading {intact.resolve()}/d/x failed"))
+    logged = [str(r.exc_info[1]) for r in caplog.records if r.name == "asyncio" and r.exc_info]
+    assert logged == [f"reading {intact.resolve()}/d/x failed"]
+
+
 # ---------------------------------------------------------------- NaN
 
 

@@ -210,6 +210,7 @@ def _process_local():
 
 
 _REPORTED_RESTORE_ERRORS: set[str] = set()  # str() of the orbax errors a restore turned into our ValueError
+_REPORTED_RESTORE_PATHS: set[str] = set()  # their checkpoints' directories (resolved, with a trailing separator)
 
 
 def _is_closed_loop_error(unraisable: Any) -> bool:
@@ -218,7 +219,13 @@ def _is_closed_loop_error(unraisable: Any) -> bool:
 
 
 def _is_reported(exc: BaseException | None) -> bool:
-    return exc is not None and str(exc) in _REPORTED_RESTORE_ERRORS
+    """Whether ``exc`` is the error of a restore already reported, or another read of the same checkpoint that failed
+    beside it (tensorstore reads the arrays concurrently; under load several fail before orbax gives up, each with
+    its own message naming the checkpoint's directory)."""
+    if exc is None:
+        return False
+    text = str(exc)
+    return text in _REPORTED_RESTORE_ERRORS or any(path in text for path in _REPORTED_RESTORE_PATHS)
 
 
 class _DropReportedAsyncioErrors(logging.Filter):
@@ -256,6 +263,21 @@ def _restore_error(what: str, path: pathlib.Path, err: Exception) -> ValueError:
     """Our one-line error for an orbax restore that failed; its later echoes are dropped (above)."""
     _REPORTED_RESTORE_ERRORS.add(str(err))
     return ValueError(f"{what} {path} could not be restored (corrupt or incomplete): {type(err).__name__}: {err}")
+
+
+@contextlib.contextmanager
+def _restoring(what: str, path: pathlib.Path) -> Iterator[None]:
+    """An orbax restore of ``path``: any exception becomes ``_restore_error``'s one-line ValueError, and asyncio's
+    echoes of failed reads of ``path`` are dropped from the start of the restore (they can come before its error
+    does), for good if it fails."""
+    _quiet_closed_loop_errors()
+    key = str(pathlib.Path(path).resolve()) + os.sep
+    _REPORTED_RESTORE_PATHS.add(key)
+    try:
+        yield
+    except Exception as err:  # orbax raises many types for damaged files.
+        raise _restore_error(what, path, err) from err
+    _REPORTED_RESTORE_PATHS.discard(key)
 
 
 def _host_arrays(params: Params) -> Params:
@@ -458,12 +480,8 @@ def load_checkpoint(path: str | os.PathLike
     """
     path = pathlib.Path(path).resolve()  # orbax needs absolute paths
     metadata = load_metadata(path)
-    _quiet_closed_loop_errors()
-    try:
-        with _process_local():
-            params = brax_checkpoint.load(path)
-    except Exception as err:  # orbax raises many types for damaged files.
-        raise _restore_error("checkpoint", path, err) from err
+    with _restoring("checkpoint", path), _process_local():
+        params = brax_checkpoint.load(path)
     if len(params) != 3:
         raise ValueError(f"checkpoint {path} holds {len(params)} parameter sets; "
                          "expected (normalizer, policy, value)")
@@ -490,15 +508,12 @@ def load_optimizer_state(path: str | os.PathLike, metadata: CheckpointMetadata) 
     if not metadata.optimizer_sha256:
         return None
     path = pathlib.Path(path).resolve() / OPTIMIZER_DIR
-    _quiet_closed_loop_errors()
-    try:
+    with _restoring("optimizer state", path):
         checkpointer = _pytree_checkpointer()
         item = checkpointer.metadata(path).item_metadata
         restore_args = jax.tree.map(lambda _: ocp.RestoreArgs(restore_type=np.ndarray), item)
         tree = checkpointer.restore(path, ocp.args.PyTreeRestore(restore_args=restore_args), item=None)
         leaves = [np.asarray(tree[name]) for name in sorted(tree)]
-    except Exception as err:  # orbax raises many types for damaged files.
-        raise _restore_error("optimizer state", path, err) from err
     if params_digest(leaves) != metadata.optimizer_sha256:
         raise ValueError(f"optimizer state {path} is corrupt: its sha256 differs from the one recorded when "
                          "it was saved")
