@@ -62,7 +62,7 @@ def samples_per_update(run_dir: pathlib.Path) -> int:
     Raises:
       FileNotFoundError: the run has neither.
     """
-    from cpgrl_jax.training import checkpoint  # pylint: disable=import-outside-toplevel
+    from cpgrl_jax.training import checkpoint, presets  # pylint: disable=import-outside-toplevel
 
     run_dir = pathlib.Path(run_dir)
     path = run_dir / checkpoint.POLICY_DIR
@@ -71,8 +71,7 @@ def samples_per_update(run_dir: pathlib.Path) -> int:
     if path is None:
         raise FileNotFoundError(f"{run_dir} has no policy/ or checkpoint to read its PPO config from (needed by --x "
                                 "updates)")
-    ppo = checkpoint.load_metadata(path).ppo_config
-    return int(ppo["batch_size"] * ppo["num_minibatches"] * ppo["unroll_length"])
+    return presets.PPOConfig.from_dict(checkpoint.load_metadata(path).ppo_config).samples_per_update
 
 
 def read_metrics(run_dir: pathlib.Path) -> dict[str, list[float]]:

@@ -397,7 +397,7 @@ AUTHORS_ITERATIONS = 3000
 iterations 0-2999, ``model_3000.pt``; ``cpgrl_jax/data/deeptransition/training_log.csv``), 1.47e8 samples."""
 PRESETS["authors"] = dataclasses.replace(
     PRESETS["isaacgym"], num_envs=AUTHORS_NUM_ENVS, batch_size=AUTHORS_NUM_ENVS // 4,
-    num_timesteps=AUTHORS_ITERATIONS * AUTHORS_NUM_ENVS * 24, episode_length=2000, distribution="fixed_normal",
+    num_timesteps=AUTHORS_ITERATIONS * AUTHORS_NUM_ENVS * PRESETS["isaacgym"].unroll_length, episode_length=2000, distribution="fixed_normal",
     fixed_std=1.0, vf_loss_coefficient=2.0, clipping_epsilon_value=0.2, normalize_observations=False,
     log_training_metrics=True, kernel_init="torch")
 """The presets of Supplementary Tables 2 and 3 (see module docstring), and "authors": Table 3 as the authors'
