@@ -7,7 +7,8 @@ import sys
 import jax
 
 import cpgrl_jax
-from cpgrl_jax import envs, pretrained
+from cpgrl_jax import envs, pretrained, setups
+from cpgrl_jax.training import mlp_policy
 from cpgrl_jax.robots.spec import MJCF_DIR
 
 package = pathlib.Path(cpgrl_jax.__file__).resolve().parent
@@ -22,9 +23,6 @@ for i in range(3):
     state = step(state, policy(state.obs, jax.random.PRNGKey(i)))
 assert bool(jax.numpy.isfinite(state.obs).all()), "non-finite observation"
 gap = envs.make("gap", robot="a1", observation="features")
-from cpgrl_jax import setups  # noqa: E402
-from cpgrl_jax.training import mlp_policy  # noqa: E402
-
 assert mlp_policy.DEEPTRANSITION_POLICY.is_relative_to(package) and mlp_policy.DEEPTRANSITION_POLICY.is_file()
 assert len(setups.authors_training_log()["updates"]) == 3000
 print(f"wheel OK: {package}, flat env stepped, base height {float(state.pipeline_state.qpos[2]):.3f} m; "
