@@ -263,6 +263,20 @@ def with_levels(weights: GapRewardWeights, viability: str | None = None, force: 
     return dataclasses.replace(weights, **changes)
 
 
+def with_viability_share(weights: GapRewardWeights, level: str) -> GapRewardWeights:
+    """``weights`` with the progress (viability) weight at Table 4's ``level`` relative to its own, taken as "high":
+    x 0, 0.1, 0.5 or 1 (zero, low, medium, high), every other term kept. The viability sweep of a setup whose progress
+    weight is not Table 4's (the authors' 8.00723 per m), at that setup's scale.
+
+    Raises:
+      ValueError: for an unknown level name.
+    """
+    if level not in WEIGHT_LEVELS:
+        raise ValueError(f"viability must be one of {WEIGHT_LEVELS}, got {level!r}")
+    levels = GAP_LEVEL_WEIGHTS["viability"]
+    return dataclasses.replace(weights, progress=weights.progress * levels[level] / levels["high"])
+
+
 def gap_reward(weights: GapRewardWeights, terms: dict[str, jax.Array]) -> jax.Array:
     """r2: the sum of ``gap_reward_terms``, clipped at 0 from below if ``weights.only_positive``."""
     total = sum(terms.values())

@@ -77,7 +77,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--obs", default=DEFAULT_OBS, choices=OBSERVATIONS, help="exteroceptive observation")
     for term, default in rewards.DEFAULT_LEVELS.items():
         parser.add_argument(f"--{term}", default=default, choices=rewards.WEIGHT_LEVELS,
-                            help=f"r2 {term} weight level (Supplementary Table 4, default {default})")
+                            help=f"r2 {term} weight level (Supplementary Table 4, default {default})" +
+                            ("; with --setup authors, their progress weight x 0 / 0.1 / 0.5 / 1 (the viability "
+                             "sweep at their scale)" if term == "viability" else ""))
     add_env_args(parser)
     parser.add_argument("--without", nargs="+", default=[], choices=sorted(setups.GAP_SWITCHES), metavar="SWITCH",
                         help="with --setup authors: turn these of its choices back to ours, one ablation each "
@@ -101,16 +103,18 @@ def parse_args(argv=None) -> argparse.Namespace:
     return args
 
 
-SETUP_FIXED_FLAGS = ("obs", "viability", "force", "power", "power_mode", "signed_reward", "speed", "widths",
+SETUP_FIXED_FLAGS = ("obs", "force", "power", "power_mode", "signed_reward", "speed", "widths",
                      "no_curriculum", "curriculum_steps", "full_range_timesteps")
 """Env flags that --setup authors fixes (an error if given)."""
 
 
 def setup_configs(args: argparse.Namespace) -> tuple[GapEnvConfig, dict]:
-    """(env config, PPOConfig overrides) of --setup authors on --robot, with the --without switches reverted and
-    --episode_length (if given) replacing the setup's."""
+    """(env config, PPOConfig overrides) of --setup authors on --robot, with the --without switches reverted, the
+    progress weight at the --viability share of the setup's (``rewards.with_viability_share``) and --episode_length
+    (if given) replacing the setup's."""
     env_cfg, ppo = setups.revert(setups.authors_gap_config(robot=args.robot), setups.authors_ppo_overrides(),
                                  args.without)
+    env_cfg = dataclasses.replace(env_cfg, rewards=rewards.with_viability_share(env_cfg.rewards, args.viability))
     if args.episode_length is not None:
         env_cfg = dataclasses.replace(env_cfg, episode_length=args.episode_length)
     return env_cfg, ppo
@@ -137,7 +141,9 @@ def env_config_from_args(args: argparse.Namespace) -> GapEnvConfig:
 
 def default_out(args: argparse.Namespace) -> pathlib.Path:
     if args.setup == "authors":
-        return pathlib.Path(f"runs/gap_{args.robot}_authors" + "".join(f"_without_{s}" for s in args.without))
+        viability = "" if args.viability == rewards.DEFAULT_LEVELS["viability"] else f"_viability_{args.viability}"
+        return pathlib.Path(f"runs/gap_{args.robot}_authors" + "".join(f"_without_{s}" for s in args.without)
+                            + viability)
     return pathlib.Path(f"runs/gap_{args.robot}_{args.obs}_v{args.viability}_f{args.force}_p{args.power}")
 
 

@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from cpgrl_jax import setups
+from cpgrl_jax import rewards, setups
 from cpgrl_jax.training import presets
 from experiments import common
 
@@ -77,14 +77,37 @@ class Bar:
     max_saturation: float = 0.2
 
 
+VIABILITY = "_viability_"
+"""Variant-name suffix of the viability sweep: ``<variant>_viability_<level>`` trains it with the progress weight at
+that Table 4 share of the setup's (``train_gap --viability``)."""
+
+
+def split_viability(name: str) -> tuple[str, str]:
+    """(variant without the suffix, viability level) of a variant name; the level is "high" (the setup's own
+    weight) without a ``_viability_<level>`` suffix.
+
+    Raises:
+      ValueError: an unknown level.
+    """
+    base, sep, level = name.rpartition(VIABILITY)
+    if not sep:
+        return name, rewards.DEFAULT_LEVELS["viability"]
+    if level not in rewards.WEIGHT_LEVELS:
+        raise ValueError(f"variant {name!r}: viability level must be one of {rewards.WEIGHT_LEVELS}, got {level!r}")
+    return base, level
+
+
 def variant_switches(name: str) -> list[str]:
-    """The switches turned back to ours of a variant ("authors", "without_<switch>[+<switch>...]", or the published
-    policy's "deeptransition[_without_<switch>...]").
+    """The switches turned back to ours of a variant ("authors", "without_<switch>[+<switch>...]", either with a
+    ``_viability_<level>`` suffix, or the published policy's "deeptransition[_without_<switch>...]").
 
     Raises:
       ValueError: an unknown variant or switch name, or a switch the published policy cannot run without.
     """
+    name, level = split_viability(name)
     if name in ("authors", DEEPTRANSITION):
+        if name == DEEPTRANSITION and level != rewards.DEFAULT_LEVELS["viability"]:
+            raise ValueError(f"the published policy ({DEEPTRANSITION}) is only evaluated: it has no viability level")
         return []
     if name.startswith(DEEPTRANSITION + "_"):
         switches = variant_switches(name[len(DEEPTRANSITION) + 1:])
@@ -106,7 +129,8 @@ def variant_switches(name: str) -> list[str]:
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--variants", nargs="+", default=["authors", *(WITHOUT + s for s in setups.GAP_SWITCHES)],
-                        help=f"authors, {DEEPTRANSITION} and without_<switch> (default: authors and every switch)")
+                        help=f"authors, {DEEPTRANSITION} and without_<switch>[+<switch>], the trained ones with an "
+                             f"optional {VIABILITY}<level> (the viability sweep; default: authors and every switch)")
     parser.add_argument("--out", default="runs/transition_ablation", help="output directory")
     parser.add_argument("--robot", default="a1", help="robot (the authors' A1)")
     parser.add_argument("--num_envs", type=int, default=None,
@@ -164,7 +188,7 @@ def train_variant(args: argparse.Namespace, variant: str, time_left: float | Non
 
     switches = variant_switches(variant)
     argv = ["--setup", "authors", "--robot", args.robot, "--out", str(run_dir(pathlib.Path(args.out), variant)),
-            "--seed", args.seed, "--eval_courses", "0"]
+            "--seed", args.seed, "--eval_courses", "0", "--viability", split_viability(variant)[1]]
     argv += ["--without", *switches] if switches else []
     if args.quick:
         argv += QUICK_PPO
@@ -264,7 +288,7 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
     away = _pool([p[1] for p in pooled])
     switches = " ".join(variant_switches(variant))
     verdict_row = {"variant": variant, "switches_off": f"(published policy) {switches}".strip()
-                   if is_published(variant) else switches,
+                   if is_published(variant) else switches, "viability": split_viability(variant)[1],
                    **verdict(near, away, saturation, bar), "action_saturation": saturation, "policy": pooled[0][3]}
     return rows, gait_rows, verdict_row
 

@@ -388,7 +388,12 @@ def test_train_gap_setup_flags():
     assert (ppo.distribution, ppo.episode_length) == ("normal", 1000)
     assert train_gap.env_config_from_args(args).episode_length == 1000
     assert str(train_gap.default_out(args)).endswith("gap_go1_authors_without_action_noise_without_episode")
-    for bad in (["--setup", "authors", "--obs", "lidar"], ["--without", "reward"]):
+    low = train_gap.parse_args(["--setup", "authors", "--viability", "low", "--without", "action_noise"])
+    cfg = train_gap.env_config_from_args(low)
+    assert cfg.rewards.progress == pytest.approx(0.800723) and cfg.rewards.power == pytest.approx(-1e-5)
+    assert str(train_gap.default_out(low)).endswith("gap_go1_authors_without_action_noise_viability_low")
+    for bad in (["--setup", "authors", "--obs", "lidar"], ["--without", "reward"],
+                ["--setup", "authors", "--viability", "half"]):
         with pytest.raises(SystemExit):
             train_gap.parse_args(bad)
     ours = train_gap.parse_args([])
@@ -438,6 +443,43 @@ def test_deeptransition_policy_runs_the_authors_course_in_our_simulator():
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("gap_ppo")
+def test_viability_share_and_sweep_variants(monkeypatch):
+    authors = rewards.authors_gap_reward_weights()
+    for level, share in (("zero", 0.0), ("low", 0.1), ("medium", 0.5), ("high", 1.0)):
+        w = rewards.with_viability_share(authors, level)
+        assert w.progress == pytest.approx(8.00723 * share)
+        assert dataclasses.replace(w, progress=authors.progress) == authors  # nothing else changes
+    ours = rewards.gap_reward_weights()  # Table 4's high: the share gives Table 4's levels
+    assert rewards.with_viability_share(ours, "medium") == rewards.gap_reward_weights(viability="medium")
+    with pytest.raises(ValueError, match="viability must be one of"):
+        rewards.with_viability_share(authors, "half")
+
+    from experiments import transition_ablation as ta
+
+    assert ta.split_viability("authors") == ("authors", "high")
+    assert ta.split_viability("without_action_noise+reward_viability_zero") == ("without_action_noise+reward", "zero")
+    assert ta.variant_switches("without_action_noise_viability_low") == ["action_noise"]
+    assert ta.variant_switches("authors_viability_medium") == []
+    for bad, match in (("authors_viability_half", "viability level"), ("deeptransition_viability_low", "only evaluated"),
+                       ("without_course_viability_", "viability level")):
+        with pytest.raises(ValueError, match=match):
+            ta.variant_switches(bad)
+    seen = []
+
+    def fake_train(argv):
+        seen.append(argv)
+        return 0
+
+    from experiments import train_gap
+
+    monkeypatch.setattr(train_gap, "main", fake_train)
+    args = ta.parse_args(["--variants", "authors_viability_low", "--out", "/tmp/unused", "--train_only"])
+    assert ta.train_variant(args, "authors_viability_low", None)
+    argv = seen[0]
+    assert argv[argv.index("--viability") + 1] == "low" and argv[argv.index("--out") + 1].endswith(
+        "train_authors_viability_low")
+
+
 def test_transition_ablation_quick_trains_evaluates_and_reports(tmp_path):
     import csv
     import json
