@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Device job for issue 52: walk and trot policies (Go1, three seeds each, the authors' noise model, the URDF's
+# Device job for issue 52: walk and trot policies (Go1, three seeds each, and one uncoupled policy over 0.3-2.0 m/s, the authors' noise model, the URDF's
 # passive joints) trained side by side on one GPU, resumable across calls; once all are done, the study.
 # usage: bash docs/device_jobs/flat_study.sh TIME_LIMIT_S [STAGE]   STAGE: train (default) or study
 # Carry .whl (and runs/flat52 when the machine may be cold: checkpoints live there).
@@ -17,12 +17,17 @@ if [ "$stage" = train ]; then
       --num_envs 2048 --num_timesteps 4e7 --num_evals 20 --eval_episodes 0 --seed $seed \
       --out $root/trot_s$seed --resume --time_limit $left > $root/trot_s$seed.log 2>&1 &
   done
+  python -m experiments.train_flat --setup authors --gait none --speed 0.3 2.0 \
+    --num_envs 2048 --num_timesteps 4e7 --num_evals 20 --eval_episodes 0 --seed 0 \
+    --out $root/none_s0 --resume --time_limit $left > $root/none_s0.log 2>&1 &
   wait
   for f in $root/*.log; do echo "== $f"; grep -v "^\s*[0-9]*%|" $f | tail -4; done
 else
   p() { echo $root/$1_s0/policy $root/$1_s1/policy $root/$1_s2/policy; }
   python -m experiments.flat_gait_transition --walk_policy $(p walk) --trot_policy $(p trot) \
     --speeds 0.3 0.5 0.7 0.9 1.1 1.3 1.5 --episodes 50 --trials 50 --out $root/study 2>&1 | tail -40
+  python -m experiments.flat_gait_transition --gaits none --none_policy $root/none_s0/policy \
+    --speeds 0.3 0.5 0.8 1.1 1.4 1.7 2.0 --episodes 50 --trials 10 --out $root/study_none 2>&1 | tail -20
 fi
 tar --exclude='*/checkpoints' -czf $OUT/flat52.tgz -C runs flat52
 save_latest_checkpoints runs/flat52 flat52
