@@ -19,6 +19,8 @@ Examples:
       --resume --time_limit 540      # the authors' 2048 envs x 3000 updates (1.47e8 samples) per variant
   python -m experiments.transition_ablation --variants deeptransition authors without_action_noise \\
       --evaluate --out results/transition_ablation
+  python -m experiments.transition_ablation --variants authors_viability_zero authors_viability_low \
+      authors_viability_medium --out runs/abl --resume   # the viability sweep (authors = high)
   python -m experiments.transition_ablation --quick --variants authors deeptransition --out /tmp/ablation
 
 Training is resumable: repeat the command with --resume until every variant is trained (``--time_limit`` ends a
