@@ -106,6 +106,7 @@ def test_load_gives_a_policy_that_fits_its_env():
 
 def test_readme_table_lists_every_shipped_policy():
     readme = (REPO / "README.md").read_text()
+    assert len(readme.encode()) <= 8192, "README.md is the front door: at most 8 KB (the record is results/README.md)"
     for name, entry in pretrained.POLICIES.items():
         assert f"`{name}`" in readme and entry.source.split("/")[1] in readme, name
 

@@ -70,6 +70,14 @@ _ENTRIES = (
               "2-core CPU); no training-evaluation episode fell",
         source="results/flat_go1_c5_h200/walk/policy"),
     PretrainedPolicy(
+        name="a1_trot", task="flat", robot="a1",
+        description="flat ground, trot coupling (strength 5), commands 0.3-1.0 m/s; trained on a 2-core CPU (64 envs)",
+        samples=8_002_560,
+        score="mean speed 0.32 / 0.50 / 0.69 / 0.89 / 1.00 m/s at commands 0.3 / 0.5 / 0.7 / 0.9 / 1.0, no falls in 16 "
+              "episodes per speed, footfalls trot at 0.7-1.0 m/s (\"other\" below: FR / HL / HR 0.66 / 0.59 / 0.93 "
+              "cycles after FL at 0.3), CoT 0.64-0.50 (flat_gait_transition, 2-core CPU)",
+        source="results/flat_a1_cpu_trot_c5/policy"),
+    PretrainedPolicy(
         name="a1_gap_heightmap", task="gap", robot="a1",
         description="consecutive gaps 0.10-0.35 m, 60-point height map, viability high",
         samples=255_098_880,
