@@ -19,7 +19,7 @@ Examples:
       --resume --time_limit 540      # the authors' 2048 envs x 3000 updates (1.47e8 samples) per variant
   python -m experiments.transition_ablation --variants deeptransition authors without_action_noise \\
       --evaluate --out results/transition_ablation
-  python -m experiments.transition_ablation --variants authors_viability_zero authors_viability_low \
+  python -m experiments.transition_ablation --variants authors_viability_zero authors_viability_low \\
       authors_viability_medium --out runs/abl --resume   # the viability sweep (authors = high)
   python -m experiments.transition_ablation --quick --variants authors deeptransition --out /tmp/ablation
 
@@ -107,9 +107,9 @@ def variant_switches(name: str) -> list[str]:
       ValueError: an unknown variant or switch name, or a switch the published policy cannot run without.
     """
     name, level = split_viability(name)
+    if is_published(name) and level != rewards.DEFAULT_LEVELS["viability"]:
+        raise ValueError(f"the published policy ({DEEPTRANSITION}) is only evaluated: it has no viability level")
     if name in ("authors", DEEPTRANSITION):
-        if name == DEEPTRANSITION and level != rewards.DEFAULT_LEVELS["viability"]:
-            raise ValueError(f"the published policy ({DEEPTRANSITION}) is only evaluated: it has no viability level")
         return []
     if name.startswith(DEEPTRANSITION + "_"):
         switches = variant_switches(name[len(DEEPTRANSITION) + 1:])

@@ -441,9 +441,7 @@ def test_deeptransition_policy_runs_the_authors_course_in_our_simulator():
     assert np.all(np.abs(speed / command - 1.0) < 0.25), (speed, command)
 
 
-@pytest.mark.slow
-@pytest.mark.xdist_group("gap_ppo")
-def test_viability_share_and_sweep_variants(monkeypatch):
+def test_viability_share_and_sweep_variants(monkeypatch, tmp_path):
     authors = rewards.authors_gap_reward_weights()
     for level, share in (("zero", 0.0), ("low", 0.1), ("medium", 0.5), ("high", 1.0)):
         w = rewards.with_viability_share(authors, level)
@@ -461,6 +459,7 @@ def test_viability_share_and_sweep_variants(monkeypatch):
     assert ta.variant_switches("without_action_noise_viability_low") == ["action_noise"]
     assert ta.variant_switches("authors_viability_medium") == []
     for bad, match in (("authors_viability_half", "viability level"), ("deeptransition_viability_low", "only evaluated"),
+                       ("deeptransition_without_contacts_viability_low", "only evaluated"),
                        ("without_course_viability_", "viability level")):
         with pytest.raises(ValueError, match=match):
             ta.variant_switches(bad)
@@ -473,13 +472,15 @@ def test_viability_share_and_sweep_variants(monkeypatch):
     from experiments import train_gap
 
     monkeypatch.setattr(train_gap, "main", fake_train)
-    args = ta.parse_args(["--variants", "authors_viability_low", "--out", "/tmp/unused", "--train_only"])
+    args = ta.parse_args(["--variants", "authors_viability_low", "--out", str(tmp_path), "--train_only"])
     assert ta.train_variant(args, "authors_viability_low", None)
     argv = seen[0]
     assert argv[argv.index("--viability") + 1] == "low" and argv[argv.index("--out") + 1].endswith(
         "train_authors_viability_low")
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("gap_ppo")
 def test_transition_ablation_quick_trains_evaluates_and_reports(tmp_path):
     import csv
     import json

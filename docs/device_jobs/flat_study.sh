@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Device job for issue 52: walk and trot policies (Go1, three seeds each, and one uncoupled policy over 0.3-2.0 m/s, the authors' noise model, the URDF's
-# passive joints) trained side by side on one GPU, resumable across calls; once all are done, the study.
+# Device job for issue 52: walk and trot policies (Go1, three seeds each) and one uncoupled policy over 0.3-2.0 m/s,
+# with the authors' noise model and the URDF's passive joints, trained side by side on one GPU, resumable across
+# calls; once all are done, the studies.
 # usage: bash docs/device_jobs/flat_study.sh TIME_LIMIT_S [STAGE]   STAGE: train (default) or study
 # Carry .whl (and runs/flat52 when the machine may be cold: checkpoints live there).
 set -u
