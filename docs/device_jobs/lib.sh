@@ -17,3 +17,10 @@ save_latest_checkpoints() {
   done
   [ ${#list[@]} -gt 0 ] && tar -czf $OUT/${name}_ckpt.tgz -C $root "${list[@]}"
 }
+# save_jax_cache: the compilation cache as $OUT/jax_cache.tgz when it fits what a call returns (16 MiB), so that a
+# cold machine of the same card can skip compilation (unpack.sh puts it back; carry .jax_cache).
+save_jax_cache() {
+  [ -d .jax_cache ] || return 0
+  tar -czf /tmp/jax_cache.tgz .jax_cache && [ $(stat -c %s /tmp/jax_cache.tgz) -lt 16000000 ] \
+    && mv /tmp/jax_cache.tgz $OUT/ || echo "jax cache not returned: $(du -sh .jax_cache | cut -f1)"
+}

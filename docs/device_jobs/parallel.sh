@@ -25,4 +25,5 @@ done
 nvidia-smi --query-gpu=name,memory.used,memory.total --format=csv >> $OUT/gpu.txt 2>&1
 tar --exclude='*/checkpoints' -czf $OUT/abl.tgz -C runs abl
 save_latest_checkpoints runs/abl abl
+save_jax_cache
 ls -la $OUT; echo "job wall $(( $(date +%s) - t0 )) s"
