@@ -167,6 +167,11 @@ class GapRewardWeights:
       progress_cap_speed: v_max of the progress cap d_max = v_max * control_dt (m/s); None: the
         episode's command (the observed v_max). The authors' code caps at a fixed 1.2 m/s.
       force_sampling: one of FORCE_SAMPLINGS.
+      action_rate: weight on sum_j (a_t - a_t-1)_j^2 of the applied actions in [-1, 1] (``action_rate``;
+        0 = no such term; an idea of ours for smoother CPG inputs, not the study's).
+      action_bound: weight on sum_j max(|s a_j| - 1, 0)^2 of the raw action a scaled by ``action_scale`` s
+        (``action_bound_excess``): what the clip to [-1, 1] throws away, so a policy whose mean sits beyond the
+        bounds, where the fixed exploration noise is clipped off, pays (0 = no such term; ours, not the study's).
     """
 
     progress: float = 8.0
@@ -183,9 +188,12 @@ class GapRewardWeights:
     velocity: float = 0.0
     progress_cap_speed: float | None = None
     force_sampling: str = "peak"
+    action_rate: float = 0.0
+    action_bound: float = 0.0
 
     def __post_init__(self):
-        _check_weights(self, penalties=("force", "power", "orientation", "gravity_z"))
+        _check_weights(self, penalties=("force", "power", "orientation", "gravity_z", "action_rate",
+                                        "action_bound"))
         if self.force_threshold < 0.0:
             raise ValueError(f"force_threshold must be >= 0 N, got {self.force_threshold}")
         if self.orientation_form not in ORIENTATION_FORMS:
@@ -283,6 +291,16 @@ def gap_reward(weights: GapRewardWeights, terms: dict[str, jax.Array]) -> jax.Ar
     return jnp.maximum(total, 0.0) if weights.only_positive else total
 
 
+
+def action_rate(action: jax.Array, previous_action: jax.Array) -> jax.Array:
+    """sum_j (a_j - a'_j)^2 of two (A,) actions after clipping each to [-1, 1] (what the CPG receives)."""
+    return jnp.sum(jnp.square(jnp.clip(action, -1.0, 1.0) - jnp.clip(previous_action, -1.0, 1.0)))
+
+
+def action_bound_excess(action: jax.Array) -> jax.Array:
+    """sum_j max(|a_j| - 1, 0)^2 of an (A,) scaled raw action: how far beyond the clip to [-1, 1] it reaches."""
+    return jnp.sum(jnp.square(jnp.maximum(jnp.abs(action) - 1.0, 0.0)))
+
 @struct.dataclass
 class GapStepMeasures:
     """What r2 reads of one policy step (the gap env fills it from the physics loop and the state).
@@ -296,6 +314,8 @@ class GapStepMeasures:
       gravity_in_base: (3,) unit gravity vector in the base frame.
       lin_vel_base: (3,) base linear velocity in the base frame (m/s).
       command: () commanded forward speed (m/s).
+      action: (A,) this step's raw action times ``action_scale`` (unclipped).
+      previous_action: (A,) the previous step's, likewise (zeros at an episode's first step).
     """
 
     dx: jax.Array
@@ -306,6 +326,8 @@ class GapStepMeasures:
     gravity_in_base: jax.Array
     lin_vel_base: jax.Array
     command: jax.Array
+    action: jax.Array
+    previous_action: jax.Array
 
 
 def gap_reward_terms(weights: GapRewardWeights, m: GapStepMeasures) -> dict[str, jax.Array]:
@@ -313,7 +335,8 @@ def gap_reward_terms(weights: GapRewardWeights, m: GapStepMeasures) -> dict[str,
 
     Returns:
       {"reward/progress", "reward/force", "reward/power", "reward/orientation"} -> () weighted terms, plus
-      "reward/gravity_z" and "reward/velocity" where their weights are non-zero.
+      "reward/gravity_z", "reward/velocity", "reward/action_rate" and "reward/action_bound" where their weights
+      are non-zero.
     """
     if weights.orientation_form == "gravity":
         tilt = gravity_tilt(m.gravity_in_base)
@@ -330,4 +353,8 @@ def gap_reward_terms(weights: GapRewardWeights, m: GapStepMeasures) -> dict[str,
     if weights.velocity:
         command = jnp.stack([m.command, jnp.zeros_like(m.command)])
         terms["reward/velocity"] = weights.velocity * velocity_tracking(command, m.lin_vel_base[:2])
+    if weights.action_rate:
+        terms["reward/action_rate"] = weights.action_rate * action_rate(m.action, m.previous_action)
+    if weights.action_bound:
+        terms["reward/action_bound"] = weights.action_bound * action_bound_excess(m.action)
     return terms

@@ -43,6 +43,9 @@ is a fixed 1.2 m/s, part of the reward switch); the authors resample it every 5 
 shins (calf boxes) collide with the terrain, ours do not (feet only); PhysX's contact model and its joint speed
 limit (21 rad/s in their URDF); their trunk inertia (URDF) vs ours (MuJoCo Menagerie).
 
+``GAP_IDEAS`` holds choices that are neither theirs nor our default, each added on top of their setup by one name
+(``extend``, ``train_gap --with``): ideas of ours for when their setup shows no transition.
+
 For the flat task the authors' PyBullet code is not public: ``"authors"`` there is the noise model only
 (``authors_flat_overrides``).
 """
@@ -227,4 +230,55 @@ def revert(env: GapEnvConfig, ppo: PPOOverrides, switches: Iterable[str]) -> tup
         if name not in GAP_SWITCHES:
             raise ValueError(f"unknown switch {name!r}; switches: {sorted(GAP_SWITCHES)}")
         env, ppo = GAP_SWITCHES[name](env, ppo)
+    return env, ppo
+
+
+# ----- ideas of ours: each adds one choice that is neither the authors' nor our default (``--with``) ------------
+SMOOTH_ACTION_RATE = -0.002
+"""``smooth_actions``' weight per unit^2 of step-to-step change of the applied actions (sum over the 12 inputs):
+with the authors' fixed noise (std 0.25 of the range per input) the noise alone costs about 0.003 per step, 3% of
+the progress reward at their speed cap (8.007 per m x 0.012 m); a bang-bang policy flipping half its inputs every
+step pays 0.05."""
+
+SMOOTH_ACTION_BOUND = -0.01
+"""``smooth_actions``' weight per unit^2 of scaled raw action beyond the clip (sum over the inputs): a policy
+holding all 12 means at 1.5 (where its noise is clipped off) pays about 0.04 per step, 40% of its progress
+reward."""
+
+
+def _with_grouped_courses(env: GapEnvConfig, ppo: PPOOverrides):
+    return dataclasses.replace(env, course=gaps.grouped_random_course(),
+                               curriculum=GapCurriculumConfig(enabled=False)), ppo
+
+
+def _with_smooth_actions(env: GapEnvConfig, ppo: PPOOverrides):
+    weights = dataclasses.replace(env.rewards, action_rate=SMOOTH_ACTION_RATE, action_bound=SMOOTH_ACTION_BOUND)
+    return dataclasses.replace(env, rewards=weights), ppo
+
+
+GAP_IDEAS: dict[str, Switch] = {
+    "grouped_courses": _with_grouped_courses,
+    "smooth_actions": _with_smooth_actions,
+}
+"""Two ideas of ours for when the authors' setup shows no transition (issue 51), each one switch on top of it:
+
+* ``grouped_courses``: a new random course every episode shaped like theirs (``terrain.gaps.grouped_random_course``:
+  groups of 3 gaps of 0.20-0.40 m, 2-4 m of flat ground between groups), no curriculum. Their policy, trained on
+  one fixed course, crosses it but falls on any other; our random courses never leave 1 m of flat ground, where
+  a gait other than the gaps' could pay.
+* ``smooth_actions``: penalties on the change of the applied CPG inputs between steps and on the part of the raw
+  action the clip throws away (``rewards.action_rate``, ``rewards.action_bound_excess``): their noise model makes
+  a policy push its means past the bounds, where the noise is clipped off, so 44% of its steps saturate."""
+
+
+def extend(env: GapEnvConfig, ppo: PPOOverrides, ideas: Iterable[str]) -> tuple[GapEnvConfig, PPOOverrides]:
+    """``(env, ppo)`` with the ``ideas`` (``GAP_IDEAS``) added.
+
+    Raises:
+      ValueError: an unknown idea name.
+    """
+    for name in ideas:
+        if name not in GAP_IDEAS:
+            raise ValueError(f"unknown idea {name!r}; ideas: {sorted(GAP_IDEAS)}")
+        env, ppo = GAP_IDEAS[name](env, ppo)
     return env, ppo

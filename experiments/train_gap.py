@@ -4,6 +4,7 @@ Examples:
   python -m experiments.train_gap --num_envs 4096
   python -m experiments.train_gap --setup authors --robot a1 --num_envs 8192 --num_timesteps 1e8
   python -m experiments.train_gap --setup authors --without action_noise --robot a1 --num_envs 8192
+  python -m experiments.train_gap --setup authors --with grouped_courses smooth_actions
   python -m experiments.train_gap --obs features --viability high --force medium --power low
   python -m experiments.train_gap --robot a1 --obs lidar --out runs/gap_a1_lidar --resume
   python -m experiments.train_gap --num_envs 4096 --robot a1 --num_timesteps 1.83e8 --full_range_timesteps 7.2e7
@@ -84,6 +85,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--without", nargs="+", default=[], choices=sorted(setups.GAP_SWITCHES), metavar="SWITCH",
                         help="with --setup authors: turn these of its choices back to ours, one ablation each "
                              f"(cpgrl_jax.setups; choices: {', '.join(setups.GAP_SWITCHES)})")
+    parser.add_argument("--with", dest="ideas", nargs="+", default=[], choices=sorted(setups.GAP_IDEAS),
+                        metavar="IDEA", help="with --setup authors: add these ideas of ours to it (cpgrl_jax.setups."
+                                             f"GAP_IDEAS; choices: {', '.join(setups.GAP_IDEAS)})")
     parser.add_argument("--eval_courses", type=int, default=64, help="courses per evaluation width (0: skip)")
     evals = GapEvalConfig()
     parser.add_argument("--eval_widths", type=float, nargs="+", default=list(evals.widths), help="m")
@@ -100,6 +104,8 @@ def parse_args(argv=None) -> argparse.Namespace:
         args.episode_length = env_cfg.episode_length
     elif args.without:
         parser.error("--without turns choices of a named setup back to ours: it needs --setup authors")
+    elif args.ideas:
+        parser.error("--with adds ideas to the authors' setup: it needs --setup authors")
     return args
 
 
@@ -109,11 +115,12 @@ SETUP_FIXED_FLAGS = ("obs", "force", "power", "power_mode", "signed_reward", "sp
 
 
 def setup_configs(args: argparse.Namespace) -> tuple[GapEnvConfig, dict]:
-    """(env config, PPOConfig overrides) of --setup authors on --robot, with the --without switches reverted, the
-    progress weight at the --viability share of the setup's (``rewards.with_viability_share``) and --episode_length
-    (if given) replacing the setup's."""
+    """(env config, PPOConfig overrides) of --setup authors on --robot: the --without switches reverted, the --with
+    ideas added, the progress weight at the --viability share of the setup's (``rewards.with_viability_share``) and
+    --episode_length (if given) replacing the setup's."""
     env_cfg, ppo = setups.revert(setups.authors_gap_config(robot=args.robot), setups.authors_ppo_overrides(),
                                  args.without)
+    env_cfg, ppo = setups.extend(env_cfg, ppo, args.ideas)
     env_cfg = dataclasses.replace(env_cfg, rewards=rewards.with_viability_share(env_cfg.rewards, args.viability))
     if args.episode_length is not None:
         env_cfg = dataclasses.replace(env_cfg, episode_length=args.episode_length)
@@ -143,7 +150,7 @@ def default_out(args: argparse.Namespace) -> pathlib.Path:
     if args.setup == "authors":
         viability = "" if args.viability == rewards.DEFAULT_LEVELS["viability"] else f"_viability_{args.viability}"
         return pathlib.Path(f"runs/gap_{args.robot}_authors" + "".join(f"_without_{s}" for s in args.without)
-                            + viability)
+                            + "".join(f"_with_{i}" for i in args.ideas) + viability)
     return pathlib.Path(f"runs/gap_{args.robot}_{args.obs}_v{args.viability}_f{args.force}_p{args.power}")
 
 

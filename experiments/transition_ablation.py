@@ -10,6 +10,10 @@ scores every policy, and the authors' own published policy (variant ``deeptransi
   CPG phases (``gait.classify_phases``), and all-four-feet flights of at least 50 ms near vs away;
 * the CPG inputs' smoothness (share of steps with |a| >= 0.99, mean |a_t - a_t-1|).
 
+Variants ``with_<idea>[+<idea>]`` add ideas of ours to the authors' setup instead (``train_gap --with``;
+``setups.GAP_IDEAS``: ``grouped_courses``, random courses shaped like theirs; ``smooth_actions``, penalties on
+bang-bang CPG inputs), for when no switch of theirs shows the transition.
+
 ``transition`` (the issue's bar, computed per variant over both courses and speeds): trot in at least half of the
 windows away from gaps (either classifier), pronk or a flight in at least 30% of the windows at gap crossings and at
 least three times as often as away, at most 20% of the steps saturated.
@@ -21,6 +25,7 @@ Examples:
       --evaluate --out results/transition_ablation
   python -m experiments.transition_ablation --variants authors_viability_zero authors_viability_low \\
       authors_viability_medium --out runs/abl --resume   # the viability sweep (authors = high)
+  python -m experiments.transition_ablation --variants with_grouped_courses with_smooth_actions --out runs/abl --resume
   python -m experiments.transition_ablation --quick --variants authors deeptransition --out /tmp/ablation
 
 Training is resumable: repeat the command with --resume until every variant is trained (``--time_limit`` ends a
@@ -58,6 +63,9 @@ DEEPTRANSITION = "deeptransition"
 setup does their policy need?)."""
 
 WITHOUT = "without_"
+WITH = "with_"
+"""Variant-name prefix of the authors' setup with ideas of ours added: ``with_<idea>[+<idea>...]``
+(``setups.GAP_IDEAS``, ``train_gap --with``)."""
 
 ENV_SWITCHES = ("contacts", "passive_joints", "randomization", "ik_links", "reset_phases", "episode")
 """Switches of the authors' setup that leave the published policy's observation and action as it expects them."""
@@ -99,6 +107,23 @@ def split_viability(name: str) -> tuple[str, str]:
     return base, level
 
 
+def variant_ideas(name: str) -> list[str]:
+    """The ideas of ours a ``with_<idea>[+<idea>...][_viability_<level>]`` variant adds to the authors' setup ([] for
+    any other variant).
+
+    Raises:
+      ValueError: an unknown idea or viability level.
+    """
+    name = split_viability(name)[0]
+    if not name.startswith(WITH):
+        return []
+    ideas = name[len(WITH):].split("+")
+    for idea in ideas:
+        if idea not in setups.GAP_IDEAS:
+            raise ValueError(f"unknown idea {idea!r} in variant {name!r}; ideas: {sorted(setups.GAP_IDEAS)}")
+    return ideas
+
+
 def variant_switches(name: str) -> list[str]:
     """The switches turned back to ours of a variant ("authors", "without_<switch>[+<switch>...]", either with a
     ``_viability_<level>`` suffix, or the published policy's "deeptransition[_without_<switch>...]").
@@ -109,7 +134,7 @@ def variant_switches(name: str) -> list[str]:
     name, level = split_viability(name)
     if is_published(name) and level != rewards.DEFAULT_LEVELS["viability"]:
         raise ValueError(f"the published policy ({DEEPTRANSITION}) is only evaluated: it has no viability level")
-    if name in ("authors", DEEPTRANSITION):
+    if name in ("authors", DEEPTRANSITION) or variant_ideas(name):
         return []
     if name.startswith(DEEPTRANSITION + "_"):
         switches = variant_switches(name[len(DEEPTRANSITION) + 1:])
@@ -119,8 +144,8 @@ def variant_switches(name: str) -> list[str]:
                              f"{ENV_SWITCHES} only")
         return switches
     if not name.startswith(WITHOUT):
-        raise ValueError(f"unknown variant {name!r}: use authors, {DEEPTRANSITION} or without_<switch> with a switch "
-                         f"of {sorted(setups.GAP_SWITCHES)}")
+        raise ValueError(f"unknown variant {name!r}: use authors, {DEEPTRANSITION}, without_<switch> with a switch "
+                         f"of {sorted(setups.GAP_SWITCHES)} or with_<idea> with an idea of {sorted(setups.GAP_IDEAS)}")
     switches = name[len(WITHOUT):].split("+")
     for s in switches:
         if s not in setups.GAP_SWITCHES:
@@ -131,7 +156,8 @@ def variant_switches(name: str) -> list[str]:
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--variants", nargs="+", default=["authors", *(WITHOUT + s for s in setups.GAP_SWITCHES)],
-                        help=f"authors, {DEEPTRANSITION} and without_<switch>[+<switch>], the trained ones with an "
+                        help=f"authors, {DEEPTRANSITION}, without_<switch>[+<switch>] and with_<idea>[+<idea>] "
+                             "(ideas of ours on top of the authors' setup), the trained ones with an "
                              f"optional {VIABILITY}<level> (the viability sweep; default: authors and every switch)")
     parser.add_argument("--out", default="runs/transition_ablation", help="output directory")
     parser.add_argument("--robot", default="a1", help="robot (the authors' A1)")
@@ -192,6 +218,8 @@ def train_variant(args: argparse.Namespace, variant: str, time_left: float | Non
     argv = ["--setup", "authors", "--robot", args.robot, "--out", str(run_dir(pathlib.Path(args.out), variant)),
             "--seed", args.seed, "--eval_courses", "0", "--viability", split_viability(variant)[1]]
     argv += ["--without", *switches] if switches else []
+    ideas = variant_ideas(variant)
+    argv += ["--with", *ideas] if ideas else []
     if args.quick:
         argv += QUICK_PPO
     else:
@@ -290,7 +318,8 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
     away = _pool([p[1] for p in pooled])
     switches = " ".join(variant_switches(variant))
     verdict_row = {"variant": variant, "switches_off": f"(published policy) {switches}".strip()
-                   if is_published(variant) else switches, "viability": split_viability(variant)[1],
+                   if is_published(variant) else switches, "ideas_added": " ".join(variant_ideas(variant)),
+                   "viability": split_viability(variant)[1],
                    **verdict(near, away, saturation, bar), "action_saturation": saturation, "policy": pooled[0][3]}
     return rows, gait_rows, verdict_row
 

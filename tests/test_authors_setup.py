@@ -70,7 +70,7 @@ def test_trot_reset_phases():
 def _measures(**kw):
     base = dict(dx=jnp.array(0.0), d_max=jnp.array(0.012), foot_forces=jnp.zeros(4), power=jnp.array(0.0),
                 rpy=jnp.zeros(3), gravity_in_base=jnp.array([0.0, 0.0, -1.0]), lin_vel_base=jnp.zeros(3),
-                command=jnp.array(1.1))
+                command=jnp.array(1.1), action=jnp.zeros(12), previous_action=jnp.zeros(12))
     base.update(kw)
     return rewards.GapStepMeasures(**base)
 
@@ -371,6 +371,65 @@ def test_each_switch_turns_back_one_choice():
     assert every.cpg.initial_phases is None and every.pattern == ours.pattern
     with pytest.raises(ValueError, match="unknown switch"):
         setups.revert(env, ppo, ["gravity"])
+
+
+def test_ideas_grouped_courses_and_smooth_actions(monkeypatch, tmp_path):
+    a, prev = jnp.array([0.5, 1.5, -3.0]), jnp.array([0.0, 0.8, 2.0])
+    assert float(rewards.action_rate(a, prev)) == pytest.approx(0.25 + 0.04 + 4.0)  # clipped to [-1, 1] first
+    assert float(rewards.action_bound_excess(a)) == pytest.approx(0.25 + 4.0)
+    with pytest.raises(ValueError, match="action_rate"):
+        rewards.GapRewardWeights(action_rate=0.1)
+    env, ppo = setups.authors_gap_config(), setups.authors_ppo_overrides()
+    grouped, ppo_g = setups.extend(env, ppo, ["grouped_courses"])
+    assert grouped.course == gaps.grouped_random_course() and not grouped.curriculum.enabled and ppo_g == ppo
+    assert dataclasses.replace(grouped, course=env.course, curriculum=env.curriculum) == env
+    smooth, _ = setups.extend(env, ppo, ["smooth_actions"])
+    assert (smooth.rewards.action_rate, smooth.rewards.action_bound) == (setups.SMOOTH_ACTION_RATE,
+                                                                         setups.SMOOTH_ACTION_BOUND)
+    assert dataclasses.replace(smooth.rewards, action_rate=0.0, action_bound=0.0) == env.rewards
+    with pytest.raises(ValueError, match="unknown idea"):
+        setups.extend(env, ppo, ["curiosity"])
+    # in the env: the terms read this step's and the previous step's raw actions, scaled by the setup's 0.25
+    from cpgrl_jax.envs.gap import GapEnv
+
+    both, _ = setups.extend(env, ppo, ["smooth_actions", "grouped_courses"])
+    gap_env = GapEnv(both)
+    state = jax.jit(gap_env.reset)(jax.random.PRNGKey(0))
+    assert np.ptp(np.diff(np.asarray(state.info["layout"].gap_start))) > 1.5  # groups: long and short steps
+    raw, raw_prev = jnp.linspace(-5.0, 5.0, 12), jnp.linspace(2.0, -2.0, 12)
+    info = {**state.info, "last_action": raw, "previous_action": raw_prev}
+    _, terms, _ = gap_env._task_reward(state.pipeline_state, state.pipeline_state, info, gap_env._zero_loop_stats())
+    scaled, scaled_prev = 0.25 * np.asarray(raw), 0.25 * np.asarray(raw_prev)
+    rate = np.sum((np.clip(scaled, -1, 1) - np.clip(scaled_prev, -1, 1)) ** 2)
+    bound = np.sum(np.maximum(np.abs(scaled) - 1.0, 0.0) ** 2)
+    assert float(terms["reward/action_rate"]) == pytest.approx(setups.SMOOTH_ACTION_RATE * rate, rel=1e-5)
+    assert float(terms["reward/action_bound"]) == pytest.approx(setups.SMOOTH_ACTION_BOUND * bound, rel=1e-5)
+    # the flags and the ablation's variant names
+    from experiments import train_gap
+    from experiments import transition_ablation as ta
+
+    args = train_gap.parse_args(["--setup", "authors", "--robot", "a1", "--with", "grouped_courses",
+                                 "smooth_actions", "--viability", "low"])
+    cfg = train_gap.env_config_from_args(args)
+    assert cfg.course == gaps.grouped_random_course() and cfg.rewards.action_rate == setups.SMOOTH_ACTION_RATE
+    assert cfg.rewards.progress == pytest.approx(0.800723)
+    assert str(train_gap.default_out(args)).endswith("authors_with_grouped_courses_with_smooth_actions_viability_low")
+    for bad in (["--with", "grouped_courses"], ["--setup", "authors", "--with", "curiosity"]):
+        with pytest.raises(SystemExit):
+            train_gap.parse_args(bad)
+    assert ta.variant_ideas("with_grouped_courses+smooth_actions_viability_zero") == ["grouped_courses",
+                                                                                      "smooth_actions"]
+    assert ta.variant_switches("with_smooth_actions") == [] and ta.variant_ideas("without_reward") == []
+    with pytest.raises(ValueError, match="unknown idea"):
+        ta.variant_switches("with_curiosity")
+    seen = []
+    monkeypatch.setattr(train_gap, "main", lambda argv: seen.append(argv) or 0)
+    variant = "with_grouped_courses+smooth_actions"
+    assert ta.train_variant(ta.parse_args(["--variants", variant, "--out", str(tmp_path), "--train_only"]), variant,
+                            None)
+    argv = seen[0]
+    assert argv[argv.index("--with") + 1:argv.index("--with") + 3] == ["grouped_courses", "smooth_actions"]
+    assert "--without" not in argv and argv[argv.index("--viability") + 1] == "high"
 
 
 def test_train_gap_setup_flags():

@@ -113,7 +113,7 @@ def test_gap_weight_presets_are_table4():
 def _measures(dx, d_max, forces, power, rpy):
     return rewards.GapStepMeasures(dx=dx, d_max=d_max, foot_forces=forces, power=power, rpy=rpy,
                                    gravity_in_base=jnp.array([0.0, 0.0, -1.0]), lin_vel_base=jnp.zeros(3),
-                                   command=jnp.array(1.0))
+                                   command=jnp.array(1.0), action=jnp.zeros(12), previous_action=jnp.zeros(12))
 
 
 def test_gap_reward_terms_by_hand():
@@ -229,6 +229,10 @@ def test_step_obs_reward_and_metrics_on_a_known_layout(gap_env):
         assert state.metrics[name].shape == (N,)
     assert np.all(np.asarray(state.metrics["gaps_crossed"]) == 0.0)
     assert np.all(np.asarray(state.done) == 0.0)
+    np.testing.assert_array_equal(state.info["previous_action"], 0.0)  # the reset's
+    np.testing.assert_allclose(state.info["last_action"], np.broadcast_to(STAND, state.info["last_action"].shape))
+    later = step(state, -STAND)
+    np.testing.assert_array_equal(later.info["previous_action"], state.info["last_action"])  # what action_rate reads
 
 
 @pytest.mark.slow

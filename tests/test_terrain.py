@@ -31,6 +31,7 @@ from cpgrl_jax.terrain import (
     sample_layout,
     terrain_height,
 )
+from cpgrl_jax.terrain.gaps import authors_course, grouped_random_course
 
 CFG = GapCourseConfig()
 DEPTH = 0.7
@@ -178,6 +179,27 @@ def test_sample_layout_traced_width_range():
         jax.random.split(key, 2), CFG, jnp.array([[0.1, 0.1], [0.2, 0.2]])
     )
     np.testing.assert_allclose(per_env.gap_width[:, 0], [0.1, 0.2], atol=ATOL)
+
+
+def test_grouped_random_course_groups_and_ranges():
+    cfg = grouped_random_course()
+    np.testing.assert_array_equal(np.flatnonzero(cfg.long_landings()), [2, 5, 8])  # after gaps 3, 6 and 9
+    assert not GapCourseConfig().long_landings().any()
+    layouts = jax.jit(jax.vmap(lambda k: sample_layout(k, cfg)))(jax.random.split(jax.random.PRNGKey(3), 64))
+    widths = np.asarray(layouts.gap_width)
+    landings = np.asarray(layouts.gap_start[:, 1:] - layouts.gap_end[:, :-1])
+    assert np.all((widths >= 0.20) & (widths <= 0.40))
+    long, short = landings[:, [2, 5, 8]], np.delete(landings, [2, 5, 8], axis=1)
+    assert np.all((long >= 2.0 - ATOL) & (long <= 4.0 + ATOL))
+    assert np.all((short >= 0.10 - ATOL) & (short <= 1.0 + ATOL))
+    assert long.std() > 0.3 and short.std() > 0.15  # drawn, not fixed
+    np.testing.assert_allclose(layouts.gap_start[:, 0], 2.7872, atol=ATOL)  # the authors' run-up
+    with pytest.raises(ValueError, match="group_size"):
+        GapCourseConfig(group_size=0)
+    with pytest.raises(ValueError, match="no groups"):
+        dataclasses.replace(authors_course(), group_size=3)
+    with pytest.raises(ValueError, match="group_spacing_range"):
+        GapCourseConfig(group_size=3, group_spacing_range=(4.0, 2.0))
 
 
 # ----------------------------------------------------------------------------- height map

@@ -383,6 +383,7 @@ class CpgEnv(Env):
             "rng": k_next,
             "cpg": oscillator.initial_state(k_cpg, self.config.cpg),
             "last_action": jnp.zeros(self.action_size),
+            "previous_action": jnp.zeros(self.action_size),
             "prev_dq": jnp.zeros(12),
             **self._task_reset(k_task),
         }
@@ -408,7 +409,8 @@ class CpgEnv(Env):
         data, cpg, loop = self._physics_loop(model, state.pipeline_state, info["cpg"], mu, omega, x_off)
         key, k_obs = jax.random.split(info["rng"])
         # The raw action as the policy sent it (the authors' observation holds it so), kept finite for the obs.
-        info.update(rng=key, cpg=cpg, last_action=jnp.clip(jnp.nan_to_num(action), -ACTION_CLIP, ACTION_CLIP))
+        info.update(rng=key, cpg=cpg, previous_action=info["last_action"],
+                    last_action=jnp.clip(jnp.nan_to_num(action), -ACTION_CLIP, ACTION_CLIP))
         reward, terms, extras = self._task_reward(data, state.pipeline_state, info, loop)
         info["prev_dq"] = data.qvel[self.index.joint_dof]
         fall = self._fall_metrics(data, info)

@@ -431,7 +431,9 @@ class GapEnv(CpgEnv):
         measures = rewards.GapStepMeasures(
             dx=x - x_prev, d_max=cap * self.dt, foot_forces=forces, power=power, rpy=self.roll_pitch_yaw(data),
             gravity_in_base=bmath.inv_rotate(jnp.array([0.0, 0.0, -1.0]), quat),
-            lin_vel_base=bmath.inv_rotate(self.base_velocity(data)[0], quat), command=info["command"])
+            lin_vel_base=bmath.inv_rotate(self.base_velocity(data)[0], quat), command=info["command"],
+            action=self.config.ranges.action_scale * info["last_action"],
+            previous_action=self.config.ranges.action_scale * info["previous_action"])
         terms = rewards.gap_reward_terms(w, measures)
         extras = {
             "forward_speed": self.base_velocity(data)[0][0],

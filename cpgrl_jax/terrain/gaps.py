@@ -56,6 +56,10 @@ class GapCourseConfig:
       repeat_unit: None (random courses), or a fixed course: ((gap width, platform after it) m, ...)
         repeated from the first gap on for ``num_gaps`` gaps (the last gap is followed by the final
         platform); the width and landing ranges are then unused (``authors_course``).
+      group_size: None (every landing from ``landing_length_range``), or random courses in groups of this many
+        gaps, the platform after each group's last gap drawn from ``group_spacing_range`` instead (the authors'
+        course has groups of 6 gaps with 3.3 m of flat ground between: ``grouped_random_course``).
+      group_spacing_range: (low, high) m, flat ground between two groups (used with ``group_size``).
     """
 
     num_gaps: int = 8
@@ -66,9 +70,17 @@ class GapCourseConfig:
     gap_depth: float = 0.7
     runup_start: float = -0.5
     repeat_unit: Optional[Tuple[Tuple[float, float], ...]] = None
+    group_size: Optional[int] = None
+    group_spacing_range: Range = (2.0, 4.0)
 
     def __post_init__(self):
         require_count("num_gaps", self.num_gaps)
+        if self.group_size is not None:
+            require_count("group_size", self.group_size)
+            if self.repeat_unit is not None:
+                raise ValueError("group_size shapes random courses: a fixed course (repeat_unit) has no groups")
+        spacing = as_range("group_spacing_range", self.group_spacing_range, low_bound=0.0, open_low=True)
+        object.__setattr__(self, "group_spacing_range", spacing)
         if self.repeat_unit is not None:
             try:
                 unit = tuple((float(w), float(p)) for w, p in self.repeat_unit)
@@ -88,6 +100,11 @@ class GapCourseConfig:
         start = self.runup_start
         if not isinstance(start, (int, float)) or not abs(start) < float("inf"):
             raise ValueError(f"runup_start must be a finite number (m), got {self.runup_start!r}")
+
+    def long_landings(self) -> np.ndarray:
+        """(G-1,) bool: which landings are the flat ground between two groups (all False without groups)."""
+        index = np.arange(1, self.num_gaps)
+        return index % self.group_size == 0 if self.group_size else np.zeros(self.num_gaps - 1, bool)
 
     @property
     def first_gap_x(self) -> float:
@@ -129,6 +146,25 @@ def authors_course(num_gaps: int = 30, final_platform_length: float = 3.0) -> Ga
                            start_platform_length=AUTHORS_FIRST_GAP - runup_start,
                            final_platform_length=final_platform_length, gap_depth=0.7)
 
+
+
+def grouped_random_course(num_gaps: int = 12, group_size: int = 3, gap_width_range: Range = (0.20, 0.40),
+                          landing_length_range: Range = (0.10, 1.0), group_spacing_range: Range = (2.0, 4.0),
+                          final_platform_length: float = 3.0) -> GapCourseConfig:
+    """Random courses shaped like the authors' (``authors_course``: the same run-up, groups of gaps with flat ground
+    between them), a new course every episode.
+
+    The authors' policy, trained on their one fixed course, crosses it but falls at the first gaps of random courses
+    (results/deeptransition_policy); our random courses (``GapCourseConfig()``) have no stretch of flat ground longer
+    than 1 m, where a gait other than the one at the gaps could pay. The defaults: 12 gaps (as many as the authors'
+    20 s reach) of 0.20-0.40 m (their 0.30 / 0.40 m and our evaluations' 0.25 / 0.30 m), in groups of 3 with landings
+    of 0.10-1.0 m (theirs 0.10 / 0.15 m, ours 0.15-1.0 m), 2-4 m of flat ground between groups (theirs 3.3 m).
+    """
+    runup_start = -0.5
+    return GapCourseConfig(num_gaps=num_gaps, group_size=group_size, gap_width_range=gap_width_range,
+                           landing_length_range=landing_length_range, group_spacing_range=group_spacing_range,
+                           runup_start=runup_start, start_platform_length=AUTHORS_FIRST_GAP - runup_start,
+                           final_platform_length=final_platform_length, gap_depth=0.7)
 
 @struct.dataclass
 class GapLayout:
@@ -187,8 +223,8 @@ def sample_layout(
 
     Returns:
       A ``GapLayout`` with G = cfg.num_gaps gaps; widths ~ U(width_range), landings ~
-      U(cfg.landing_length_range), run-up and final platform from cfg; the fixed course of
-      ``cfg.repeat_unit`` (key and width_range unused) if it has one.
+      U(cfg.landing_length_range) (those between groups ~ U(cfg.group_spacing_range)), run-up and final
+      platform from cfg; the fixed course of ``cfg.repeat_unit`` (key and width_range unused) if it has one.
     """
     if cfg.repeat_unit is not None:
         widths, landings = cfg.repeated_course()
@@ -199,11 +235,10 @@ def sample_layout(
     key_w, key_l = jax.random.split(key)
     u_w = jax.random.uniform(key_w, (cfg.num_gaps,), jnp.float32)
     widths = width_range[0] + (width_range[1] - width_range[0]) * u_w
-    low, high = cfg.landing_length_range
-    landings = jax.random.uniform(
-        key_l, (cfg.num_gaps - 1,), jnp.float32, minval=low, maxval=high
-    )
-    return _build_layout(widths, landings, cfg)
+    u_l = jax.random.uniform(key_l, (cfg.num_gaps - 1,), jnp.float32)
+    low, high = (jnp.where(cfg.long_landings(), group, short)
+                 for group, short in zip(cfg.group_spacing_range, cfg.landing_length_range))
+    return _build_layout(widths, low + (high - low) * u_l, cfg)
 
 
 def fixed_layout(widths, landings, cfg: GapCourseConfig) -> GapLayout:
