@@ -235,15 +235,16 @@ def revert(env: GapEnvConfig, ppo: PPOOverrides, switches: Iterable[str]) -> tup
 
 # ----- ideas of ours: each adds one choice that is neither the authors' nor our default (``--with``) ------------
 SMOOTH_ACTION_RATE = -0.002
-"""``smooth_actions``' weight per unit^2 of step-to-step change of the applied actions (sum over the 12 inputs):
-with the authors' fixed noise (std 0.25 of the range per input) the noise alone costs about 0.003 per step, 3% of
-the progress reward at their speed cap (8.007 per m x 0.012 m); a bang-bang policy flipping half its inputs every
-step pays 0.05."""
+"""``smooth_actions``' weight per unit^2 of step-to-step change of the applied actions (sum over the 12 inputs).
+The authors' policy on their course pays 0.0019 per step with its mean action and 0.0034 with its training noise,
+2-4% of its progress reward (0.085 per step); a policy flipping half its inputs end to end every step, as ours
+with a learned std do, would pay 0.05."""
 
 SMOOTH_ACTION_BOUND = -0.01
-"""``smooth_actions``' weight per unit^2 of scaled raw action beyond the clip (sum over the inputs): a policy
-holding all 12 means at 1.5 (where its noise is clipped off) pays about 0.04 per step, 40% of its progress
-reward."""
+"""``smooth_actions``' weight per unit^2 of scaled raw action beyond the clip (sum over the inputs). The authors'
+policy, 44% of whose inputs sit at a bound, pays 0.037-0.039 per step, 44-46% of its progress reward: the
+pressure is on means pushed past the bounds (measured by ``results/transition_ablation/smooth_actions_
+calibration.py``: 16 envs x 6 s on their course, A1, 2-core CPU)."""
 
 
 def _with_grouped_courses(env: GapEnvConfig, ppo: PPOOverrides):
