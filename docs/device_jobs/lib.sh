@@ -6,6 +6,7 @@ install_wheels() {
   export PYTHONPATH=/tmp/site:$PWD
   export XLA_PYTHON_CLIENT_PREALLOCATE=false PYTHONUNBUFFERED=1 XLA_FLAGS=--xla_gpu_triton_gemm_any=True MUJOCO_GL=egl
   export CPGRL_JAX_CACHE=$PWD/.jax_cache
+  [ -f runs/jax_cache.tgz ] && [ ! -d .jax_cache ] && tar -xzf runs/jax_cache.tgz  # a carried cache (unpack.sh)
   nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv > $OUT/gpu.txt 2>&1
 }
 # save_latest_checkpoints ROOT NAME: the newest checkpoint of every run under ROOT, as $OUT/NAME_ckpt.tgz, so that a
@@ -18,7 +19,7 @@ save_latest_checkpoints() {
   [ ${#list[@]} -gt 0 ] && tar -czf $OUT/${name}_ckpt.tgz -C $root "${list[@]}"
 }
 # save_jax_cache: the compilation cache as $OUT/jax_cache.tgz when it fits what a call returns (16 MiB), so that a
-# cold machine of the same card can skip compilation (unpack.sh puts it back; carry .jax_cache).
+# cold machine of the same card can skip compilation (unpack.sh puts it in runs/jax_cache.tgz; carry that).
 save_jax_cache() {
   [ -d .jax_cache ] || return 0
   tar -czf /tmp/jax_cache.tgz .jax_cache && [ $(stat -c %s /tmp/jax_cache.tgz) -lt 16000000 ] \

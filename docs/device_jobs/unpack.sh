@@ -1,14 +1,15 @@
 #!/usr/bin/env bash
 # unpack.sh FILES_AT: puts a device call's returned runs (NAME.tgz, NAME_ckpt.tgz) under runs/, newest checkpoints
-# included, and the compilation cache (jax_cache.tgz) in .jax_cache, so that the next call can carry runs/NAME and
-# .jax_cache and resume whether or not the machine stayed warm. Run it in the repository's root.
+# included, and the compilation cache (jax_cache.tgz) in .jax_cache and as runs/jax_cache.tgz, so that the next call
+# can carry runs/NAME and runs/jax_cache.tgz (the cache unpacked is 3x larger) and resume whether or not the machine
+# stayed warm, skipping compilation on a card of the same kind. Run it in the repository's root.
 set -eu
 at=$1
 for f in "$at"/*.tgz; do
   [ -e "$f" ] || continue
   name=$(basename "$f" .tgz)
   case $name in
-    jax_cache) tar -xzf "$f" ;;
+    jax_cache) tar -xzf "$f" && mkdir -p runs && cp "$f" runs/jax_cache.tgz ;;  # carry runs/jax_cache.tgz
     *_ckpt) mkdir -p "runs/${name%_ckpt}" && tar -xzf "$f" -C "runs/${name%_ckpt}" ;;
     *) mkdir -p runs && tar -xzf "$f" -C runs ;;
   esac
