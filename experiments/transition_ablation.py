@@ -30,7 +30,8 @@ Examples:
 
 Training is resumable: repeat the command with --resume until every variant is trained (``--time_limit`` ends a
 call cleanly at a checkpoint, and the command exits with status 3 while a variant is left to train); the evaluation
-runs (with --evaluate, or once all variants are trained) and writes
+runs once all variants are trained, or with --evaluate, which never trains and scores the finished runs (with
+--unfinished also the policies that unfinished runs' last calls saved), and writes
 ablation.csv/.md, gaits.csv/.md, course plots per variant and report.md into --out.
 """
 
@@ -173,7 +174,10 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--time_limit", type=float, default=None, metavar="SECONDS",
                         help="stop training at the last checkpoint that fits (rerun with --resume)")
     parser.add_argument("--evaluate", action="store_true",
-                        help="evaluate the variants that are trained (default: only once all are)")
+                        help="only evaluate, never train: the variants whose training is complete (default: train "
+                             "what is left, evaluate once all are)")
+    parser.add_argument("--unfinished", action="store_true",
+                        help="with --evaluate: also score unfinished runs, at the policy their last call saved")
     parser.add_argument("--train_only", action="store_true",
                         help="train, never evaluate (e.g. one process per variant on one GPU)")
     parser.add_argument("--eval_courses", type=int, default=256, help="episodes per (course, width, speed)")
@@ -185,6 +189,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if args.train_only and args.evaluate:
         parser.error("--train_only and --evaluate exclude each other")
+    if args.unfinished and not args.evaluate:
+        parser.error("--unfinished scores runs that are not done training: it needs --evaluate")
     for name in args.variants:
         try:
             variant_switches(name)
@@ -203,10 +209,22 @@ def run_dir(out: pathlib.Path, variant: str) -> pathlib.Path:
     return out / f"train_{variant}"
 
 
+def train_summary(out: pathlib.Path, variant: str) -> dict[str, Any]:
+    """The variant's train_summary.json ({} before its first call ends)."""
+    path = run_dir(out, variant) / "train_summary.json"
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
 def trained(out: pathlib.Path, variant: str) -> bool:
     """Whether the variant's run finished (its train_summary.json says complete)."""
-    path = run_dir(out, variant) / "train_summary.json"
-    return path.is_file() and bool(json.loads(path.read_text()).get("complete"))
+    return bool(train_summary(out, variant).get("complete"))
+
+
+def scorable(out: pathlib.Path, variant: str, unfinished: bool) -> bool:
+    """Whether ``--evaluate`` scores the variant: the published policy, a finished run or, with ``unfinished``, a run
+    with a saved policy."""
+    return (is_published(variant) or trained(out, variant)
+            or (unfinished and (run_dir(out, variant) / "policy").is_dir()))
 
 
 def train_variant(args: argparse.Namespace, variant: str, time_left: float | None) -> bool:
@@ -320,6 +338,7 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
     verdict_row = {"variant": variant, "switches_off": f"(published policy) {switches}".strip()
                    if is_published(variant) else switches, "ideas_added": " ".join(variant_ideas(variant)),
                    "viability": split_viability(variant)[1],
+                   "samples": "" if is_published(variant) else train_summary(out, variant).get("num_samples", ""),
                    **verdict(near, away, saturation, bar), "action_saturation": saturation, "policy": pooled[0][3]}
     return rows, gait_rows, verdict_row
 
@@ -381,7 +400,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = pathlib.Path(args.out)
     t0 = time.monotonic()
     try:
-        for variant in args.variants:
+        for variant in [] if args.evaluate else args.variants:
             if is_published(variant) or trained(out, variant):
                 continue
             left = None if args.time_limit is None else args.time_limit - (time.monotonic() - t0)
@@ -396,7 +415,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if missing and not args.evaluate:
             _LOG.info("not trained yet: %s; rerun with --resume (or --evaluate for the trained ones)", missing)
             return common.EXIT_INCOMPLETE
-        ready = [v for v in args.variants if is_published(v) or v not in missing]
+        ready = [v for v in args.variants if scorable(out, v, args.unfinished)]
+        if missing:
+            _LOG.info("not done training: %s; %s", missing, "scoring the policies of their last calls"
+                      if args.unfinished else "scoring the others (--unfinished scores these too)")
+        if not ready:
+            raise ValueError(f"no variant of {args.variants} has a policy to score in {out}")
         evaluate(args, ready, command)
     except common.USAGE_ERRORS as err:
         return common.usage_error(err)

@@ -603,3 +603,28 @@ def test_transition_ablation_train_only_never_evaluates(tmp_path, monkeypatch):
     assert transition_ablation.main(["--variants", "authors", "--out", str(tmp_path), "--train_only"]) == 0
     with pytest.raises(SystemExit):
         transition_ablation.parse_args(["--train_only", "--evaluate"])
+
+
+def test_transition_ablation_evaluate_never_trains(tmp_path, monkeypatch):
+    import json
+
+    from experiments import train_gap, transition_ablation
+
+    def train(argv):
+        raise AssertionError("--evaluate trained")
+
+    scored = []
+    monkeypatch.setattr(train_gap, "main", train)
+    monkeypatch.setattr(transition_ablation, "evaluate", lambda args, variants, command: scored.append(variants))
+    done, half = tmp_path / "train_authors", tmp_path / "train_without_reward"
+    for run, complete in ((done, True), (half, False)):
+        (run / "policy").mkdir(parents=True)
+        (run / "train_summary.json").write_text(json.dumps({"complete": complete, "num_samples": 4096}))
+    variants = ["authors", "without_reward", "without_course", "deeptransition"]
+    argv = ["--variants", *variants, "--out", str(tmp_path), "--evaluate"]
+    assert transition_ablation.main(argv) == 0 and scored[-1] == ["authors", "deeptransition"]
+    assert transition_ablation.main(argv + ["--unfinished"]) == 0
+    assert scored[-1] == ["authors", "without_reward", "deeptransition"]  # without_course has no policy yet
+    assert transition_ablation.main(["--variants", "without_course", "--out", str(tmp_path), "--evaluate"]) == 2
+    with pytest.raises(SystemExit):
+        transition_ablation.parse_args(["--unfinished"])
