@@ -291,7 +291,6 @@ def gap_reward(weights: GapRewardWeights, terms: dict[str, jax.Array]) -> jax.Ar
     return jnp.maximum(total, 0.0) if weights.only_positive else total
 
 
-
 def action_rate(action: jax.Array, previous_action: jax.Array) -> jax.Array:
     """sum_j (a_j - a'_j)^2 of two (A,) actions after clipping each to [-1, 1] (what the CPG receives)."""
     return jnp.sum(jnp.square(jnp.clip(action, -1.0, 1.0) - jnp.clip(previous_action, -1.0, 1.0)))
@@ -300,6 +299,7 @@ def action_rate(action: jax.Array, previous_action: jax.Array) -> jax.Array:
 def action_bound_excess(action: jax.Array) -> jax.Array:
     """sum_j max(|a_j| - 1, 0)^2 of an (A,) scaled raw action: how far beyond the clip to [-1, 1] it reaches."""
     return jnp.sum(jnp.square(jnp.maximum(jnp.abs(action) - 1.0, 0.0)))
+
 
 @struct.dataclass
 class GapStepMeasures:

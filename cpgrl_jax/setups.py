@@ -226,10 +226,16 @@ def revert(env: GapEnvConfig, ppo: PPOOverrides, switches: Iterable[str]) -> tup
     Raises:
       ValueError: an unknown switch name.
     """
-    for name in switches:
-        if name not in GAP_SWITCHES:
-            raise ValueError(f"unknown switch {name!r}; switches: {sorted(GAP_SWITCHES)}")
-        env, ppo = GAP_SWITCHES[name](env, ppo)
+    return _apply(GAP_SWITCHES, "switch", env, ppo, switches)
+
+
+def _apply(table: dict[str, Switch], kind: str, env: GapEnvConfig, ppo: PPOOverrides,
+           names: Iterable[str]) -> tuple[GapEnvConfig, PPOOverrides]:
+    """``(env, ppo)`` through ``table[name]`` for each name in turn; ValueError names an unknown one."""
+    for name in names:
+        if name not in table:
+            raise ValueError(f"unknown {kind} {name!r}; {kind}s: {sorted(table)}")
+        env, ppo = table[name](env, ppo)
     return env, ppo
 
 
@@ -237,8 +243,8 @@ def revert(env: GapEnvConfig, ppo: PPOOverrides, switches: Iterable[str]) -> tup
 SMOOTH_ACTION_RATE = -0.002
 """``smooth_actions``' weight per unit^2 of step-to-step change of the applied actions (sum over the 12 inputs).
 The authors' policy on their course pays 0.0019 per step with its mean action and 0.0034 with its training noise,
-2-4% of its progress reward (0.085 per step); a policy flipping half its inputs end to end every step, as ours
-with a learned std do, would pay 0.05."""
+2-4% of its progress reward (0.085 per step); a policy flipping 6 of its inputs end to end every step, as ours
+with a learned std do, would pay 6 x 2^2 x 0.002 = 0.048."""
 
 SMOOTH_ACTION_BOUND = -0.01
 """``smooth_actions``' weight per unit^2 of scaled raw action beyond the clip (sum over the inputs). The authors'
@@ -278,8 +284,4 @@ def extend(env: GapEnvConfig, ppo: PPOOverrides, ideas: Iterable[str]) -> tuple[
     Raises:
       ValueError: an unknown idea name.
     """
-    for name in ideas:
-        if name not in GAP_IDEAS:
-            raise ValueError(f"unknown idea {name!r}; ideas: {sorted(GAP_IDEAS)}")
-        env, ppo = GAP_IDEAS[name](env, ppo)
-    return env, ppo
+    return _apply(GAP_IDEAS, "idea", env, ppo, ideas)
