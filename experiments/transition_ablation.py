@@ -32,7 +32,8 @@ Training is resumable: repeat the command with --resume until every variant is t
 call cleanly at a checkpoint, and the command exits with status 3 while a variant is left to train); the evaluation
 runs once all variants are trained, or with --evaluate, which never trains and scores the finished runs (with
 --unfinished also the policies that unfinished runs' last calls saved), and writes
-ablation.csv/.md, gaits.csv/.md, course plots per variant and report.md into --out.
+ablation.csv/.md, gaits.csv/.md, course plots per variant and report.md into --out. Each variant's score is kept in
+evaluations/<variant>.json and reused while its policy and the evaluation settings stay the same (--rescore).
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import functools
+import hashlib
 import json
 import logging
 import math
@@ -185,6 +187,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--eval_widths", type=float, nargs="+", default=[0.25, 0.30], help="random courses, m")
     parser.add_argument("--eval_on", nargs="+", default=["authors", "random"], choices=("authors", "random"),
                         help="courses to score on (default both)")
+    parser.add_argument("--rescore", action="store_true",
+                        help="score again every variant, also those whose saved score (evaluations/<variant>.json) "
+                             "matches its policy and these evaluation settings")
     parser.add_argument("--quick", action="store_true", help="CPU smoke sizes (meaningless numbers)")
     args = parser.parse_args(argv)
     if args.train_only and args.evaluate:
@@ -343,6 +348,47 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
     return rows, gait_rows, verdict_row
 
 
+def evaluation_key(args: argparse.Namespace, out: pathlib.Path, variant: str) -> str:
+    """sha256 of what a variant's score depends on: its policy's files and the evaluation settings per course."""
+    from cpgrl_jax.training import mlp_policy  # pylint: disable=import-outside-toplevel
+
+    path = mlp_policy.DEEPTRANSITION_POLICY if is_published(variant) else run_dir(out, variant) / "policy"
+    files = [path] if path.is_file() else sorted(f for f in path.rglob("*") if f.is_file()
+                                                  and f.name != "_CHECKPOINT_METADATA")  # that one holds a time
+    digest = hashlib.sha256(f"{variant}|{args.quick}".encode())
+    for f in files:
+        digest.update(f.relative_to(path).as_posix().encode() if f != path else b"")
+        digest.update(f.read_bytes())
+    for course in args.eval_on:
+        digest.update(f"{course}|{study_config(args, course)!r}".encode())
+    return digest.hexdigest()
+
+
+def scored_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, bar: Bar):
+    """:func:`evaluate_variant`, its result kept in ``out/evaluations/<variant>.json`` and reused while the policy
+    and the evaluation settings are the same (``--rescore`` scores again): an evaluation of several variants that
+    stops loses only the variant it was scoring, and a variant added later costs only its own score."""
+    path = out / "evaluations" / f"{variant}.json"
+    key = evaluation_key(args, out, variant)
+    if path.is_file() and not args.rescore:
+        saved = json.loads(path.read_text())
+        if saved.get("key") == key:
+            _LOG.info("%s: reusing its score in %s (same policy and settings; --rescore scores again)", variant, path)
+            return saved["rows"], saved["gait_rows"], saved["verdict"]
+    rows, gait_rows, verdict_row = evaluate_variant(args, variant, out, bar)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps({"key": key, "rows": rows, "gait_rows": gait_rows, "verdict": verdict_row},
+                              default=_json_value))
+    tmp.replace(path)
+    return rows, gait_rows, verdict_row
+
+
+def _json_value(value: Any) -> Any:
+    """numpy scalars as Python numbers (NaN stays NaN, which json writes and reads back)."""
+    return value.item() if isinstance(value, np.generic) else str(value)
+
+
 def _pool(rows: list[dict[str, Any]]) -> dict[str, float]:
     """Window-weighted means of the gait shares of rows (the two courses' pooled rows)."""
     keys = ("trot", "pronk", "cpg_trot", "cpg_pronk", "flight")
@@ -378,7 +424,7 @@ def evaluate(args: argparse.Namespace, variants: list[str], command: str) -> lis
     rows, gait_rows, verdicts = [], [], []
     for variant in variants:
         t0 = time.monotonic()
-        r, g, v = evaluate_variant(args, variant, out, bar)
+        r, g, v = scored_variant(args, variant, out, bar)
         rows, gait_rows, verdicts = rows + r, gait_rows + g, verdicts + [v]
         _LOG.info("%s evaluated in %.0f s: transition %s (trot away %.2f, pronk/flight near %.2f vs away %.2f, "
                   "saturation %.2f)", variant, time.monotonic() - t0, v["transition"], v["trot_away"],

@@ -540,7 +540,7 @@ def test_viability_share_and_sweep_variants(monkeypatch, tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("gap_ppo")
-def test_transition_ablation_quick_trains_evaluates_and_reports(tmp_path):
+def test_transition_ablation_quick_trains_evaluates_and_reports(tmp_path, monkeypatch):
     import csv
     import json
 
@@ -565,6 +565,20 @@ def test_transition_ablation_quick_trains_evaluates_and_reports(tmp_path):
     assert "--quick run" in report and "Bar (per variant" in report
     for name in ("course_cpg_deeptransition_authors.png", "course_footfalls_authors_random.png"):
         assert (tmp_path / name).stat().st_size > 0
+    # scored again: each variant's saved score is reused while its policy and the settings are the same
+    first = (tmp_path / "ablation.csv").read_text(), (tmp_path / "verdicts.csv").read_text()
+
+    def rescored(args, variant, out, bar):
+        raise AssertionError(f"{variant} scored again")
+
+    monkeypatch.setattr(transition_ablation, "evaluate_variant", rescored)
+    argv = ["--quick", "--variants", "authors", "deeptransition", "--out", str(tmp_path), "--evaluate"]
+    assert transition_ablation.main(argv) == 0
+    assert ((tmp_path / "ablation.csv").read_text(), (tmp_path / "verdicts.csv").read_text()) == first
+    with pytest.raises(AssertionError, match="authors scored again"):
+        transition_ablation.main(argv + ["--rescore"])
+    with pytest.raises(AssertionError, match="authors scored again"):
+        transition_ablation.main(argv + ["--eval_speeds", "1.0"])  # other settings: another key
 
 
 def test_transition_ablation_time_limit_stop_is_incomplete(tmp_path, monkeypatch):
