@@ -10,8 +10,12 @@ for f in "$at"/*.tgz; do
   name=$(basename "$f" .tgz)
   case $name in
     jax_cache) tar -xzf "$f" && mkdir -p runs && cp "$f" runs/jax_cache.tgz ;;  # carry runs/jax_cache.tgz
-    *_ckpt) mkdir -p "runs/${name%_ckpt}" && tar -xzf "$f" -C "runs/${name%_ckpt}" ;;
-    *) mkdir -p runs && tar -xzf "$f" -C runs ;;
+    *_ckpt) mkdir -p "runs/${name%_ckpt}"
+       tar -tzf "$f" | grep -E '(^|/)checkpoints/[0-9]+/$' | while read -r d; do rm -rf "runs/${name%_ckpt}/$d"; done
+       tar -xzf "$f" -C "runs/${name%_ckpt}" ;;
+    *) mkdir -p runs  # a checkpoint directory is replaced, not merged (orbax leaves the old one's files unused)
+       tar -tzf "$f" | grep -E '(^|/)(policy|checkpoints/[0-9]+)/$' | while read -r d; do rm -rf "runs/$d"; done
+       tar -xzf "$f" -C runs ;;
   esac
   echo "unpacked $f"
 done
