@@ -426,7 +426,7 @@ def evaluate(args: argparse.Namespace, variants: list[str], command: str) -> lis
         t0 = time.monotonic()
         r, g, v = scored_variant(args, variant, out, bar)
         rows, gait_rows, verdicts = rows + r, gait_rows + g, verdicts + [v]
-        _LOG.info("%s evaluated in %.0f s: transition %s (trot away %.2f, pronk/flight near %.2f vs away %.2f, "
+        _LOG.info("%s scored (%.0f s): transition %s (trot away %.2f, pronk/flight near %.2f vs away %.2f, "
                   "saturation %.2f)", variant, time.monotonic() - t0, v["transition"], v["trot_away"],
                   v["pronk_or_flight_near"], v["pronk_or_flight_away"], v["action_saturation"])
     common.write_rows(rows, out, "ablation", "Per variant, course, width (NaN: the authors' course) and speed")

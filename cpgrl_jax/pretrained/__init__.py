@@ -108,6 +108,14 @@ _ENTRIES = (
         score="crossed all 12 gaps of their course in 99.2 / 100% of 256 episodes at 1.0 / 1.243 m/s, flight before "
               "83-85% of the crossings (transition_ablation, NVIDIA H200)",
         source="results/deeptransition_policy/policy"),
+    PretrainedPolicy(
+        name="a1_gap_authors", task="gap", robot="a1",
+        description="ours, trained in the authors' setup (train_gap --setup authors) at their run's size: 3000 PPO "
+                    "updates of 2048 envs x 24 steps; leaps (all four feet airborne) before the gaps, as theirs does",
+        samples=147_603_456,
+        score="crossed all 12 gaps of their course in 100 / 100% of 64 episodes at 1.0 / 1.3 m/s, flight before "
+              "76-80% of the crossings and none away (transition_ablation, 2-core CPU); trained on an NVIDIA H200",
+        source="results/transition_ablation/authors_2048_3000/train_authors/policy"),
 )
 
 POLICIES: dict[str, PretrainedPolicy] = {p.name: p for p in _ENTRIES}
