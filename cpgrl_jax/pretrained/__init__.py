@@ -113,8 +113,8 @@ _ENTRIES = (
         description="ours, trained in the authors' setup (train_gap --setup authors) at their run's size: 3000 PPO "
                     "updates of 2048 envs x 24 steps; leaps (all four feet airborne) before the gaps, as theirs does",
         samples=147_603_456,
-        score="crossed all 12 gaps of their course in 100 / 100% of 64 episodes at 1.0 / 1.3 m/s, flight before "
-              "76-80% of the crossings and none away (transition_ablation, 2-core CPU); trained on an NVIDIA H200",
+        score="crossed all 12 gaps of their course in 100 / 100% of 256 episodes at 1.0 / 1.3 m/s, flight before "
+              "75-81% of the crossings and 0-0.1% away (transition_ablation, 2-core CPU); trained on an NVIDIA H200",
         source="results/transition_ablation/authors_2048_3000/train_authors/policy"),
 )
 
