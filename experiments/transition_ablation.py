@@ -33,7 +33,8 @@ call cleanly at a checkpoint, and the command exits with status 3 while a varian
 runs once all variants are trained, or with --evaluate, which never trains and scores the finished runs (with
 --unfinished also the policies that unfinished runs' last calls saved), and writes
 ablation.csv/.md, gaits.csv/.md, course plots per variant and report.md into --out. Each variant's score is kept in
-evaluations/<variant>.json and reused while its policy and the evaluation settings stay the same (--rescore).
+evaluations/<variant>.json and reused while its policy, the evaluation settings and the code stay the same
+(--rescore scores again).
 """
 
 from __future__ import annotations
@@ -189,7 +190,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                         help="courses to score on (default both)")
     parser.add_argument("--rescore", action="store_true",
                         help="score again every variant, also those whose saved score (evaluations/<variant>.json) "
-                             "matches its policy and these evaluation settings")
+                             "matches its policy, these evaluation settings and the code")
     parser.add_argument("--quick", action="store_true", help="CPU smoke sizes (meaningless numbers)")
     args = parser.parse_args(argv)
     if args.train_only and args.evaluate:
@@ -349,15 +350,18 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
 
 
 def evaluation_key(args: argparse.Namespace, out: pathlib.Path, variant: str) -> str:
-    """sha256 of what a variant's score depends on: its policy's files and the evaluation settings per course."""
+    """sha256 of what a variant's score depends on: its policy's files, the evaluation settings per course and the
+    code that scores it (the package's and the experiments' sources: any edit there scores again)."""
+    import cpgrl_jax  # pylint: disable=import-outside-toplevel
     from cpgrl_jax.training import mlp_policy  # pylint: disable=import-outside-toplevel
 
     path = mlp_policy.DEEPTRANSITION_POLICY if is_published(variant) else run_dir(out, variant) / "policy"
     files = [path] if path.is_file() else sorted(f for f in path.rglob("*") if f.is_file()
                                                   and f.name != "_CHECKPOINT_METADATA")  # that one holds a time
+    code = pathlib.Path(cpgrl_jax.__file__).parent, pathlib.Path(__file__).parent
     digest = hashlib.sha256(f"{variant}|{args.quick}".encode())
-    for f in files:
-        digest.update(f.relative_to(path).as_posix().encode() if f != path else b"")
+    for f in files + sorted(f for root in code for f in root.rglob("*.py")):
+        digest.update(f.name.encode())
         digest.update(f.read_bytes())
     for course in args.eval_on:
         digest.update(f"{course}|{study_config(args, course)!r}".encode())
@@ -365,15 +369,16 @@ def evaluation_key(args: argparse.Namespace, out: pathlib.Path, variant: str) ->
 
 
 def scored_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, bar: Bar):
-    """:func:`evaluate_variant`, its result kept in ``out/evaluations/<variant>.json`` and reused while the policy
-    and the evaluation settings are the same (``--rescore`` scores again): an evaluation of several variants that
-    stops loses only the variant it was scoring, and a variant added later costs only its own score."""
+    """:func:`evaluate_variant`, its result kept in ``out/evaluations/<variant>.json`` and reused while the policy,
+    the evaluation settings and the code are the same (``--rescore`` scores again): an evaluation of several
+    variants that stops loses only the variant it was scoring, and a variant added later costs only its own score."""
     path = out / "evaluations" / f"{variant}.json"
     key = evaluation_key(args, out, variant)
     if path.is_file() and not args.rescore:
         saved = json.loads(path.read_text())
         if saved.get("key") == key:
-            _LOG.info("%s: reusing its score in %s (same policy and settings; --rescore scores again)", variant, path)
+            _LOG.info("%s: reusing its score in %s (same policy, settings and code; --rescore scores again)", variant,
+                      path)
             return saved["rows"], saved["gait_rows"], saved["verdict"]
     rows, gait_rows, verdict_row = evaluate_variant(args, variant, out, bar)
     path.parent.mkdir(parents=True, exist_ok=True)
