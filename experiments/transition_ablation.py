@@ -262,6 +262,13 @@ def train_variant(args: argparse.Namespace, variant: str, time_left: float | Non
 
 
 # ----- evaluation ---------------------------------------------------------------------------------------------
+def policy_path(out: pathlib.Path, variant: str) -> pathlib.Path:
+    """The policy a variant scores: the authors' published weights (a file) or its run's ``policy/`` directory."""
+    from cpgrl_jax.training import mlp_policy  # pylint: disable=import-outside-toplevel
+
+    return mlp_policy.DEEPTRANSITION_POLICY if is_published(variant) else run_dir(out, variant) / "policy"
+
+
 def load_variant(out: pathlib.Path, variant: str, course: str):
     """(env, policy, policy path) of a variant, its env set to evaluate on ``course`` with its curriculum off and,
     as in the authors' play script, friction still drawn but the base mass nominal."""
@@ -272,11 +279,10 @@ def load_variant(out: pathlib.Path, variant: str, course: str):
 
     overrides = {"curriculum": {"enabled": False}, "course": functools.partial(eval_course, course=course),
                  "randomization": {"added_mass_range": None}}
+    path = policy_path(out, variant)
     if is_published(variant):
-        path = mlp_policy.DEEPTRANSITION_POLICY
         env_cfg, _ = setups.revert(setups.authors_gap_config(), {}, variant_switches(variant))
         return envs.make("gap", env_cfg, **overrides), mlp_policy.deeptransition_policy(path), str(path)
-    path = run_dir(out, variant) / "policy"
     policy, meta = load_policy(path)
     return envs.from_checkpoint(path, metadata=meta, task="gap", **overrides), policy, str(path)
 
@@ -353,9 +359,8 @@ def evaluation_key(args: argparse.Namespace, out: pathlib.Path, variant: str) ->
     """sha256 of what a variant's score depends on: its policy's files, the evaluation settings per course and the
     code that scores it (the package's and the experiments' sources: any edit there scores again)."""
     import cpgrl_jax  # pylint: disable=import-outside-toplevel
-    from cpgrl_jax.training import mlp_policy  # pylint: disable=import-outside-toplevel
 
-    path = mlp_policy.DEEPTRANSITION_POLICY if is_published(variant) else run_dir(out, variant) / "policy"
+    path = policy_path(out, variant)
     files = [path] if path.is_file() else sorted(f for f in path.rglob("*") if f.is_file()
                                                   and f.name != "_CHECKPOINT_METADATA")  # that one holds a time
     code = pathlib.Path(cpgrl_jax.__file__).parent, pathlib.Path(__file__).parent
