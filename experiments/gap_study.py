@@ -31,7 +31,8 @@ Examples:
   python -m experiments.gap_study --quick --train --out /tmp/gap_quick   # CPU smoke run, a few minutes
 
 Writes into --out (default results/gap_study): gap_study.csv/.md (one row per setting x width x
-speed, with the CPG-input smoothness ``action_saturation`` and ``action_jump``), gap_gaits.csv/.md (one
+speed, with the CPG-input smoothness ``action_saturation`` and ``action_jump`` and the gait change at the gaps
+``phase_shift`` with its 95% interval, ``gaps.phase_shift``), gap_gaits.csv/.md (one
 row per setting x width x speed x near_gaps/away: airborne fraction, gait shares, and the windows'
 footfalls pooled: mean duty factor, each leg's touchdown phase after FL, its consistency across windows
 and the windows it rests on, ``gaps.pooled_footfalls``; then the share of windows with a flight event,
@@ -374,6 +375,22 @@ def gait_tables(head: dict[str, Any], g: gaps.GapGaits, blocks) -> tuple[list[di
     return table, rows(slice(None), {})
 
 
+PHASE_SHIFT_COLUMNS = ("phase_shift", "phase_shift_low", "phase_shift_high")
+"""gap_study and gap_summary columns: the mean over FR, HL, HR of the circular distance (cycles) between their
+touchdown phases after FL at gap crossings and away, and its 95% bootstrap interval over episodes
+(``gaps.phase_shift``)."""
+
+
+def phase_shift_columns(g: gaps.GapGaits, episodes: slice) -> dict[str, float]:
+    """``PHASE_SHIFT_COLUMNS`` of the ``episodes`` of ``g`` (a fixed bootstrap key: the same record, the same
+    interval)."""
+    part = lambda x: x[episodes]  # noqa: E731
+    _, mean, low, high = gaps.phase_shift(jax.tree.map(part, g.near_features), part(g.near_valid),
+                                          jax.tree.map(part, g.away_features), part(g.away_valid),
+                                          jax.random.PRNGKey(0))
+    return dict(zip(PHASE_SHIFT_COLUMNS, (float(mean), float(low), float(high))))
+
+
 def example_course(eval_cfg: gaps.GapEvalConfig) -> tuple[float, float, int]:
     """(width, v_max, episode) of the course the study plots: the first course of the widest width at the first
     v_max (all gaps of that width, the evaluation's first landing draw)."""
@@ -404,9 +421,12 @@ def evaluate_policy(env: GapEnv, policy: gaps.Policy, head: dict[str, Any], cfg:
                    "fall_rate": r["fall_rate"], **{k: r[k] for k in gaps.SMOOTHNESS_COLUMNS}}
                   for r, c in zip(rows, cot)]
     gait_rows, pooled = gait_tables(head, gait, gaps.eval_blocks(eval_cfg))
+    blocks = [sl for _, _, sl in gaps.eval_blocks(eval_cfg)]
+    for r, sl in zip(study_rows, blocks):
+        r.update(phase_shift_columns(gait, sl))
     fall_rows = [{**head, **r} for r in gaps.fall_hazard_table(record, layouts, eval_cfg,
                                                               env.config.course.landing_length_range)]
-    summary = summarize(head, study_rows, pooled, cfg.switch_margin)
+    summary = {**summarize(head, study_rows, pooled, cfg.switch_margin), **phase_shift_columns(gait, slice(None))}
     width, speed, episode = example_course(eval_cfg)
     trace = gaps.course_trace(record, layouts, episode, env.dt)
     summary["example_course"] = {"width": width, "speed": speed, "episode": episode,
@@ -614,7 +634,11 @@ def write_report(out: pathlib.Path, command: str, cfg: StudyConfig, policies: di
              "no complete stride needed) and the share of them holding an all-four-feet flight of at least "
              f"{1000 * g.min_flight_s:g} ms (`flight`). CPG-input smoothness (gap_study `action_saturation`, "
              "`action_jump`): the share of live steps and action components with |a| >= "
-             f"{smoothness.SmoothnessConfig().saturation:g} and the mean |a_t - a_(t-1)|.", "",
+             f"{smoothness.SmoothnessConfig().saturation:g} and the mean |a_t - a_(t-1)|. Gait change at the gaps "
+             "(gap_study and gap_summary `phase_shift`, `phase_shift_low`, `phase_shift_high`; gaps.phase_shift): "
+             "the mean over FR, HL, HR of the circular distance (cycles, 0 to 0.5) between the touchdown phases after "
+             "FL pooled at crossings and away (trot away, pronk near: 1/3; one gait throughout: 0), with a 95% "
+             "interval from resampling the episodes.", "",
              "## Answer (computed from the tables)", "", *lines, "",
              "## Figures", "",
              "- `success_vs_width.png`: crossing success (% of courses) vs gap width (m), one curve per setting.",

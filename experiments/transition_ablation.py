@@ -32,7 +32,9 @@ Training is resumable: repeat the command with --resume until every variant is t
 call cleanly at a checkpoint, and the command exits with status 3 while a variant is left to train); the evaluation
 runs once all variants are trained, or with --evaluate, which never trains and scores the finished runs (with
 --unfinished also the policies that unfinished runs' last calls saved), and writes
-ablation.csv/.md, gaits.csv/.md, course plots per variant and report.md into --out. Each variant's score is kept in
+ablation.csv/.md, gaits.csv/.md, verdicts.csv/.md (the issue's bar per variant, and ``phase_shift_<course>``: how
+far the legs' touchdown phases at crossings lie from those away, ``gaps.phase_shift``), course plots per variant
+and report.md into --out. Each variant's score is kept in
 evaluations/<variant>.json and reused while its policy, the evaluation settings and the code stay the same
 (--rescore scores again).
 """
@@ -324,7 +326,7 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
     """Both courses of one variant: (ablation rows, gait rows, verdict row)."""
     from experiments import gap_study  # pylint: disable=import-outside-toplevel
 
-    rows, gait_rows, pooled = [], [], []
+    rows, gait_rows, pooled, shifts = [], [], [], {}
     for course in args.eval_on:
         env, policy, path = load_variant(out, variant, course)
         cfg = study_config(args, course)
@@ -339,10 +341,11 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
                          "pronk_away": away["pronk"], "cpg_trot_near": near["cpg_trot"],
                          "cpg_trot_away": away["cpg_trot"], "cpg_pronk_near": near["cpg_pronk"],
                          "cpg_pronk_away": away["cpg_pronk"], "flight_near": near["flight"],
-                         "flight_away": away["flight"], "windows_near": near["windows"],
-                         "windows_away": away["windows"]})
+                         "flight_away": away["flight"], **{k: r[k] for k in gap_study.PHASE_SHIFT_COLUMNS},
+                         "windows_near": near["windows"], "windows_away": away["windows"]})
         gait_rows += g_rows
         pooled.append((summary["near"], summary["away"], summary["action_saturation"], path))
+        shifts[f"phase_shift_{course}"] = summary["phase_shift"]
     saturation = float(np.nanmean([p[2] for p in pooled]))
     near = _pool([p[0] for p in pooled])
     away = _pool([p[1] for p in pooled])
@@ -351,7 +354,8 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
                    if is_published(variant) else switches, "ideas_added": " ".join(variant_ideas(variant)),
                    "viability": split_viability(variant)[1],
                    "samples": "" if is_published(variant) else train_summary(out, variant).get("num_samples", ""),
-                   **verdict(near, away, saturation, bar), "action_saturation": saturation, "policy": pooled[0][3]}
+                   **verdict(near, away, saturation, bar), "action_saturation": saturation, **shifts,
+                   "policy": pooled[0][3]}
     return rows, gait_rows, verdict_row
 
 

@@ -302,7 +302,7 @@ def test_gap_study_quick_train_writes_everything(tiny_gap_policy_path, tmp_path)
     assert [(r["setting"], float(r["width"])) for r in rows] == [(zero, 0.15), (zero, 0.3), (high, 0.15), (high, 0.3)]
     assert {"viability", "speed", "success", "gaps_crossed", "mean_speed", "peak_force", "cot",
             "airborne_near_gaps", "falls_near_gaps", "time_near_gaps", "fall_rate", "action_saturation",
-            "action_jump"} <= set(rows[0])
+            "action_jump", *gap_study.PHASE_SHIFT_COLUMNS} <= set(rows[0])
     assert all(0.0 <= float(r["action_saturation"]) <= 1.0 and 0.0 <= float(r["action_jump"]) <= 2.0 for r in rows)
     gait_rows = _rows(tmp_path / "gap_gaits.csv")
     assert [(r["setting"], float(r["width"]), r["where"]) for r in gait_rows] == [
@@ -311,8 +311,8 @@ def test_gap_study_quick_train_writes_everything(tiny_gap_policy_path, tmp_path)
             *(f"cpg_{g}" for g in ("walk", "trot", "pace", "bound", "pronk", "other"))} <= set(gait_rows[0])
     for r in gait_rows:  # the CPG-phase gait shares are of the same windows as the footfall ones
         assert int(r["windows"]) == 0 or sum(float(r[f"cpg_{g}"]) for g in gap_study.GAITS) == pytest.approx(1.0)
-    assert {"flight_near", "flight_away", "cpg_pronk_near", "cpg_pronk_away", "action_saturation"} <= set(
-        _rows(tmp_path / "gap_summary.csv")[0])
+    assert {"flight_near", "flight_away", "cpg_pronk_near", "cpg_pronk_away", "action_saturation",
+            *gap_study.PHASE_SHIFT_COLUMNS} <= set(_rows(tmp_path / "gap_summary.csv")[0])
     fall_rows = _rows(tmp_path / "gap_falls.csv")  # 5 landing bins and the final platform per block
     assert [(r["setting"], float(r["width"])) for r in fall_rows][::6] == [(zero, 0.15), (zero, 0.3), (high, 0.15),
                                                                           (high, 0.3)]
@@ -500,6 +500,84 @@ def test_pooled_footfalls_weights_windows_and_skips_legs_without_touchdowns():
     assert np.isnan(row["phase_HL"]) and row["consistency_HL"] == 0.0 and row["phase_FR"] == pytest.approx(0.5)
     assert row["flight"] == 0.5 and (row["cpg_trot"], row["cpg_pronk"], row["cpg_other"]) == (0.5, 1 / 6, 1 / 3)
     assert (row["phase_windows_FR"], row["phase_windows_HL"], row["phase_windows_HR"]) == (2, 0, 2)
+
+
+GAIT_PHASES = {"walk": (0.0, 0.5, 0.75, 0.25), "trot": (0.0, 0.5, 0.5, 0.0), "pace": (0.0, 0.5, 0.0, 0.5),
+               "bound": (0.0, 0.0, 0.5, 0.5), "pronk": (0.0, 0.0, 0.0, 0.0)}
+"""Touchdown phases after FL (FL, FR, HL, HR; cycles) of the canonical gaits."""
+
+
+def _features(phases, coherence=1.0):
+    """GaitFeatures of (N, K, 4) touchdown phases."""
+    import jax.numpy as jnp
+
+    from cpgrl_jax.analysis.gait import GaitFeatures
+
+    phase = jnp.asarray(phases, jnp.float32)
+    lead = phase.shape[:2]
+    return GaitFeatures(duty_factor=jnp.full(phase.shape, 0.5), stride_period=jnp.full(lead, 0.3), phase=phase,
+                        coherence=jnp.broadcast_to(jnp.asarray(coherence, jnp.float32), phase.shape),
+                        n_strides=jnp.ones(lead, jnp.int32))
+
+
+@pytest.mark.parametrize("near_gait, away_gait, expected", [
+    ("pronk", "trot", 1 / 3), ("pace", "trot", 1 / 3), ("bound", "trot", 1 / 3), ("walk", "trot", 1 / 6),
+    ("bound", "pace", 1 / 3), ("walk", "pronk", 1 / 3), ("trot", "trot", 0.0)])
+def test_phase_shift_between_canonical_gaits(near_gait, away_gait, expected):
+    import jax
+    import numpy as np
+
+    from cpgrl_jax.analysis import gaps
+
+    near = _features(np.tile(GAIT_PHASES[near_gait], (6, 3, 1)))
+    away = _features(np.tile(GAIT_PHASES[away_gait], (6, 5, 1)))
+    shift, mean, low, high = (np.asarray(x) for x in gaps.phase_shift(
+        near, np.ones((6, 3), bool), away, np.ones((6, 5), bool), jax.random.PRNGKey(0), resamples=64))
+    per_leg = [abs((a - b + 0.5) % 1.0 - 0.5) for a, b in zip(GAIT_PHASES[near_gait], GAIT_PHASES[away_gait])]
+    np.testing.assert_allclose(shift, per_leg, atol=1e-5)
+    assert mean == pytest.approx(expected, abs=1e-5)
+    assert low == pytest.approx(expected, abs=1e-5) and high == pytest.approx(expected, abs=1e-5)  # no spread
+
+
+def test_phase_shift_wraps_pools_valid_windows_and_bootstraps_episodes():
+    import jax
+    import numpy as np
+
+    from cpgrl_jax.analysis import gaps
+
+    # Phases across the cycle's end: 0.95 and 0.05 are 0.1 apart, not 0.9.
+    near = _features(np.tile([0.0, 0.95, 0.95, 0.95], (4, 2, 1)))
+    away = _features(np.tile([0.0, 0.05, 0.05, 0.05], (4, 2, 1)))
+    valid = np.ones((4, 2), bool)
+    assert float(gaps.phase_shift(near, valid, away, valid, jax.random.PRNGKey(0), resamples=16)[1]) == \
+        pytest.approx(0.1, abs=1e-5)
+    # Invalid windows and windows where a leg has no touchdown (coherence 0) do not count; a leg without any
+    # makes its shift and the mean NaN.
+    phases = np.tile(GAIT_PHASES["trot"], (4, 2, 1))
+    phases[:, 1] = GAIT_PHASES["pronk"]
+    away = _features(phases)
+    half = np.tile([True, False], (4, 1))
+    _, mean, _, _ = gaps.phase_shift(_features(np.tile(GAIT_PHASES["pronk"], (4, 2, 1))), valid, away, half,
+                                     jax.random.PRNGKey(0), resamples=16)
+    assert float(mean) == pytest.approx(1 / 3, abs=1e-5)
+    no_hr = np.ones((4, 2, 4))
+    no_hr[..., 3] = 0.0
+    shift, mean, low, high = gaps.phase_shift(_features(np.tile(GAIT_PHASES["pronk"], (4, 2, 1)), no_hr), valid,
+                                              away, valid, jax.random.PRNGKey(0), resamples=16)
+    assert np.isnan(float(shift[3])) and all(np.isnan(float(x)) for x in (mean, low, high))
+    # Noisy episodes: half trot away and half pronk near around their means; the bootstrap over episodes
+    # brackets the shift, and with the same gait near and away the interval sits close to 0.
+    rng = np.random.default_rng(0)
+    noisy = lambda gait, k: np.tile(GAIT_PHASES[gait], (32, k, 1)) + rng.normal(0, 0.05, (32, k, 4))  # noqa: E731
+    n_valid, a_valid = np.ones((32, 2), bool), np.ones((32, 6), bool)
+    mean, low, high = (float(x) for x in gaps.phase_shift(_features(noisy("pronk", 2)), n_valid,
+                                                          _features(noisy("trot", 6)), a_valid,
+                                                          jax.random.PRNGKey(1), resamples=500)[1:])
+    assert low < mean < high and low < 1 / 3 < high and high - low < 0.05
+    mean, low, high = (float(x) for x in gaps.phase_shift(_features(noisy("trot", 2)), n_valid,
+                                                          _features(noisy("trot", 6)), a_valid,
+                                                          jax.random.PRNGKey(1), resamples=500)[1:])
+    assert 0.0 <= low <= mean < 0.03 and high < 0.04
 
 
 def test_main_gait_is_none_when_irregular_windows_dominate():

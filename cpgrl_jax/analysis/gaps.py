@@ -736,6 +736,62 @@ def pooled_footfalls(features: GaitFeatures, valid: jax.Array) -> tuple[jax.Arra
     return phase, consistency, mean_duty, jnp.sum(has, axis=0)
 
 
+def _episode_resultants(features: GaitFeatures, valid: jax.Array) -> jax.Array:
+    """(N, 4, 2) per episode and leg the summed (cos, sin) of the touchdown phases of its valid windows in which the
+    leg touched down inside an FL stride (the windows ``pooled_footfalls`` pools); leaves of leading shape (N, K)."""
+    has = jnp.asarray(valid)[..., None] & (jnp.asarray(features.coherence) > 0)
+    angle = 2.0 * jnp.pi * jnp.asarray(features.phase, jnp.float32)
+    return jnp.stack([jnp.sum(jnp.where(has, jnp.cos(angle), 0.0), axis=1),
+                      jnp.sum(jnp.where(has, jnp.sin(angle), 0.0), axis=1)], axis=-1)
+
+
+def _circular_gap(a: jax.Array, b: jax.Array) -> jax.Array:
+    """Per leg the distance in cycles, in [0, 0.5], between the mean phases of two (..., 4, 2) resultants; NaN
+    where either is empty."""
+    angle = lambda r: jnp.arctan2(r[..., 1], r[..., 0]) / (2.0 * jnp.pi)  # noqa: E731
+    gap = jnp.abs(jnp.mod(angle(a) - angle(b) + 0.5, 1.0) - 0.5)
+    empty = (jnp.linalg.norm(a, axis=-1) == 0) | (jnp.linalg.norm(b, axis=-1) == 0)
+    return jnp.where(empty, jnp.nan, gap)
+
+
+@functools.partial(jax.jit, static_argnames="resamples")
+def phase_shift(near: GaitFeatures, near_valid: jax.Array, away: GaitFeatures, away_valid: jax.Array,
+                key: jax.Array, resamples: int = 1000) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+    """How far the legs' touchdown phases at gap crossings lie from those away from gaps: a gait change measure
+    that needs no gait names (a trot away and a pronk near differ by 0.5, 0.5, 0 cycles for FR, HL, HR; one gait
+    kept everywhere by 0).
+
+    Args:
+      near, away: footfall features (``gait.GaitFeatures``) of the windows at crossings and away, leaves of
+        leading shape (N, G) and (N, W): N episodes.
+      near_valid, away_valid: (N, G) and (N, W) bool, the windows to pool.
+      key: PRNG key of the bootstrap.
+      resamples: number of bootstrap resamples (static).
+
+    Returns:
+      shift: (4,) per leg the circular distance (cycles, [0, 0.5]) between the pooled touchdown phases after FL
+        near and away (``pooled_footfalls``' phases); FL 0; NaN where a side has no window with that leg's phase.
+      mean: () the mean of ``shift`` over FR, HL and HR; NaN when one of them is NaN.
+      low, high: () the 2.5 and 97.5 percentiles of ``mean`` over ``resamples`` resamples of the episodes with
+        replacement (an episode's windows are not independent of each other), leaving out resamples without a
+        window on a side; NaN where ``mean`` is. Sampling noise alone gives a positive ``mean``, and an interval
+        resting on a few windows is narrow only if they agree: read it with the windows each phase rests on and
+        their consistency (``pooled_footfalls``).
+    """
+    near_sums, away_sums = _episode_resultants(near, near_valid), _episode_resultants(away, away_valid)
+    shift = _circular_gap(jnp.sum(near_sums, axis=0), jnp.sum(away_sums, axis=0))
+    episodes = near_sums.shape[0]
+    picks = jax.random.randint(key, (resamples, episodes), 0, episodes)
+    counts = jax.vmap(lambda p: jnp.bincount(p, length=episodes))(picks).astype(jnp.float32)  # (B, N)
+    resampled = _circular_gap(jnp.einsum("bn,nlc->blc", counts, near_sums),
+                              jnp.einsum("bn,nlc->blc", counts, away_sums))
+    means = jnp.mean(resampled[:, 1:], axis=-1)
+    mean = jnp.mean(shift[1:])
+    low, high = jnp.nanpercentile(means, jnp.array([2.5, 97.5]))
+    unknown = jnp.isnan(mean)
+    return shift, mean, jnp.where(unknown, jnp.nan, low), jnp.where(unknown, jnp.nan, high)
+
+
 def gap_gaits(record: GapRecord, layouts: GapLayout, eval_cfg: GapEvalConfig, gait_cfg: GapGaitConfig,
               dt: float) -> GapGaits:
     """Airborne samples, gait windows (footfalls and CPG phases) and flight events near vs away from gaps
