@@ -420,10 +420,10 @@ def evaluate_policy(env: GapEnv, policy: gaps.Policy, head: dict[str, Any], cfg:
                    **{k: r[k] for k in gaps.ORIENTATION_COLUMNS},
                    "fall_rate": r["fall_rate"], **{k: r[k] for k in gaps.SMOOTHNESS_COLUMNS}}
                   for r, c in zip(rows, cot)]
-    gait_rows, pooled = gait_tables(head, gait, gaps.eval_blocks(eval_cfg))
-    blocks = [sl for _, _, sl in gaps.eval_blocks(eval_cfg)]
-    for r, sl in zip(study_rows, blocks):
-        r.update(phase_shift_columns(gait, sl))
+    blocks = gaps.eval_blocks(eval_cfg)
+    gait_rows, pooled = gait_tables(head, gait, blocks)
+    for r, (_, _, episodes) in zip(study_rows, blocks):
+        r.update(phase_shift_columns(gait, episodes))
     fall_rows = [{**head, **r} for r in gaps.fall_hazard_table(record, layouts, eval_cfg,
                                                               env.config.course.landing_length_range)]
     summary = {**summarize(head, study_rows, pooled, cfg.switch_margin), **phase_shift_columns(gait, slice(None))}
