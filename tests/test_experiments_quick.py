@@ -565,7 +565,7 @@ def test_phase_shift_wraps_pools_valid_windows_and_bootstraps_episodes():
     shift, mean, low, high = gaps.phase_shift(_features(np.tile(GAIT_PHASES["pronk"], (4, 2, 1)), no_hr), valid,
                                               away, valid, jax.random.PRNGKey(0), resamples=16)
     assert np.isnan(float(shift[3])) and all(np.isnan(float(x)) for x in (mean, low, high))
-    # Noisy episodes: half trot away and half pronk near around their means; the bootstrap over episodes
+    # Noisy episodes (pronk near, trot away, phases jittered by 0.05 cycles): the bootstrap over episodes
     # brackets the shift, and with the same gait near and away the interval sits close to 0.
     rng = np.random.default_rng(0)
     noisy = lambda gait, k: np.tile(GAIT_PHASES[gait], (32, k, 1)) + rng.normal(0, 0.05, (32, k, 4))  # noqa: E731

@@ -278,7 +278,7 @@ def _gait_features(contacts: jnp.ndarray, dt: float, debounce: int = DEBOUNCE) -
     )
 
 
-def _phase_distance(a, b) -> jnp.ndarray:
+def phase_distance(a, b) -> jnp.ndarray:
     """Circular distance between phases in cycles, in [0, 0.5]."""
     d = jnp.mod(a - b, 1.0)
     return jnp.minimum(d, 1.0 - d)
@@ -327,16 +327,16 @@ def _classify_features(features: GaitFeatures, phase_tol: float, min_coherence: 
     p = features.phase
 
     def same(i, j):
-        return _phase_distance(p[i], p[j]) <= phase_tol
+        return phase_distance(p[i], p[j]) <= phase_tol
 
     def half(i, j):
-        return _phase_distance(p[i], p[j]) >= 0.5 - phase_tol
+        return phase_distance(p[i], p[j]) >= 0.5 - phase_tol
 
     pronk = same(_FL, _FR) & same(_FL, _HL) & same(_FL, _HR) & same(_FR, _HL) & same(_FR, _HR) & same(_HL, _HR)
     trot = same(_FL, _HR) & same(_FR, _HL) & half(_FL, _FR)
     pace = same(_FL, _HL) & same(_FR, _HR) & half(_FL, _FR)
     bound = same(_FL, _FR) & same(_HL, _HR) & half(_FL, _HL)
-    walk_phase = jnp.all(_phase_distance(p - p[_FL], jnp.asarray(WALK_PHASES)) <= phase_tol)
+    walk_phase = jnp.all(phase_distance(p - p[_FL], jnp.asarray(WALK_PHASES)) <= phase_tol)
     walk = walk_phase & (jnp.mean(features.duty_factor) > walk_duty)
     regular = (features.n_strides >= 1) & jnp.all(features.coherence >= min_coherence)
     label = jnp.select(
@@ -544,7 +544,7 @@ def classify_phases(theta, cfg: PhaseGaitConfig = PhaseGaitConfig()) -> PhaseGai
 def _classify_phases(theta: jnp.ndarray, phase_tol: float, min_locking: float) -> PhaseGait:
     behind = (theta[..., _FL:_FL + 1] - theta) / (2.0 * jnp.pi)
     lag, locking = circular_mean(behind, axis=-2)
-    distance = jnp.max(_phase_distance(lag[..., None, :], jnp.asarray(GAIT_LAGS, jnp.float32)), axis=-1)
+    distance = jnp.max(phase_distance(lag[..., None, :], jnp.asarray(GAIT_LAGS, jnp.float32)), axis=-1)
     nearest = jnp.argmin(distance, axis=-1)
     ok = (jnp.min(distance, axis=-1) <= phase_tol) & jnp.all(locking >= min_locking, axis=-1)
     return PhaseGait(lag=lag, locking=locking, gait=jnp.where(ok, nearest, OTHER).astype(jnp.int32))

@@ -62,7 +62,7 @@ from flax import struct
 from cpgrl_jax.analysis.cot import cost_of_transport
 from cpgrl_jax.analysis.gait import (DEBOUNCE, GAITS, MIN_FLIGHT_S, GaitFeatures, PhaseGaitConfig,
                                      all_feet_airborne_fraction, circular_mean, classify_features, classify_phases,
-                                     flight_mask, gait_features)
+                                     flight_mask, gait_features, phase_distance)
 from cpgrl_jax.analysis.rollout import Policy, as_argument
 from cpgrl_jax.analysis.smoothness import SmoothnessConfig, action_smoothness
 from cpgrl_jax.cpg import pattern
@@ -736,22 +736,13 @@ def pooled_footfalls(features: GaitFeatures, valid: jax.Array) -> tuple[jax.Arra
     return phase, consistency, mean_duty, jnp.sum(has, axis=0)
 
 
-def _episode_resultants(features: GaitFeatures, valid: jax.Array) -> jax.Array:
-    """(N, 4, 2) per episode and leg the summed (cos, sin) of the touchdown phases of its valid windows in which the
-    leg touched down inside an FL stride (the windows ``pooled_footfalls`` pools); leaves of leading shape (N, K)."""
-    has = jnp.asarray(valid)[..., None] & (jnp.asarray(features.coherence) > 0)
-    angle = 2.0 * jnp.pi * jnp.asarray(features.phase, jnp.float32)
-    return jnp.stack([jnp.sum(jnp.where(has, jnp.cos(angle), 0.0), axis=1),
-                      jnp.sum(jnp.where(has, jnp.sin(angle), 0.0), axis=1)], axis=-1)
-
-
-def _circular_gap(a: jax.Array, b: jax.Array) -> jax.Array:
-    """Per leg the distance in cycles, in [0, 0.5], between the mean phases of two (..., 4, 2) resultants; NaN
-    where either is empty."""
-    angle = lambda r: jnp.arctan2(r[..., 1], r[..., 0]) / (2.0 * jnp.pi)  # noqa: E731
-    gap = jnp.abs(jnp.mod(angle(a) - angle(b) + 0.5, 1.0) - 0.5)
-    empty = (jnp.linalg.norm(a, axis=-1) == 0) | (jnp.linalg.norm(b, axis=-1) == 0)
-    return jnp.where(empty, jnp.nan, gap)
+def _pooled_phases(features: GaitFeatures, valid: jax.Array, episode_weights: jax.Array) -> jax.Array:
+    """(4,) ``pooled_footfalls``' touchdown phases with each episode's windows counted ``episode_weights`` (N,)
+    times; NaN for a leg without such a window. Leaves of leading shape (N, K)."""
+    has = jnp.asarray(valid)[..., None] & (jnp.asarray(features.coherence) > 0)  # (N, K, 4)
+    weights = (has * episode_weights[:, None, None]).reshape(-1, 4)
+    phase, _ = circular_mean(jnp.asarray(features.phase).reshape(-1, 4), weights, axis=0)
+    return jnp.where(jnp.sum(weights, axis=0) > 0, phase, jnp.nan)
 
 
 @functools.partial(jax.jit, static_argnames="resamples")
@@ -778,14 +769,15 @@ def phase_shift(near: GaitFeatures, near_valid: jax.Array, away: GaitFeatures, a
         resting on a few windows is narrow only if they agree: read it with the windows each phase rests on and
         their consistency (``pooled_footfalls``).
     """
-    near_sums, away_sums = _episode_resultants(near, near_valid), _episode_resultants(away, away_valid)
-    shift = _circular_gap(jnp.sum(near_sums, axis=0), jnp.sum(away_sums, axis=0))
-    episodes = near_sums.shape[0]
+    def shift_of(episode_weights):  # (4,), NaN where a side has no phase
+        return phase_distance(_pooled_phases(near, near_valid, episode_weights),
+                              _pooled_phases(away, away_valid, episode_weights))
+
+    episodes = jnp.asarray(near_valid).shape[0]
+    shift = shift_of(jnp.ones(episodes))
     picks = jax.random.randint(key, (resamples, episodes), 0, episodes)
     counts = jax.vmap(lambda p: jnp.bincount(p, length=episodes))(picks).astype(jnp.float32)  # (B, N)
-    resampled = _circular_gap(jnp.einsum("bn,nlc->blc", counts, near_sums),
-                              jnp.einsum("bn,nlc->blc", counts, away_sums))
-    means = jnp.mean(resampled[:, 1:], axis=-1)
+    means = jnp.mean(jax.vmap(shift_of)(counts)[:, 1:], axis=-1)
     mean = jnp.mean(shift[1:])
     low, high = jnp.nanpercentile(means, jnp.array([2.5, 97.5]))
     unknown = jnp.isnan(mean)
