@@ -28,7 +28,14 @@ samples/s between the first and the last update. Where the time goes: rollout_sa
 the acting half of an update alone (brax's ``generate_unroll`` of a freshly initialised policy
 through the same wrapper, auto-resets included, ``unroll_length`` steps of every env), and
 rollout_share_pct = samples_per_s / rollout_samples_per_s is the share of training time spent
-acting; the rest is the learner (GAE, the minibatch SGD epochs, the normaliser update).
+acting; the rest is the learner (GAE, the minibatch SGD epochs, the normaliser update, the host round trip of
+each report), learner_ms_per_update. ppo_over_env_loop_pct: PPO's samples/s over the env loop's steps/s of the same
+row (where ``--num_envs`` measured it). To see where the learner's time goes, one row per ``--ppo_variants`` item
+(PPOConfig overrides; the differences between rows are the parts' costs) and ``--updates_per_report`` (brax waits on
+the host once per report: 1 is its cost per update, more amortise it)::
+
+    python -m benchmarks.run --envs flat --num_envs 8192 --ppo_envs 8192 --ppo_variants '' \
+        'num_updates_per_batch=1' 'normalize_observations=false' --updates_per_report 4
 
 Rows that fail (e.g. out of memory) keep an ``error`` field and the command then exits with status 1;
 bench.json and bench.md in ``--out`` are rewritten after every row, so a killed run keeps what it measured.
@@ -64,8 +71,8 @@ from cpgrl_jax.training.autoreset import DEFAULT_RESET_CAPACITY, wrap_for_traini
 ENVS = ("flat", "gap")
 ENV_COLUMNS = ("env", "num_envs", "env_steps_per_s", "physics_steps_per_s", "bare_physics_steps_per_s",
                "ours_over_bare", "overhead_pct", "compile_s", "peak_memory_gb")
-PPO_COLUMNS = ("env", "num_envs", "samples_per_s", "rollout_samples_per_s", "rollout_share_pct",
-               "s_to_first_iteration", "iterations")
+PPO_COLUMNS = ("env", "num_envs", "variant", "samples_per_s", "rollout_samples_per_s", "rollout_share_pct",
+               "learner_ms_per_update", "ppo_over_env_loop_pct", "s_to_first_iteration", "iterations")
 _LABELS = {"peak_memory_gb": "peak_memory_gb (process so far)"}
 _HOLD_TORQUE = (0.0, 3.0, -6.0)
 """Per-leg constant torques of the bare baseline (N m), roughly those of standing."""
@@ -158,16 +165,24 @@ def env_row(name: str, env: CpgEnv, num_envs: int, steps: int) -> dict[str, Any]
     return row
 
 
+def ppo_config(num_envs: int, overrides: dict[str, Any] | None = None, **fields: Any) -> presets.PPOConfig:
+    """The ``isaacgym`` preset scaled to ``num_envs`` with a variant's PPOConfig ``overrides`` (and ``fields``)."""
+    return presets.scale_to_num_envs("isaacgym", num_envs, **{**(overrides or {}), **fields})
+
+
 def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
-              reset_capacity: float = DEFAULT_RESET_CAPACITY,
-              log_training_metrics: bool = False) -> dict[str, Any]:
-    """Brax PPO, ``isaacgym`` preset scaled to ``num_envs``, ``iterations`` updates, no evaluations.
+              reset_capacity: float = DEFAULT_RESET_CAPACITY, overrides: dict[str, Any] | None = None,
+              updates_per_report: int = 1) -> dict[str, Any]:
+    """Brax PPO, ``isaacgym`` preset scaled to ``num_envs`` (with PPOConfig ``overrides``), no evaluations.
 
-    ``reset_capacity``: the auto-reset's gathered share of the batch (``training.autoreset``).
-    ``log_training_metrics``: PPOConfig's field (the training-episode host callback, benchmarks/NOTES.md 14).
+    ``iterations`` reports of ``updates_per_report`` updates each: brax runs each report's updates as one
+    compiled loop and then waits for its metrics on the host, so 1 times a host round trip per update and
+    larger values show what that round trip costs. ``reset_capacity``: the auto-reset's gathered share of the
+    batch (``training.autoreset``). ``log_training_metrics=true`` in ``overrides`` turns on the training-episode
+    host callback (benchmarks/NOTES.md 14).
 
-    Returns s_to_first_iteration (launch to the first progress_fn call: setup, compile and one
-    update) and samples_per_s = (step_K - step_1) / (t_K - t_1) over the progress_fn calls.
+    Returns s_to_first_iteration (launch to the first progress_fn call: setup, compile and the first report's
+    updates) and samples_per_s = (step_K - step_1) / (t_K - t_1) over the progress_fn calls.
     """
     from brax.training.agents.ppo import train as ppo_train
 
@@ -175,9 +190,9 @@ def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
     from cpgrl_jax.training.train import brax_kwargs, is_training_episode_report
 
     compat.install()
-    per_update = presets.scale_to_num_envs("isaacgym", num_envs).samples_per_update
-    cfg = presets.scale_to_num_envs("isaacgym", num_envs, num_timesteps=iterations * per_update,
-                                    num_evals=iterations + 1, log_training_metrics=log_training_metrics)
+    per_update = ppo_config(num_envs, overrides).samples_per_update
+    cfg = ppo_config(num_envs, overrides, num_timesteps=iterations * updates_per_report * per_update,
+                     num_evals=iterations + 1)
     marks: list[tuple[int, float]] = []
 
     def on_progress(step, metrics):
@@ -193,14 +208,15 @@ def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
 
 
 def bench_rollout(env: CpgEnv, num_envs: int, reset_capacity: float = DEFAULT_RESET_CAPACITY,
-                  repeats: int = 3) -> float:
-    """Samples/s of the acting half of a PPO update: a fresh ``isaacgym``-sized policy (scaled to
-    ``num_envs``) unrolled ``unroll_length`` steps through ``wrap_for_training``; best of ``repeats``."""
+                  repeats: int = 3, overrides: dict[str, Any] | None = None) -> float:
+    """Samples/s of the acting half of a PPO update: a fresh policy of the ``isaacgym`` preset scaled to
+    ``num_envs`` (with ``overrides``) unrolled ``unroll_length`` steps through ``wrap_for_training``; best of
+    ``repeats``."""
     from brax.training import acting
     from brax.training.acme import running_statistics, specs
     from brax.training.agents.ppo import networks as ppo_networks
 
-    cfg = presets.scale_to_num_envs("isaacgym", num_envs)
+    cfg = ppo_config(num_envs, overrides)
     wrapped = wrap_for_training(env, episode_length=cfg.episode_length, reset_capacity=reset_capacity)
     nets = cfg.make_networks(env.observation_size, env.action_size)
     k_policy, k_reset, k_run = jax.random.split(jax.random.PRNGKey(0), 3)
@@ -223,16 +239,32 @@ def bench_rollout(env: CpgEnv, num_envs: int, reset_capacity: float = DEFAULT_RE
 
 
 def ppo_row(name: str, env: CpgEnv, num_envs: int, iterations: int,
-            reset_capacity: float = DEFAULT_RESET_CAPACITY) -> dict[str, Any]:
-    """One PPO row; a failure records ``error``."""
-    row: dict[str, Any] = {"env": name, "num_envs": num_envs}
+            reset_capacity: float = DEFAULT_RESET_CAPACITY, variant: str = "",
+            updates_per_report: int = 1) -> dict[str, Any]:
+    """One PPO row; ``variant``: PPOConfig overrides as ``FIELD=VALUE`` items separated by spaces ("" for the
+    preset itself). learner_ms_per_update is the update's time less its rollout's (GAE, the SGD epochs, the
+    normaliser, the host round trip). A failure records ``error``."""
+    row: dict[str, Any] = {"env": name, "num_envs": num_envs, "variant": variant or "preset",
+                           "updates_per_report": updates_per_report}
     try:
-        row.update(bench_ppo(env, num_envs, iterations, reset_capacity))
-        row["rollout_samples_per_s"] = bench_rollout(env, num_envs, reset_capacity)
+        overrides = presets.parse_overrides(variant.split())
+        row.update(bench_ppo(env, num_envs, iterations, reset_capacity, overrides, updates_per_report))
+        row["rollout_samples_per_s"] = bench_rollout(env, num_envs, reset_capacity, overrides=overrides)
         row["rollout_share_pct"] = 100.0 * row["samples_per_s"] / row["rollout_samples_per_s"]
+        row["learner_ms_per_update"] = 1e3 * row["samples_per_update"] * (
+            1.0 / row["samples_per_s"] - 1.0 / row["rollout_samples_per_s"])
     except Exception as err:  # pylint: disable=broad-except
         row["error"] = _error(err)
     return row
+
+
+def with_env_loop_ratio(ppo: dict[str, Any], env_rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """``ppo`` with ppo_over_env_loop_pct: its samples/s over the env loop's policy steps/s of the same env and
+    num_envs (the issue's measure: the env loop steps zero actions without a policy), where both were measured."""
+    loop = [r.get("env_steps_per_s") for r in env_rows if (r["env"], r["num_envs"]) == (ppo["env"], ppo["num_envs"])]
+    if loop and loop[0] and ppo.get("samples_per_s"):
+        return {**ppo, "ppo_over_env_loop_pct": 100.0 * ppo["samples_per_s"] / loop[0]}
+    return ppo
 
 
 def _fmt(value: Any) -> str:
@@ -266,7 +298,8 @@ def write_results(out: pathlib.Path, header: dict[str, Any], rows: list, ppo_row
              *markdown_table(rows, ENV_COLUMNS)]
     if ppo_rows:
         lines += ["", f"## PPO training throughput on {header['device']} (isaacgym preset scaled to num_envs, "
-                  f"no evaluations, auto-reset capacity {header.get('reset_capacity', DEFAULT_RESET_CAPACITY):g})", "",
+                  f"no evaluations, auto-reset capacity {header.get('reset_capacity', DEFAULT_RESET_CAPACITY):g}, "
+                  f"{header.get('updates_per_report', 1)} update(s) per report)", "",
                   *markdown_table(ppo_rows, PPO_COLUMNS)]
     text = "\n".join(lines) + "\n"
     (out / "bench.md").write_text(text)
@@ -296,7 +329,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--trunk_contact", default="terrain", choices=TRUNK_CONTACT_MODES,
                         help="trunk-terrain fall test; mjx: trunk contact pairs in MJX (TerminationConfig)")
     parser.add_argument("--ppo_envs", type=int, nargs="+", default=None, help="default: GPU 4096 8192, CPU 16")
-    parser.add_argument("--ppo_iterations", type=int, default=5, help="PPO updates per PPO row (>= 2)")
+    parser.add_argument("--ppo_iterations", type=int, default=5, help="PPO reports per PPO row (>= 2)")
+    parser.add_argument("--updates_per_report", type=int, default=1,
+                        help="PPO updates per report (brax waits on the host once per report)")
+    parser.add_argument("--ppo_variants", nargs="+", default=[""], metavar="'FIELD=VALUE ...'",
+                        help="PPO rows per env and size: one per quoted set of PPOConfig overrides ('' = the "
+                             "preset), e.g. '' 'num_updates_per_batch=1' 'normalize_observations=false'")
     parser.add_argument("--reset_capacity", type=float, default=DEFAULT_RESET_CAPACITY,
                         help="auto-reset's gathered share of the batch in the PPO rows (1: whole-batch resets)")
     parser.add_argument("--no_ppo", action="store_true", help="skip the PPO table")
@@ -305,11 +343,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.ppo_iterations < 2:
         parser.error("--ppo_iterations must be >= 2 (the steady rate spans the first to the last update)")
     for flag, values in (("--num_envs", args.num_envs or ()), ("--ppo_envs", args.ppo_envs or ()),
-                         ("--steps", (args.steps,)), ("--substeps", (args.substeps,))):
+                         ("--steps", (args.steps,)), ("--substeps", (args.substeps,)),
+                         ("--updates_per_report", (args.updates_per_report,))):
         if any(v < 1 for v in values):
             parser.error(f"{flag} must be >= 1, got {' '.join(map(str, values))}")
     if not 0.0 < args.reset_capacity <= 1.0:
         parser.error(f"--reset_capacity must be in (0, 1], got {args.reset_capacity}")
+    for variant in args.ppo_variants:
+        try:
+            presets.parse_overrides(variant.split())
+        except ValueError as err:
+            parser.error(f"--ppo_variants: {err}")
 
     device = jax.devices()[0]
     gpu = device.platform == "gpu"
@@ -325,7 +369,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               "mujoco": mujoco.__version__, "command": shlex.join(["python", "-m", "benchmarks.run", *argv]),
               "robot": args.robot, "physics": dataclasses.asdict(physics), "timestep": args.timestep,
               "substeps": args.substeps, "steps": args.steps, "trunk_contact": args.trunk_contact,
-              "reset_capacity": args.reset_capacity,
+              "reset_capacity": args.reset_capacity, "updates_per_report": args.updates_per_report,
               "xla_flags": os.environ.get("XLA_FLAGS", ""),
               "peak_memory_note": "peak device memory of the process so far (cumulative over rows)"}
     out = pathlib.Path(args.out)
@@ -341,10 +385,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             write_results(out, header, rows, ppo_rows)
     for name, env in envs.items():
         for n in ppo_sizes:
-            _log(f"{name} PPO, {n} envs, {args.ppo_iterations} updates ...")
-            ppo_rows.append(ppo_row(name, env, n, args.ppo_iterations, args.reset_capacity))
-            _log(json.dumps(ppo_rows[-1]))
-            write_results(out, header, rows, ppo_rows)
+            for variant in args.ppo_variants:
+                _log(f"{name} PPO, {n} envs, {variant or 'preset'}, {args.ppo_iterations} x "
+                     f"{args.updates_per_report} updates ...")
+                row = ppo_row(name, env, n, args.ppo_iterations, args.reset_capacity, variant,
+                              args.updates_per_report)
+                ppo_rows.append(with_env_loop_ratio(row, rows))
+                _log(json.dumps(ppo_rows[-1]))
+                write_results(out, header, rows, ppo_rows)
     print(write_results(out, header, rows, ppo_rows), flush=True)
     failed = [r for r in rows + ppo_rows if "error" in r]
     if failed:

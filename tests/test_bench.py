@@ -107,3 +107,26 @@ def test_physics_step_settings_keep_the_policy_rate():
     env = physics_step.make_env(physics_step.SETTINGS["2 ms x 5 substeps, Newton 1/5"])
     assert env.config.cpg.dt == env.config.physics.timestep == 0.002 and env.dt == pytest.approx(0.01)
     assert physics_step.main(["--seconds", "0"]) == 2
+
+
+def test_ppo_variants_and_updates_per_report():
+    from toy_env import PointMass
+
+    # a variant of the preset (2 epochs instead of 5, no normaliser) and 2 updates per report: the row's updates,
+    # its learner time and, given an env-loop row of the same size, the ratio to it
+    row = run.ppo_row("toy", PointMass(), 8, 2, variant="num_updates_per_batch=2 normalize_observations=false",
+                      updates_per_report=2)
+    assert "error" not in row, row
+    assert row["variant"] == "num_updates_per_batch=2 normalize_observations=false" and row["iterations"] == 2
+    assert row["learner_ms_per_update"] == pytest.approx(1e3 * row["samples_per_update"] * (
+        1 / row["samples_per_s"] - 1 / row["rollout_samples_per_s"]))
+    loop = [{"env": "toy", "num_envs": 4, "env_steps_per_s": 1.0}, {"env": "toy", "num_envs": 8, "env_steps_per_s": 2.0}]
+    assert run.with_env_loop_ratio(row, loop)["ppo_over_env_loop_pct"] == pytest.approx(50 * row["samples_per_s"])
+    assert "ppo_over_env_loop_pct" not in run.with_env_loop_ratio(row, loop[:1])
+    assert "must read FIELD=VALUE" in run.ppo_row("toy", PointMass(), 8, 2, variant="x")["error"]
+
+
+def test_bad_ppo_variant_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        run.main(["--ppo_variants", "", "num_epochs=3"])
+    assert exit_info.value.code == 2 and "unknown PPOConfig field 'num_epochs'" in capsys.readouterr().err
