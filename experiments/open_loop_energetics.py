@@ -130,7 +130,7 @@ def plot_envelopes(envelopes: list[dict], episodes: list[dict], joint_models: li
 
 
 def write_report(out: pathlib.Path, args: argparse.Namespace, cfg: open_loop.OpenLoopConfig, envelopes: list[dict],
-                 crossings: dict[str, list[float]], seconds: float) -> None:
+                 crossings: dict[str, list[dict]], seconds: float) -> None:
     lines = [f"# Open-loop energetics: {args.robot}, coupling strength {args.coupling_strength:g}", "",
              f"Command: `python -m experiments.open_loop_energetics {' '.join(sys.argv[1:])}`", "",
              f"{len(cfg.amplitudes)} amplitudes x {len(cfg.frequencies)} frequencies x {cfg.episodes} episodes per "
@@ -138,7 +138,8 @@ def write_report(out: pathlib.Path, args: argparse.Namespace, cfg: open_loop.Ope
              f"within {cfg.max_heading_rad:g} rad, faster than {cfg.min_speed:g} m/s. {seconds:.0f} s on "
              f"{jax.devices()[0].device_kind}.", ""]
     for joints, speeds in crossings.items():
-        text = ", ".join(f"{v:.2f} m/s" for v in speeds) if speeds else "none"
+        text = ", ".join(f"{c['speed']:.2f} m/s ({c['below']} cheaper below, {c['above']} above)"
+                         for c in speeds) if speeds else "none"
         lines.append(f"- passive joints {joints}: the cheaper gait changes at {text}")
     lines += ["", "| gait | joints | speed bin (m/s) | viable episodes | min CoT | at speed | passive CoT | duty | mu | "
               "omega |", "|---|---|---|---|---|---|---|---|---|---|"]

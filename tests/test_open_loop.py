@@ -66,9 +66,13 @@ def test_crossovers_where_the_cheaper_gait_changes():
         return [{"low": 0.2 * i, "high": 0.2 * (i + 1), "min_cot": c} for i, c in enumerate(cots)]
 
     walk, trot = bins([1.0, 1.1, 1.5, 2.0]), bins([1.2, 1.3, 1.2, 1.0])
-    assert open_loop.crossovers(walk, trot) == pytest.approx([0.4])
+    (change,) = open_loop.crossovers(walk, trot)
+    assert change["speed"] == pytest.approx(0.4) and (change["below"], change["above"]) == ("walk", "trot")
+    (back,) = open_loop.crossovers(trot, walk)
+    assert (back["below"], back["above"]) == ("trot", "walk")
     # a bin where one gait has no viable episode is skipped: the crossover lies between the bins both reach
-    assert open_loop.crossovers(bins([1.0, math.nan, 2.0]), bins([1.2, 1.0, 1.0])) == pytest.approx([0.3])
+    (gap,) = open_loop.crossovers(bins([1.0, math.nan, 2.0]), bins([1.2, 1.0, 1.0]))
+    assert gap["speed"] == pytest.approx(0.3)
     assert open_loop.crossovers(trot, trot) == [] and open_loop.crossovers(bins([1.0, 1.0]), bins([2.0, 2.0])) == []
 
 

@@ -165,12 +165,18 @@ def envelope(speed: np.ndarray, cot: np.ndarray, viable: np.ndarray, bins: tuple
     return rows
 
 
-def crossovers(walk: list[dict], trot: list[dict]) -> list[float]:
-    """Speeds (m/s) where the cheaper gait's envelope changes between bins both gaits reach, the boundary between
-    the two bins (their shared edge, or the midpoint of a gap of bins where one gait has no viable episode)."""
-    centres, sign = [], []
+def crossovers(walk: list[dict], trot: list[dict]) -> list[dict]:
+    """Where the cheaper gait's envelope changes between bins that both gaits reach.
+
+    Returns:
+      one dict per change: ``speed`` (m/s; the boundary between the two bins, their shared edge or the midpoint of
+      a run of bins where a gait has no viable episode), ``below`` and ``above`` (the cheaper gait on either side;
+      the study's walk -> trot transition is below "walk", above "trot").
+    """
+    edges, cheaper = [], []
     for w, t in zip(walk, trot):
         if np.isfinite(w["min_cot"]) and np.isfinite(t["min_cot"]) and w["min_cot"] != t["min_cot"]:
-            centres.append((w["low"], w["high"]))
-            sign.append(w["min_cot"] < t["min_cot"])
-    return [0.5 * (centres[i][1] + centres[i + 1][0]) for i in range(len(sign) - 1) if sign[i] != sign[i + 1]]
+            edges.append((w["low"], w["high"]))
+            cheaper.append("walk" if w["min_cot"] < t["min_cot"] else "trot")
+    return [{"speed": 0.5 * (edges[i][1] + edges[i + 1][0]), "below": cheaper[i], "above": cheaper[i + 1]}
+            for i in range(len(cheaper) - 1) if cheaper[i] != cheaper[i + 1]]
