@@ -106,3 +106,11 @@ def test_quick_sweep_writes_everything_and_a_trot_at_zero_frequency_stands(tmp_p
     assert not stand["fell"] and abs(stand["speed"]) < 0.1 and not stand["viable"], stand
     for name in ("envelope.csv", "envelope.md", "report.md", "summary.json", "cot_envelope.png"):
         assert (tmp_path / name).stat().st_size > 0, name
+
+
+def test_bad_grid_is_a_one_line_usage_error(tmp_path, capsys):
+    from experiments import open_loop_energetics as ole
+
+    assert ole.main(["--amplitudes", "1.5", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("error:") and "amplitudes" in err[-1] and not (tmp_path / "sweep.csv").exists()
