@@ -29,7 +29,7 @@ def test_markdown_names_the_physics_options_and_xla_flags(tmp_path):
     assert json.loads((tmp_path / "bench.json").read_text())["xla_flags"] == "--xla_gpu_triton_gemm_any=true"
     assert "XLA_FLAGS" not in run.write_results(tmp_path, {**header, "xla_flags": ""}, [], [])
     ppo = run.write_results(tmp_path, {**header, "reset_capacity": 0.5}, [], [{"env": "gap", "num_envs": 8}])
-    assert "auto-reset capacity 0.5)" in ppo and "| gap | 8 |" in ppo
+    assert "auto-reset capacity 0.5, 1 update(s) per report)" in ppo and "| gap | 8 |" in ppo
 
 
 def test_ppo_row_records_errors():
