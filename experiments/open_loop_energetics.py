@@ -96,18 +96,18 @@ def episode_rows(result: dict[str, np.ndarray], gait: str, joints: str) -> list[
     return rows
 
 
-def envelope_rows(result: dict[str, np.ndarray], gait: str, joints: str, bins: tuple[float, ...]) -> list[dict]:
-    """The envelope of one sweep, each bin with the inputs and the passive CoT of its cheapest episode."""
+def envelope_rows(result: dict[str, np.ndarray], bins: list[dict], gait: str, joints: str) -> list[dict]:
+    """``open_loop.envelope``'s ``bins`` of one sweep, each with the inputs and the passive CoT of its cheapest
+    episode."""
     rows = []
     episodes = result["speed"].shape[1]
-    for b in open_loop.envelope(result["speed"], result["cot"], result["viable"], bins):
+    for b in bins:
         point, episode = divmod(b["index"], episodes) if b["index"] >= 0 else (None, None)
+        pick = lambda name, *at: float(result[name][at]) if point is not None else float("nan")  # noqa: E731
         rows.append({"gait": gait, "passive_joints": joints, "speed_low": b["low"], "speed_high": b["high"],
                      "viable_episodes": b["viable"], "min_cot": b["min_cot"], "speed": b["speed_at_min"],
-                     "passive_cot": float(result["passive_cot"][point, episode]) if point is not None else float("nan"),
-                     "duty": float(result["duty"][point, episode]) if point is not None else float("nan"),
-                     "mu": float(result["mu"][point]) if point is not None else float("nan"),
-                     "omega": float(result["omega"][point]) if point is not None else float("nan")})
+                     "passive_cot": pick("passive_cot", point, episode), "duty": pick("duty", point, episode),
+                     "mu": pick("mu", point), "omega": pick("omega", point)})
     return rows
 
 
@@ -161,14 +161,12 @@ def run(args: argparse.Namespace) -> dict:
             env = make_env(args.robot, gait, args.coupling_strength, joints)
             result = open_loop.sweep(env, cfg, jax.random.PRNGKey(args.seed))
             episodes += episode_rows(result, gait, joints)
-            per_gait[gait] = envelope_rows(result, gait, joints, cfg.speed_bins)
-            envelopes += per_gait[gait]
+            per_gait[gait] = open_loop.envelope(result["speed"], result["cot"], result["viable"], cfg.speed_bins)
+            envelopes += envelope_rows(result, per_gait[gait], gait, joints)
             _LOG.info("%s, %s joints: %d of %d episodes viable", gait, joints, int(result["viable"].sum()),
                       result["viable"].size)
         if set(GAITS) <= set(per_gait):
-            as_bins = lambda rows: [{"low": r["speed_low"], "high": r["speed_high"], "min_cot": r["min_cot"]}  # noqa
-                                    for r in rows]
-            crossings[joints] = open_loop.crossovers(as_bins(per_gait["walk"]), as_bins(per_gait["trot"]))
+            crossings[joints] = open_loop.crossovers(per_gait["walk"], per_gait["trot"])
     common.write_rows(episodes, out, "sweep", "every open-loop episode")
     common.write_rows(envelopes, out, "envelope", "cheapest viable episode per gait, joint model and speed bin")
     plot_envelopes(envelopes, episodes, list(args.passive_joints), out)

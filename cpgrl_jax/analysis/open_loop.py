@@ -25,6 +25,7 @@ from cpgrl_jax import validation
 from cpgrl_jax.analysis.cot import GRAVITY
 from cpgrl_jax.analysis.push import InfoWrapper
 from cpgrl_jax.analysis.rollout import Trajectory, compile_rollout
+from cpgrl_jax.cpg import pattern
 from cpgrl_jax.envs.base import CpgEnv
 
 ACTION = "open_loop/action"
@@ -137,7 +138,8 @@ def sweep(env: CpgEnv, config: OpenLoopConfig, key: jax.Array) -> dict[str, np.n
     traj = Trajectory(**jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), rec), dt=env.dt, mass=env.mass)
     measures = episode_measures(traj, config.warmup_s, config.min_speed, config.max_heading_rad)
     out = {k: np.asarray(v).reshape(points, config.episodes) for k, v in measures.items()}
-    mu, omega = np.asarray(traj.mu[-1, ::config.episodes, 0]), np.asarray(traj.omega[-1, ::config.episodes, 0])
+    mu, omega, _ = jax.vmap(lambda a: pattern.split_action(a, env.config.ranges))(jnp.asarray(actions))
+    mu, omega = np.asarray(mu[:, 0]), np.asarray(omega[:, 0])
     return {**out, "amplitude": actions[:, 0], "frequency": actions[:, 4], "mu": mu, "omega": omega}
 
 
@@ -167,6 +169,9 @@ def envelope(speed: np.ndarray, cot: np.ndarray, viable: np.ndarray, bins: tuple
 
 def crossovers(walk: list[dict], trot: list[dict]) -> list[dict]:
     """Where the cheaper gait's envelope changes between bins that both gaits reach.
+
+    Args:
+      walk, trot: :func:`envelope` rows of the two gaits over the same bins (``low``, ``high``, ``min_cot``).
 
     Returns:
       one dict per change: ``speed`` (m/s; the boundary between the two bins, their shared edge or the midpoint of
