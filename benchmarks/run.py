@@ -29,8 +29,11 @@ the acting half of an update alone (brax's ``generate_unroll`` of a freshly init
 through the same wrapper, auto-resets included, ``unroll_length`` steps of every env), and
 rollout_share_pct = samples_per_s / rollout_samples_per_s is the share of training time spent
 acting; the rest is the learner (GAE, the minibatch SGD epochs, the normaliser update, the host round trip of
-each report), learner_ms_per_update. ppo_over_env_loop_pct: PPO's samples/s over the env loop's steps/s of the same
-row (where ``--num_envs`` measured it). To see where the learner's time goes, one row per ``--ppo_variants`` item
+each report), learner_ms_per_update; host_ms_per_report is the part of it outside brax's compiled update (the host's
+loop between reports, while the device waits). ppo_over_env_loop_pct: PPO's samples/s over the env loop's steps/s of
+the same row (where ``--num_envs`` measured it). ``--profile DIR`` traces each row's steady updates with
+``jax.profiler`` (``benchmarks.profile`` summarises the trace into ``profile.md``; device_busy_pct: the share of the
+traced time in which a GPU kernel ran). To see where the learner's time goes, one row per ``--ppo_variants`` item
 (PPOConfig overrides; the differences between rows are the parts' costs) and ``--updates_per_report`` (brax waits on
 the host once per report: 1 is its cost per update, more amortise it)::
 
@@ -51,6 +54,7 @@ import json
 import math
 import os
 import pathlib
+import re
 import shlex
 import sys
 import time
@@ -62,6 +66,7 @@ import jax.numpy as jnp
 import mujoco
 from mujoco import mjx
 
+from benchmarks import profile
 from cpgrl_jax.envs import scene
 from cpgrl_jax.envs.base import TRUNK_CONTACT_MODES, CpgEnv
 from cpgrl_jax.robots import ROBOTS
@@ -72,7 +77,8 @@ ENVS = ("flat", "gap")
 ENV_COLUMNS = ("env", "num_envs", "env_steps_per_s", "physics_steps_per_s", "bare_physics_steps_per_s",
                "ours_over_bare", "overhead_pct", "compile_s", "peak_memory_gb")
 PPO_COLUMNS = ("env", "num_envs", "variant", "samples_per_s", "rollout_samples_per_s", "rollout_share_pct",
-               "learner_ms_per_update", "ppo_over_env_loop_pct", "s_to_first_iteration", "iterations")
+               "learner_ms_per_update", "host_ms_per_report", "ppo_over_env_loop_pct", "device_busy_pct",
+               "s_to_first_iteration", "iterations")
 _LABELS = {"peak_memory_gb": "peak_memory_gb (process so far)"}
 _HOLD_TORQUE = (0.0, 3.0, -6.0)
 """Per-leg constant torques of the bare baseline (N m), roughly those of standing."""
@@ -172,7 +178,7 @@ def ppo_config(num_envs: int, overrides: dict[str, Any] | None = None, **fields:
 
 def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
               reset_capacity: float = DEFAULT_RESET_CAPACITY, overrides: dict[str, Any] | None = None,
-              updates_per_report: int = 1) -> dict[str, Any]:
+              updates_per_report: int = 1, profile_dir: str | os.PathLike | None = None) -> dict[str, Any]:
     """Brax PPO, ``isaacgym`` preset scaled to ``num_envs`` (with PPOConfig ``overrides``), no evaluations.
 
     ``iterations`` reports of ``updates_per_report`` updates each: brax runs each report's updates as one
@@ -182,7 +188,10 @@ def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
     host callback (benchmarks/NOTES.md 14).
 
     Returns s_to_first_iteration (launch to the first progress_fn call: setup, compile and the first report's
-    updates) and samples_per_s = (step_K - step_1) / (t_K - t_1) over the progress_fn calls.
+    updates), samples_per_s = (step_K - step_1) / (t_K - t_1) over the progress_fn calls and host_ms_per_report,
+    the mean time per report outside brax's timed ``training_epoch`` call (its ``training/walltime``): the host's
+    loop between reports (parameter copies, callbacks), while the device waits. ``profile_dir``: a
+    ``jax.profiler`` trace of the reports after the first (``benchmarks.profile`` reads it).
     """
     from brax.training.agents.ppo import train as ppo_train
 
@@ -193,18 +202,24 @@ def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
     per_update = ppo_config(num_envs, overrides).samples_per_update
     cfg = ppo_config(num_envs, overrides, num_timesteps=iterations * updates_per_report * per_update,
                      num_evals=iterations + 1)
-    marks: list[tuple[int, float]] = []
+    marks: list[tuple[int, float, float]] = []
 
     def on_progress(step, metrics):
-        if not is_training_episode_report(metrics):
-            marks.append((int(step), time.monotonic()))
+        if is_training_episode_report(metrics):
+            return
+        marks.append((int(step), time.monotonic(), float(metrics.get("training/walltime", math.nan))))
+        if profile_dir is not None and len(marks) == 1:
+            jax.profiler.start_trace(str(profile_dir), create_perfetto_trace=True)
+        if profile_dir is not None and len(marks) == iterations:
+            jax.profiler.stop_trace()
 
     t0 = time.monotonic()
     wrap = functools.partial(wrap_for_training, reset_capacity=reset_capacity)
     ppo_train.train(environment=env, **brax_kwargs(cfg, run_evals=False, wrap_env_fn=wrap, progress_fn=on_progress))
-    (step_1, t_1), (step_k, t_k) = marks[0], marks[-1]
+    (step_1, t_1, w_1), (step_k, t_k, w_k) = marks[0], marks[-1]
     return {"samples_per_s": (step_k - step_1) / (t_k - t_1), "s_to_first_iteration": t_1 - t0,
-            "iterations": len(marks), "samples_per_update": cfg.samples_per_update}
+            "iterations": len(marks), "samples_per_update": cfg.samples_per_update,
+            "host_ms_per_report": 1e3 * ((t_k - t_1) - (w_k - w_1)) / (len(marks) - 1)}
 
 
 def bench_rollout(env: CpgEnv, num_envs: int, reset_capacity: float = DEFAULT_RESET_CAPACITY,
@@ -240,15 +255,24 @@ def bench_rollout(env: CpgEnv, num_envs: int, reset_capacity: float = DEFAULT_RE
 
 def ppo_row(name: str, env: CpgEnv, num_envs: int, iterations: int,
             reset_capacity: float = DEFAULT_RESET_CAPACITY, variant: str = "",
-            updates_per_report: int = 1) -> dict[str, Any]:
+            updates_per_report: int = 1, profile_dir: str | os.PathLike | None = None) -> dict[str, Any]:
     """One PPO row; ``variant``: PPOConfig overrides as ``FIELD=VALUE`` items separated by spaces ("" for the
     preset itself). learner_ms_per_update is the update's time less its rollout's (GAE, the SGD epochs, the
-    normaliser, the host round trip). A failure records ``error``."""
+    normaliser, the host round trip). ``profile_dir``: a trace of the steady updates there, its summary in
+    ``profile_dir/profile.md`` and, where a GPU ran, device_busy_pct (the share of the traced time in which a
+    kernel ran). A failure records ``error``."""
     row: dict[str, Any] = {"env": name, "num_envs": num_envs, "variant": variant or "preset",
                            "updates_per_report": updates_per_report}
     try:
         overrides = presets.parse_overrides(variant.split())
-        row.update(bench_ppo(env, num_envs, iterations, reset_capacity, overrides, updates_per_report))
+        row.update(bench_ppo(env, num_envs, iterations, reset_capacity, overrides, updates_per_report, profile_dir))
+        if profile_dir is not None:
+            summary = profile.summarise(profile.load_events(profile.find_trace(profile_dir)))
+            title = f"{name} PPO, {num_envs} envs, {row['variant']}: {iterations - 1} x {updates_per_report} updates"
+            (pathlib.Path(profile_dir) / "profile.md").write_text(profile.markdown(summary, title))
+            gpus = [p["busy_pct"] for p in summary if p["process"].startswith("/device:GPU")]
+            if gpus:
+                row["device_busy_pct"] = gpus[0]
         row["rollout_samples_per_s"] = bench_rollout(env, num_envs, reset_capacity, overrides=overrides)
         row["rollout_share_pct"] = 100.0 * row["samples_per_s"] / row["rollout_samples_per_s"]
         row["learner_ms_per_update"] = 1e3 * row["samples_per_update"] * (
@@ -265,6 +289,11 @@ def with_env_loop_ratio(ppo: dict[str, Any], env_rows: Sequence[dict[str, Any]])
     if loop and loop[0] and ppo.get("samples_per_s"):
         return {**ppo, "ppo_over_env_loop_pct": 100.0 * ppo["samples_per_s"] / loop[0]}
     return ppo
+
+
+def slug(text: str) -> str:
+    """``text`` as a file name: runs of characters other than letters, digits, '.', '_' and '-' become '_'."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("_") or "_"
 
 
 def _fmt(value: Any) -> str:
@@ -337,6 +366,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                              "preset), e.g. '' 'num_updates_per_batch=1' 'normalize_observations=false'")
     parser.add_argument("--reset_capacity", type=float, default=DEFAULT_RESET_CAPACITY,
                         help="auto-reset's gathered share of the batch in the PPO rows (1: whole-batch resets)")
+    parser.add_argument("--profile", default=None, metavar="DIR",
+                        help="trace each PPO row's steady updates with jax.profiler into DIR/<row> (profile.md "
+                             "there summarises it; TensorBoard's profile plugin or ui.perfetto.dev open it)")
     parser.add_argument("--no_ppo", action="store_true", help="skip the PPO table")
     parser.add_argument("--out", default="results/bench")
     args = parser.parse_args(argv)
@@ -388,8 +420,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             for variant in args.ppo_variants:
                 _log(f"{name} PPO, {n} envs, {variant or 'preset'}, {args.ppo_iterations} x "
                      f"{args.updates_per_report} updates ...")
+                trace = (None if args.profile is None else
+                         pathlib.Path(args.profile) / f"{name}_{n}_{len(ppo_rows)}_{slug(variant or 'preset')}")
                 row = ppo_row(name, env, n, args.ppo_iterations, args.reset_capacity, variant,
-                              args.updates_per_report)
+                              args.updates_per_report, trace)
                 ppo_rows.append(with_env_loop_ratio(row, rows))
                 _log(json.dumps(ppo_rows[-1]))
                 write_results(out, header, rows, ppo_rows)

@@ -1,5 +1,6 @@
 """benchmarks/run.py: a tiny CPU run of the env table, PPO rows on a toy env, the fast pieces."""
 
+import gzip
 import inspect
 import json
 import math
@@ -130,3 +131,47 @@ def test_bad_ppo_variant_is_a_usage_error(capsys):
     with pytest.raises(SystemExit) as exit_info:
         run.main(["--ppo_variants", "", "num_epochs=3"])
     assert exit_info.value.code == 2 and "unknown PPOConfig field 'num_epochs'" in capsys.readouterr().err
+
+
+def test_profile_summary_of_a_synthetic_trace(tmp_path):
+    from benchmarks import profile
+
+    # two processes: a GPU whose kernels overlap (busy = the union of [0, 10], [5, 20], [30, 40] us = 30 of 40 us)
+    # and a host thread with one event named twice
+    events = [
+        {"ph": "M", "name": "process_name", "pid": 1, "args": {"name": "/device:GPU:0"}},
+        {"ph": "M", "name": "process_name", "pid": 2, "args": {"name": "/host:CPU"}},
+        {"ph": "M", "name": "thread_name", "pid": 2, "tid": 7, "args": {"name": "python"}},
+        {"ph": "X", "pid": 1, "tid": 0, "name": "fusion_a", "ts": 0, "dur": 10},
+        {"ph": "X", "pid": 1, "tid": 0, "name": "fusion_b", "ts": 5, "dur": 15},
+        {"ph": "X", "pid": 1, "tid": 0, "name": "fusion_a", "ts": 30, "dur": 10},
+        {"ph": "X", "pid": 2, "tid": 7, "name": "step", "ts": 0, "dur": 4},
+        {"ph": "X", "pid": 2, "tid": 7, "name": "step", "ts": 6, "dur": 4},
+    ]
+    assert profile.busy_us([(5, 20), (0, 10), (30, 40), (32, 35)]) == 30
+    gpu, host = profile.summarise(events)
+    assert gpu["process"] == "/device:GPU:0" and gpu["span_ms"] == pytest.approx(0.040)
+    assert gpu["busy_ms"] == pytest.approx(0.030) and gpu["busy_pct"] == pytest.approx(75.0)
+    assert gpu["top"][0] == {"thread": "0", "event": "fusion_a", "total_ms": pytest.approx(0.020), "count": 2}
+    assert host["top"] == [{"thread": "python", "event": "step", "total_ms": pytest.approx(0.008), "count": 2}]
+    path = tmp_path / "plugins/profile/run/perfetto_trace.json.gz"
+    path.parent.mkdir(parents=True)
+    with gzip.open(path, "wt") as f:
+        json.dump({"traceEvents": events}, f)
+    assert profile.find_trace(tmp_path) == path and profile.load_events(path) == events
+    assert "### /device:GPU:0: busy 0.0 of 0.0 ms (75.0%)" in profile.markdown([gpu], "t")
+    with pytest.raises(FileNotFoundError, match="no perfetto_trace"):
+        profile.find_trace(tmp_path / "none")
+
+
+def test_ppo_row_profile_and_host_time(tmp_path):
+    from toy_env import PointMass
+
+    # a traced row: the trace's summary next to it, and the host's time per report within the wall time per report
+    row = run.ppo_row("toy", PointMass(), 8, 3, profile_dir=tmp_path / "trace")
+    assert "error" not in row, row
+    per_report = row["samples_per_update"] / row["samples_per_s"] * 1e3
+    assert 0.0 <= row["host_ms_per_report"] < per_report
+    assert "PPO, 8 envs, preset: 2 x 1 updates" in (tmp_path / "trace/profile.md").read_text()
+    assert "device_busy_pct" not in row  # no GPU here
+    assert run.slug("num_updates_per_batch=1 x") == "num_updates_per_batch_1_x"
