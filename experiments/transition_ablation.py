@@ -12,7 +12,9 @@ scores every policy, and the authors' own published policy (variant ``deeptransi
 
 Variants ``with_<idea>[+<idea>]`` add ideas of ours to the authors' setup instead (``train_gap --with``;
 ``setups.GAP_IDEAS``: ``grouped_courses``, random courses shaped like theirs; ``smooth_actions``, penalties on
-bang-bang CPG inputs), for when no switch of theirs shows the transition.
+bang-bang CPG inputs), for when no switch of theirs shows the transition; ``with_<idea>_without_<switch>[+<switch>]``
+keeps the idea and turns switches back (the ablation of a setup that needs an idea of ours). Any variant takes a
+``_viability_<level>`` suffix (the viability sweep).
 
 ``transition`` (the issue's bar, computed per variant over both courses and speeds): trot in at least half of the
 windows away from gaps (either classifier), pronk or a flight in at least 30% of the windows at gap crossings and at
@@ -26,6 +28,8 @@ Examples:
   python -m experiments.transition_ablation --variants authors_viability_zero authors_viability_low \\
       authors_viability_medium --out runs/abl --resume   # the viability sweep (authors = high)
   python -m experiments.transition_ablation --variants with_grouped_courses with_smooth_actions --out runs/abl --resume
+  python -m experiments.transition_ablation --variants with_smooth_actions_without_reward \
+      with_smooth_actions_viability_low --out runs/abl --resume
   python -m experiments.transition_ablation --quick --variants authors deeptransition --out /tmp/ablation
 
 Training is resumable: repeat the command with --resume until every variant is trained (``--time_limit`` ends a
@@ -113,15 +117,26 @@ def split_viability(name: str) -> tuple[str, str]:
     return base, level
 
 
+def split_ideas(name: str) -> tuple[str, str]:
+    """(``with_<idea>[+<idea>...]`` part, the rest: "" or ``without_<switch>[+<switch>...]``) of a variant name
+    without its viability suffix; ("", name) for a variant that adds no idea. ``with_smooth_actions_without_reward``
+    is the setup with ``smooth_actions`` added and the ``reward`` switch turned back to ours: the ablation of a setup
+    that needs an idea of ours."""
+    if not name.startswith(WITH):
+        return "", name
+    ideas, sep, switches = name.partition("_" + WITHOUT)
+    return ideas, (WITHOUT + switches) if sep else ""
+
+
 def variant_ideas(name: str) -> list[str]:
-    """The ideas of ours a ``with_<idea>[+<idea>...][_viability_<level>]`` variant adds to the authors' setup ([] for
-    any other variant).
+    """The ideas of ours a ``with_<idea>[+<idea>...][_without_<switch>...][_viability_<level>]`` variant adds to the
+    authors' setup ([] for any other variant).
 
     Raises:
       ValueError: an unknown idea or viability level.
     """
-    name = split_viability(name)[0]
-    if not name.startswith(WITH):
+    name = split_ideas(split_viability(name)[0])[0]
+    if not name:
         return []
     ideas = name[len(WITH):].split("+")
     for idea in ideas:
@@ -131,8 +146,9 @@ def variant_ideas(name: str) -> list[str]:
 
 
 def variant_switches(name: str) -> list[str]:
-    """The switches turned back to ours of a variant ("authors", "without_<switch>[+<switch>...]", either with a
-    ``_viability_<level>`` suffix, or the published policy's "deeptransition[_without_<switch>...]").
+    """The switches turned back to ours of a variant ("authors", "without_<switch>[+<switch>...]",
+    "with_<idea>[+<idea>...]_without_<switch>[+<switch>...]", each with an optional ``_viability_<level>`` suffix, or
+    the published policy's "deeptransition[_without_<switch>...]").
 
     Raises:
       ValueError: an unknown variant or switch name, or a switch the published policy cannot run without.
@@ -140,7 +156,11 @@ def variant_switches(name: str) -> list[str]:
     name, level = split_viability(name)
     if is_published(name) and level != rewards.DEFAULT_LEVELS["viability"]:
         raise ValueError(f"the published policy ({DEEPTRANSITION}) is only evaluated: it has no viability level")
-    if name in ("authors", DEEPTRANSITION) or variant_ideas(name):
+    if variant_ideas(name):
+        name = split_ideas(name)[1]
+        if not name:
+            return []
+    if name in ("authors", DEEPTRANSITION):
         return []
     if name.startswith(DEEPTRANSITION + "_"):
         switches = variant_switches(name[len(DEEPTRANSITION) + 1:])

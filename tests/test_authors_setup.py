@@ -430,6 +430,24 @@ def test_ideas_grouped_courses_and_smooth_actions(monkeypatch, tmp_path):
     argv = seen[0]
     assert argv[argv.index("--with") + 1:argv.index("--with") + 3] == ["grouped_courses", "smooth_actions"]
     assert "--without" not in argv and argv[argv.index("--viability") + 1] == "high"
+    # an idea kept and switches turned back (the ablation of a setup that needs the idea), with a viability level
+    variant = "with_smooth_actions_without_reward+action_noise_viability_low"
+    assert ta.split_ideas("with_smooth_actions_without_reward") == ("with_smooth_actions", "without_reward")
+    assert ta.split_ideas("without_reward") == ("", "without_reward")
+    assert ta.variant_ideas(variant) == ["smooth_actions"] and ta.variant_switches(variant) == ["reward", "action_noise"]
+    assert ta.variant_switches("with_grouped_courses+smooth_actions") == []
+    for bad, match in (("with_smooth_actions_without_rewards", "unknown switch"),
+                       ("with_smoothness_without_reward", "unknown idea")):
+        with pytest.raises(ValueError, match=match):
+            ta.variant_switches(bad)
+    assert ta.train_variant(ta.parse_args(["--variants", variant, "--out", str(tmp_path), "--train_only"]), variant,
+                            None)
+    argv = seen[1]
+    assert argv[argv.index("--without") + 1:argv.index("--without") + 3] == ["reward", "action_noise"]
+    assert argv[argv.index("--with") + 1] == "smooth_actions" and argv[argv.index("--viability") + 1] == "low"
+    args = train_gap.parse_args(argv)
+    cfg = train_gap.env_config_from_args(args)
+    assert cfg.rewards.action_rate == setups.SMOOTH_ACTION_RATE
 
 
 def test_train_gap_setup_flags():
