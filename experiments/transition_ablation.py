@@ -13,8 +13,8 @@ scores every policy, and the authors' own published policy (variant ``deeptransi
 Variants ``with_<idea>[+<idea>]`` add ideas of ours to the authors' setup instead (``train_gap --with``;
 ``setups.GAP_IDEAS``: ``grouped_courses``, random courses shaped like theirs; ``smooth_actions``, penalties on
 bang-bang CPG inputs), for when no switch of theirs shows the transition; ``with_<idea>_without_<switch>[+<switch>]``
-keeps the idea and turns switches back (the ablation of a setup that needs an idea of ours). Any variant takes a
-``_viability_<level>`` suffix (the viability sweep).
+keeps the idea and turns switches back (the ablation of a setup that needs an idea of ours). Any trained variant
+takes a ``_viability_<level>`` suffix (the viability sweep) and then a ``_seed_<n>`` suffix (another PPO seed).
 
 ``transition`` (the issue's bar, computed per variant over both courses and speeds): trot in at least half of the
 windows away from gaps (either classifier), pronk or a flight in at least 30% of the windows at gap crossings and at
@@ -102,13 +102,33 @@ VIABILITY = "_viability_"
 that Table 4 share of the setup's (``train_gap --viability``)."""
 
 
-def split_viability(name: str) -> tuple[str, str]:
-    """(variant without the suffix, viability level) of a variant name; the level is "high" (the setup's own
-    weight) without a ``_viability_<level>`` suffix.
+SEED = "_seed_"
+"""Variant-name suffix, after any other: ``<variant>_seed_<n>`` trains it with PPO seed n (default ``--seed``), in its
+own run directory, so that seeds of one variant train side by side."""
+
+
+def split_seed(name: str) -> tuple[str, str | None]:
+    """(variant without the suffix, its seed or None) of a variant name.
 
     Raises:
-      ValueError: an unknown level.
+      ValueError: a seed that is not a non-negative integer.
     """
+    base, sep, seed = name.rpartition(SEED)
+    if not sep:
+        return name, None
+    if not seed.isdigit():
+        raise ValueError(f"variant {name!r}: the seed must be a non-negative integer, got {seed!r}")
+    return base, seed
+
+
+def split_viability(name: str) -> tuple[str, str]:
+    """(variant without the suffix and any seed suffix, viability level) of a variant name; the level is "high"
+    (the setup's own weight) without a ``_viability_<level>`` suffix.
+
+    Raises:
+      ValueError: an unknown level or a bad seed.
+    """
+    name = split_seed(name)[0]
     base, sep, level = name.rpartition(VIABILITY)
     if not sep:
         return name, rewards.DEFAULT_LEVELS["viability"]
@@ -153,6 +173,8 @@ def variant_switches(name: str) -> list[str]:
     Raises:
       ValueError: an unknown variant or switch name, or a switch the published policy cannot run without.
     """
+    if is_published(name) and split_seed(name)[1] is not None:
+        raise ValueError(f"the published policy ({DEEPTRANSITION}) is only evaluated: it has no seed")
     name, level = split_viability(name)
     if is_published(name) and level != rewards.DEFAULT_LEVELS["viability"]:
         raise ValueError(f"the published policy ({DEEPTRANSITION}) is only evaluated: it has no viability level")
@@ -262,7 +284,8 @@ def train_variant(args: argparse.Namespace, variant: str, time_left: float | Non
 
     switches = variant_switches(variant)
     argv = ["--setup", "authors", "--robot", args.robot, "--out", str(run_dir(pathlib.Path(args.out), variant)),
-            "--seed", args.seed, "--eval_courses", "0", "--viability", split_viability(variant)[1]]
+            "--seed", split_seed(variant)[1] or args.seed, "--eval_courses", "0",
+            "--viability", split_viability(variant)[1]]
     argv += ["--without", *switches] if switches else []
     ideas = variant_ideas(variant)
     argv += ["--with", *ideas] if ideas else []

@@ -443,11 +443,18 @@ def test_ideas_grouped_courses_and_smooth_actions(monkeypatch, tmp_path):
     assert ta.train_variant(ta.parse_args(["--variants", variant, "--out", str(tmp_path), "--train_only"]), variant,
                             None)
     argv = seen[1]
+    assert argv[argv.index("--seed") + 1] == "0"  # --seed's default
     assert argv[argv.index("--without") + 1:argv.index("--without") + 3] == ["reward", "action_noise"]
     assert argv[argv.index("--with") + 1] == "smooth_actions" and argv[argv.index("--viability") + 1] == "low"
     args = train_gap.parse_args(argv)
     cfg = train_gap.env_config_from_args(args)
     assert cfg.rewards.action_rate == setups.SMOOTH_ACTION_RATE
+    # a seed suffix: that seed, its own run directory
+    seeded = "with_smooth_actions_seed_3"
+    assert ta.train_variant(ta.parse_args(["--variants", seeded, "--out", str(tmp_path), "--train_only"]), seeded,
+                            None)
+    argv = seen[2]
+    assert argv[argv.index("--seed") + 1] == "3" and argv[argv.index("--out") + 1].endswith("train_" + seeded)
 
 
 def test_train_gap_setup_flags():
@@ -532,6 +539,14 @@ def test_viability_share_and_sweep_variants(monkeypatch, tmp_path):
     from experiments import transition_ablation as ta
 
     assert ta.split_viability("authors") == ("authors", "high")
+    assert ta.split_seed("with_smooth_actions_viability_low_seed_1") == ("with_smooth_actions_viability_low", "1")
+    assert ta.split_seed("authors") == ("authors", None)
+    assert ta.split_viability("with_smooth_actions_viability_low_seed_1") == ("with_smooth_actions", "low")
+    assert ta.variant_ideas("with_smooth_actions_seed_2") == ["smooth_actions"]
+    assert ta.variant_switches("without_reward_seed_2") == ["reward"]
+    for bad, match in (("authors_seed_x", "non-negative integer"), ("deeptransition_seed_1", "no seed")):
+        with pytest.raises(ValueError, match=match):
+            ta.variant_switches(bad)
     assert ta.split_viability("without_action_noise+reward_viability_zero") == ("without_action_noise+reward", "zero")
     assert ta.variant_switches("without_action_noise_viability_low") == ["action_noise"]
     assert ta.variant_switches("authors_viability_medium") == []
