@@ -7,8 +7,8 @@ Examples:
   python -m experiments.play --policy go1_gap_heightmap --terrain gaps --viewer   # needs a display
 
 --policy takes a shipped policy's name (``cpgrl_jax.pretrained.POLICIES``, README's table: e.g. go1_trot,
-a1_gap_heightmap, deeptransition_a1, a1_gap_authors) or a checkpoint directory. The env is the one the policy was
-trained in (``cpgrl_jax.envs.from_checkpoint``); --terrain must be its task's (flat policies cannot see gaps, gap
+a1_gap_heightmap, deeptransition_a1, a1_gap_authors, a1_gap_smooth) or a checkpoint directory. The env is the one the
+policy was trained in (``cpgrl_jax.envs.from_checkpoint``); --terrain must be its task's (flat policies cannot see gaps, gap
 policies need their exteroception) and defaults to it. On gaps every gap of the course is --width wide, the landings are
 drawn from the training range with --seed, and --speed sets v_max (the progress cap the policy observes); on flat
 ground --speed is the commanded forward speed.

@@ -116,6 +116,17 @@ _ENTRIES = (
         score="crossed all 12 gaps of their course in 100 / 100% of 256 episodes at 1.0 / 1.3 m/s, flight before "
               "75-81% of the crossings and 0-0.1% away (transition_ablation, 2-core CPU); trained on an NVIDIA H200",
         source="results/transition_ablation/authors_2048_3000/train_authors/policy"),
+    PretrainedPolicy(
+        name="a1_gap_smooth", task="gap", robot="a1",
+        description="ours, the authors' setup plus penalties on bang-bang CPG inputs (train_gap --setup authors "
+                    "--with smooth_actions), 3000 PPO updates of 2048 envs x 24 steps; its oscillators trot away "
+                    "from the gaps and all four feet leave the ground at every crossing; fails on random courses",
+        samples=147_603_456,
+        score="crossed all 12 gaps of their course in 100 / 100% of 256 episodes at 1.0 / 1.3 m/s, oscillators in "
+              "trot phases in 91.3 / 92.7% of the windows away, flight at 100 / 99.6% of the crossings and 0 / 0.1% "
+              "away, 5.3-5.7% of the steps saturated (transition_ablation, 2-core CPU); 0% on random 0.25-0.30 m "
+              "courses (64 episodes); trained on an NVIDIA H100 then H200",
+        source="results/transition_ablation/single_ideas_3000/train_with_smooth_actions/policy"),
 )
 
 POLICIES: dict[str, PretrainedPolicy] = {p.name: p for p in _ENTRIES}
