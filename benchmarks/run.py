@@ -368,7 +368,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="auto-reset's gathered share of the batch in the PPO rows (1: whole-batch resets)")
     parser.add_argument("--profile", default=None, metavar="DIR",
                         help="trace each PPO row's steady updates with jax.profiler into DIR/<row> (profile.md "
-                             "there summarises it; TensorBoard's profile plugin or ui.perfetto.dev open it)")
+                             "there summarises it; TensorBoard's profile plugin or ui.perfetto.dev open it). The "
+                             "profiler's Python tracer slows the host: take rates from an untraced run")
     parser.add_argument("--no_ppo", action="store_true", help="skip the PPO table")
     parser.add_argument("--out", default="results/bench")
     args = parser.parse_args(argv)
