@@ -203,6 +203,7 @@ def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
     cfg = ppo_config(num_envs, overrides, num_timesteps=iterations * updates_per_report * per_update,
                      num_evals=iterations + 1)
     marks: list[tuple[int, float, float]] = []
+    tracing = []
 
     def on_progress(step, metrics):
         if is_training_episode_report(metrics):
@@ -210,12 +211,19 @@ def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
         marks.append((int(step), time.monotonic(), float(metrics.get("training/walltime", math.nan))))
         if profile_dir is not None and len(marks) == 1:
             jax.profiler.start_trace(str(profile_dir), create_perfetto_trace=True)
-        if profile_dir is not None and len(marks) == iterations:
+            tracing.append(True)
+        if tracing and len(marks) == iterations:
             jax.profiler.stop_trace()
+            tracing.clear()
 
     t0 = time.monotonic()
     wrap = functools.partial(wrap_for_training, reset_capacity=reset_capacity)
-    ppo_train.train(environment=env, **brax_kwargs(cfg, run_evals=False, wrap_env_fn=wrap, progress_fn=on_progress))
+    try:
+        ppo_train.train(environment=env, **brax_kwargs(cfg, run_evals=False, wrap_env_fn=wrap,
+                                                       progress_fn=on_progress))
+    finally:
+        if tracing:  # a failed row must not leave the profiler on for the next
+            jax.profiler.stop_trace()
     (step_1, t_1, w_1), (step_k, t_k, w_k) = marks[0], marks[-1]
     return {"samples_per_s": (step_k - step_1) / (t_k - t_1), "s_to_first_iteration": t_1 - t0,
             "iterations": len(marks), "samples_per_update": cfg.samples_per_update,
