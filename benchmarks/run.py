@@ -203,18 +203,19 @@ def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
     cfg = ppo_config(num_envs, overrides, num_timesteps=iterations * updates_per_report * per_update,
                      num_evals=iterations + 1)
     marks: list[tuple[int, float, float]] = []
-    tracing = []
+    tracing = False
 
     def on_progress(step, metrics):
+        nonlocal tracing
         if is_training_episode_report(metrics):
             return
         marks.append((int(step), time.monotonic(), float(metrics.get("training/walltime", math.nan))))
         if profile_dir is not None and len(marks) == 1:
             jax.profiler.start_trace(str(profile_dir), create_perfetto_trace=True)
-            tracing.append(True)
+            tracing = True
         if tracing and len(marks) == iterations:
             jax.profiler.stop_trace()
-            tracing.clear()
+            tracing = False
 
     t0 = time.monotonic()
     wrap = functools.partial(wrap_for_training, reset_capacity=reset_capacity)
