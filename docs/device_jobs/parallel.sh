@@ -21,7 +21,7 @@ if [ $resuming = 1 ]; then
   done
 fi
 source docs/device_jobs/lib.sh && install_wheels || exit 9
-mkdir -p runs/abl
+mkdir -p runs/abl && rm -f runs/abl/log_*.txt  # the archive holds this call's logs only (earlier ones came back)
 left=$(( limit - ($(date +%s) - t0) - 30 ))  # 30 s for the archives
 echo "install took $(( $(date +%s) - t0 )) s; time limit for training $left s; variants ${variants[*]}"
 train() {  # train NAME VARIANT...: one process, its log runs/abl/log_NAME.txt
