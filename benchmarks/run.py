@@ -231,11 +231,15 @@ def bench_ppo(env: CpgEnv, num_envs: int, iterations: int,
             "host_ms_per_report": 1e3 * ((t_k - t_1) - (w_k - w_1)) / (len(marks) - 1)}
 
 
+BRAX_UNROLL_FIELDS = ("truncation", "episode_metrics", "episode_done")  # brax ppo/train.py's training_step
+
+
 def bench_rollout(env: CpgEnv, num_envs: int, reset_capacity: float = DEFAULT_RESET_CAPACITY,
                   repeats: int = 3, overrides: dict[str, Any] | None = None) -> float:
     """Samples/s of the acting half of a PPO update: a fresh policy of the ``isaacgym`` preset scaled to
     ``num_envs`` (with ``overrides``) unrolled ``unroll_length`` steps through ``wrap_for_training``; best of
-    ``repeats``."""
+    ``repeats``. As in brax's training step, the parameters are inputs and the trajectory, with the extra fields
+    brax's step collects, is an output (a discarded one would let XLA drop what only feeds it)."""
     from brax.training import acting
     from brax.training.acme import running_statistics, specs
     from brax.training.agents.ppo import networks as ppo_networks
@@ -246,18 +250,18 @@ def bench_rollout(env: CpgEnv, num_envs: int, reset_capacity: float = DEFAULT_RE
     k_policy, k_reset, k_run = jax.random.split(jax.random.PRNGKey(0), 3)
     params = (running_statistics.init_state(specs.Array((env.observation_size,), jnp.float32)),
               nets.policy_network.init(k_policy))
-    policy = ppo_networks.make_inference_fn(nets)(params, deterministic=False)
+    make_policy = ppo_networks.make_inference_fn(nets, compute_value=cfg.clipping_epsilon_value is not None)
 
     @jax.jit
-    def unroll(state, key):
-        return acting.generate_unroll(wrapped, state, policy, key, cfg.unroll_length,
-                                      extra_fields=("truncation",))[0]
+    def unroll(params, state, key):
+        return acting.generate_unroll(wrapped, state, make_policy(params, deterministic=False), key,
+                                      cfg.unroll_length, extra_fields=BRAX_UNROLL_FIELDS)
 
     state = jax.jit(wrapped.reset)(jax.random.split(k_reset, num_envs))
-    state = jax.block_until_ready(unroll(state, k_run))
+    state, _ = jax.block_until_ready(unroll(params, state, k_run))
     times = []
     for key in jax.random.split(k_run, repeats):
-        state, t = _timed(unroll, state, key)
+        (state, _), t = _timed(unroll, params, state, key)
         times.append(t)
     return num_envs * cfg.unroll_length / min(times)
 
