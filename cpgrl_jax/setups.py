@@ -258,6 +258,16 @@ def _with_grouped_courses(env: GapEnvConfig, ppo: PPOOverrides):
                                curriculum=GapCurriculumConfig(enabled=False)), ppo
 
 
+MIXED_COURSE_SHARE = 0.5
+"""``mixed_courses``' share of episodes on the authors' course; the others get ``grouped_courses``' random ones."""
+
+
+def _with_mixed_courses(env: GapEnvConfig, ppo: PPOOverrides):
+    course = dataclasses.replace(gaps.grouped_random_course(), fixed_course=gaps.AUTHORS_COURSE_UNIT,
+                                 fixed_course_share=MIXED_COURSE_SHARE)
+    return dataclasses.replace(env, course=course, curriculum=GapCurriculumConfig(enabled=False)), ppo
+
+
 def _with_smooth_actions(env: GapEnvConfig, ppo: PPOOverrides):
     weights = dataclasses.replace(env.rewards, action_rate=SMOOTH_ACTION_RATE, action_bound=SMOOTH_ACTION_BOUND)
     return dataclasses.replace(env, rewards=weights), ppo
@@ -265,14 +275,18 @@ def _with_smooth_actions(env: GapEnvConfig, ppo: PPOOverrides):
 
 GAP_IDEAS: dict[str, Switch] = {
     "grouped_courses": _with_grouped_courses,
+    "mixed_courses": _with_mixed_courses,
     "smooth_actions": _with_smooth_actions,
 }
-"""Two ideas of ours for when the authors' setup shows no transition (issue 51), each one switch on top of it:
+"""Ideas of ours for when the authors' setup shows no transition (issue 51), each one switch on top of it:
 
 * ``grouped_courses``: a new random course every episode shaped like theirs (``terrain.gaps.grouped_random_course``:
   groups of 3 gaps of 0.20-0.40 m, 2-4 m of flat ground between groups), no curriculum. Their policy, trained on
   one fixed course, crosses it but falls on any other; our random courses never leave 1 m of flat ground, where
   a gait other than the gaps' could pay.
+* ``mixed_courses``: half the episodes on their course (12 gaps), half on ``grouped_courses``' random ones, drawn
+  per episode (``GapCourseConfig.fixed_course``). Trained on their course alone, a policy crosses it and no other;
+  on random ones alone, the random ones and not theirs (``results/transition_ablation``): both, from one run.
 * ``smooth_actions``: penalties on the change of the applied CPG inputs between steps and on the part of the raw
   action the clip throws away (``rewards.action_rate``, ``rewards.action_bound_excess``): their noise model makes
   a policy push its means past the bounds, where the noise is clipped off, so 44% of its steps saturate."""

@@ -11,8 +11,8 @@ scores every policy, and the authors' own published policy (variant ``deeptransi
 * the CPG inputs' smoothness (share of steps with |a| >= 0.99, mean |a_t - a_t-1|).
 
 Variants ``with_<idea>[+<idea>]`` add ideas of ours to the authors' setup instead (``train_gap --with``;
-``setups.GAP_IDEAS``: ``grouped_courses``, random courses shaped like theirs; ``smooth_actions``, penalties on
-bang-bang CPG inputs), for when no switch of theirs shows the transition; ``with_<idea>_without_<switch>[+<switch>]``
+``setups.GAP_IDEAS``: ``grouped_courses``, random courses shaped like theirs; ``mixed_courses``, their course in half
+the episodes and those in the other half; ``smooth_actions``, penalties on bang-bang CPG inputs), for when no switch of theirs shows the transition; ``with_<idea>_without_<switch>[+<switch>]``
 keeps the idea and turns switches back (the ablation of a setup that needs an idea of ours). Any trained variant
 takes a ``_viability_<level>`` suffix (the viability sweep) and then a ``_seed_<n>`` suffix (another PPO seed).
 

@@ -383,6 +383,10 @@ def test_ideas_grouped_courses_and_smooth_actions(monkeypatch, tmp_path):
     grouped, ppo_g = setups.extend(env, ppo, ["grouped_courses"])
     assert grouped.course == gaps.grouped_random_course() and not grouped.curriculum.enabled and ppo_g == ppo
     assert dataclasses.replace(grouped, course=env.course, curriculum=env.curriculum) == env
+    mixed, ppo_m = setups.extend(env, ppo, ["mixed_courses"])
+    assert mixed.course == dataclasses.replace(gaps.grouped_random_course(), fixed_course=gaps.AUTHORS_COURSE_UNIT,
+                                               fixed_course_share=setups.MIXED_COURSE_SHARE)
+    assert not mixed.curriculum.enabled and ppo_m == ppo
     smooth, _ = setups.extend(env, ppo, ["smooth_actions"])
     assert (smooth.rewards.action_rate, smooth.rewards.action_bound) == (setups.SMOOTH_ACTION_RATE,
                                                                          setups.SMOOTH_ACTION_BOUND)
@@ -392,10 +396,15 @@ def test_ideas_grouped_courses_and_smooth_actions(monkeypatch, tmp_path):
     # in the env: the terms read this step's and the previous step's raw actions, scaled by the setup's 0.25
     from cpgrl_jax.envs.gap import GapEnv
 
-    both, _ = setups.extend(env, ppo, ["smooth_actions", "grouped_courses"])
+    both, _ = setups.extend(env, ppo, ["smooth_actions", "mixed_courses"])
     gap_env = GapEnv(both)
-    state = jax.jit(gap_env.reset)(jax.random.PRNGKey(0))
-    assert np.ptp(np.diff(np.asarray(state.info["layout"].gap_start))) > 1.5  # groups: long and short steps
+    states = jax.jit(jax.vmap(gap_env.reset))(jax.random.split(jax.random.PRNGKey(0), 8))
+    starts = np.asarray(states.info["layout"].gap_start)
+    theirs = np.asarray(gaps.sample_layout(jax.random.PRNGKey(0), gaps.authors_course(num_gaps=12)).gap_start)
+    on_theirs = np.all(np.abs(starts - theirs) < 1e-5, axis=1)
+    assert 0 < on_theirs.sum() < 8  # each reset draws their course or a random one
+    assert np.all(np.ptp(np.diff(starts, axis=1), axis=1) > 1.5)  # groups: long and short steps, both kinds
+    state = jax.tree.map(lambda x: x[0], states)
     raw, raw_prev = jnp.linspace(-5.0, 5.0, 12), jnp.linspace(2.0, -2.0, 12)
     info = {**state.info, "last_action": raw, "previous_action": raw_prev}
     _, terms, _ = gap_env._task_reward(state.pipeline_state, state.pipeline_state, info, gap_env._zero_loop_stats())

@@ -31,7 +31,7 @@ from cpgrl_jax.terrain import (
     sample_layout,
     terrain_height,
 )
-from cpgrl_jax.terrain.gaps import authors_course, grouped_random_course
+from cpgrl_jax.terrain.gaps import AUTHORS_COURSE_UNIT, authors_course, grouped_random_course
 
 CFG = GapCourseConfig()
 DEPTH = 0.7
@@ -200,6 +200,35 @@ def test_grouped_random_course_groups_and_ranges():
         dataclasses.replace(authors_course(), group_size=3)
     with pytest.raises(ValueError, match="group_spacing_range"):
         GapCourseConfig(group_size=3, group_spacing_range=(4.0, 2.0))
+
+
+def test_fixed_course_share_mixes_a_fixed_course_into_random_ones():
+    random = grouped_random_course()
+    mixed = dataclasses.replace(random, fixed_course=AUTHORS_COURSE_UNIT, fixed_course_share=0.25)
+    keys = jax.random.split(jax.random.PRNGKey(5), 400)
+    layouts = jax.jit(jax.vmap(lambda k: sample_layout(k, mixed)))(keys)
+    authors = sample_layout(keys[0], dataclasses.replace(authors_course(num_gaps=12), final_platform_length=3.0))
+    starts, widths = np.asarray(layouts.gap_start), np.asarray(layouts.gap_width)
+    is_fixed = np.all(np.abs(starts - np.asarray(authors.gap_start)) < ATOL, axis=1)
+    assert 0.25 - 3 * math.sqrt(0.25 * 0.75 / 400) < is_fixed.mean() < 0.25 + 3 * math.sqrt(0.25 * 0.75 / 400)
+    np.testing.assert_allclose(widths[is_fixed], np.broadcast_to(authors.gap_width, widths[is_fixed].shape),
+                               atol=ATOL)  # the fixed draws are the authors' 12 gaps, exactly
+    others = np.asarray(layouts.gap_start[~is_fixed, 1:] - layouts.gap_end[~is_fixed, :-1])
+    assert np.all((others[:, [2, 5, 8]] >= 2.0 - ATOL) & (others[:, [2, 5, 8]] <= 4.0 + ATOL))  # random, grouped
+    assert widths[~is_fixed].std() > 0.04
+    # a config without one draws as before (the extra key is split only where there is a fixed course)
+    key_w, key_l = jax.random.split(keys[1])
+    plain = sample_layout(keys[1], random)
+    np.testing.assert_allclose(plain.gap_width, 0.20 + 0.20 * jax.random.uniform(key_w, (12,)), atol=ATOL)
+    assert mixed.repeat_unit is None  # evaluations treat it as random courses
+    for bad, match in ((dict(fixed_course=AUTHORS_COURSE_UNIT), "go together"),
+                       (dict(fixed_course_share=0.5), "go together"),
+                       (dict(fixed_course=AUTHORS_COURSE_UNIT, fixed_course_share=1.0), r"\[0, 1\)"),
+                       (dict(fixed_course=((0.3, -1.0),), fixed_course_share=0.5), "fixed_course must hold")):
+        with pytest.raises(ValueError, match=match):
+            dataclasses.replace(random, **bad)
+    with pytest.raises(ValueError, match="fixed already"):
+        dataclasses.replace(authors_course(), fixed_course=AUTHORS_COURSE_UNIT, fixed_course_share=0.5)
 
 
 # ----------------------------------------------------------------------------- height map

@@ -60,6 +60,10 @@ class GapCourseConfig:
         gaps, the platform after each group's last gap drawn from ``group_spacing_range`` instead (the authors'
         course has groups of 6 gaps with 3.3 m of flat ground between: ``grouped_random_course``).
       group_spacing_range: (low, high) m, flat ground between two groups (used with ``group_size``).
+      fixed_course: None, or a fixed course as in ``repeat_unit`` that random courses share their episodes with:
+        each draw of ``sample_layout`` is this course with probability ``fixed_course_share``, else a random one
+        (``mixed_courses``). The config stays a random one for evaluations (``repeat_unit`` None).
+      fixed_course_share: probability in (0, 1) of ``fixed_course`` per draw (used with ``fixed_course``).
     """
 
     num_gaps: int = 8
@@ -72,6 +76,8 @@ class GapCourseConfig:
     repeat_unit: Optional[Tuple[Tuple[float, float], ...]] = None
     group_size: Optional[int] = None
     group_spacing_range: Range = (2.0, 4.0)
+    fixed_course: Optional[Tuple[Tuple[float, float], ...]] = None
+    fixed_course_share: float = 0.0
 
     def __post_init__(self):
         require_count("num_gaps", self.num_gaps)
@@ -82,14 +88,18 @@ class GapCourseConfig:
         spacing = as_range("group_spacing_range", self.group_spacing_range, low_bound=0.0, open_low=True)
         object.__setattr__(self, "group_spacing_range", spacing)
         if self.repeat_unit is not None:
-            try:
-                unit = tuple((float(w), float(p)) for w, p in self.repeat_unit)
-            except (TypeError, ValueError) as err:
-                raise ValueError(f"repeat_unit must be ((gap width, platform length) m, ...), got "
-                                 f"{self.repeat_unit!r}") from err
-            if not unit or not all(0.0 < v < 100.0 for pair in unit for v in pair):
-                raise ValueError(f"repeat_unit must hold at least one pair of lengths in (0, 100) m, got {unit!r}")
-            object.__setattr__(self, "repeat_unit", unit)
+            object.__setattr__(self, "repeat_unit", _course_unit("repeat_unit", self.repeat_unit))
+        if self.fixed_course is not None:
+            if self.repeat_unit is not None:
+                raise ValueError("fixed_course mixes a fixed course into random ones: this config is fixed already "
+                                 "(repeat_unit)")
+            object.__setattr__(self, "fixed_course", _course_unit("fixed_course", self.fixed_course))
+        share = self.fixed_course_share
+        if not isinstance(share, (int, float)) or not 0.0 <= share < 1.0:
+            raise ValueError(f"fixed_course_share must be a number in [0, 1), got {share!r}")
+        if (share > 0.0) != (self.fixed_course is not None):
+            raise ValueError(f"fixed_course and fixed_course_share > 0 go together, got fixed_course "
+                             f"{self.fixed_course!r} with fixed_course_share {share!r}")
         widths = as_range("gap_width_range", self.gap_width_range, low_bound=0.0, high_bound=MAX_GAP_WIDTH)
         landings = as_range("landing_length_range", self.landing_length_range, low_bound=0.0, open_low=True)
         object.__setattr__(self, "gap_width_range", widths)
@@ -115,9 +125,25 @@ class GapCourseConfig:
         """(widths (G,), landings (G-1,)) m of the fixed ``repeat_unit`` course."""
         if self.repeat_unit is None:
             raise ValueError("this course config is random (repeat_unit is None)")
-        reps = -(-self.num_gaps // len(self.repeat_unit))
-        unit = np.tile(np.asarray(self.repeat_unit, np.float32), (reps, 1))
-        return unit[:self.num_gaps, 0], unit[:self.num_gaps - 1, 1]
+        return _repeat(self.repeat_unit, self.num_gaps)
+
+
+def _course_unit(name: str, unit) -> Tuple[Tuple[float, float], ...]:
+    """``unit`` as ((gap width, platform after it) m, ...), validated; ValueError names field ``name``."""
+    try:
+        pairs = tuple((float(w), float(p)) for w, p in unit)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name} must be ((gap width, platform length) m, ...), got {unit!r}") from err
+    if not pairs or not all(0.0 < v < 100.0 for pair in pairs for v in pair):
+        raise ValueError(f"{name} must hold at least one pair of lengths in (0, 100) m, got {pairs!r}")
+    return pairs
+
+
+def _repeat(unit: Tuple[Tuple[float, float], ...], num_gaps: int) -> tuple[np.ndarray, np.ndarray]:
+    """(widths (G,), landings (G-1,)) m of ``unit`` repeated from the first gap on for ``num_gaps`` gaps."""
+    reps = -(-num_gaps // len(unit))
+    tiled = np.tile(np.asarray(unit, np.float32), (reps, 1))
+    return tiled[:num_gaps, 0], tiled[:num_gaps - 1, 1]
 
 
 AUTHORS_COURSE_UNIT: Tuple[Tuple[float, float], ...] = (
@@ -224,7 +250,8 @@ def sample_layout(
     Returns:
       A ``GapLayout`` with G = cfg.num_gaps gaps; widths ~ U(width_range), landings ~
       U(cfg.landing_length_range) (those between groups ~ U(cfg.group_spacing_range)), run-up and final
-      platform from cfg; the fixed course of ``cfg.repeat_unit`` (key and width_range unused) if it has one.
+      platform from cfg, or with probability ``cfg.fixed_course_share`` the course ``cfg.fixed_course``; the
+      fixed course of ``cfg.repeat_unit`` (key and width_range unused) if it has one.
     """
     if cfg.repeat_unit is not None:
         widths, landings = cfg.repeated_course()
@@ -232,13 +259,21 @@ def sample_layout(
     if width_range is None:
         width_range = cfg.gap_width_range
     width_range = jnp.asarray(width_range, jnp.float32)
+    if cfg.fixed_course is not None:  # split only here: configs without one keep their draws
+        key, key_fixed = jax.random.split(key)
     key_w, key_l = jax.random.split(key)
     u_w = jax.random.uniform(key_w, (cfg.num_gaps,), jnp.float32)
     widths = width_range[0] + (width_range[1] - width_range[0]) * u_w
     u_l = jax.random.uniform(key_l, (cfg.num_gaps - 1,), jnp.float32)
     low, high = (jnp.where(cfg.long_landings(), group, short)
                  for group, short in zip(cfg.group_spacing_range, cfg.landing_length_range))
-    return _build_layout(widths, low + (high - low) * u_l, cfg)
+    landings = low + (high - low) * u_l
+    if cfg.fixed_course is not None:
+        fixed = jax.random.bernoulli(key_fixed, cfg.fixed_course_share)
+        fixed_widths, fixed_landings = _repeat(cfg.fixed_course, cfg.num_gaps)
+        widths = jnp.where(fixed, fixed_widths, widths)
+        landings = jnp.where(fixed, fixed_landings, landings)
+    return _build_layout(widths, landings, cfg)
 
 
 def fixed_layout(widths, landings, cfg: GapCourseConfig) -> GapLayout:
