@@ -3,7 +3,8 @@
 Trains the gap task in the authors' setup (``--setup authors``, A1) and, for each switch named, the same setup with
 that one choice turned back to ours (``train_gap --without SWITCH``; the switches are ``cpgrl_jax.setups``'s), then
 scores every policy, and the authors' own published policy (variant ``deeptransition``), on the authors' course
-(its first 12 gaps, 20 s) and on random courses of 0.25 and 0.30 m gaps, at 1.0 and 1.3 m/s:
+(its first 12 gaps, 20 s) and on random courses of 0.25 and 0.30 m gaps, at 1.0 and 1.3 m/s (the same courses for
+every variant, whatever it trained on; ``--eval_on grouped`` adds random courses shaped like theirs):
 
 * success, gaps crossed, falls, cost of transport;
 * gaits in 0.4 s windows ending at gap crossings vs windows away from gaps, by the footfall classifier and by the
@@ -47,7 +48,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import functools
 import hashlib
 import json
 import logging
@@ -230,8 +230,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--eval_courses", type=int, default=256, help="episodes per (course, width, speed)")
     parser.add_argument("--eval_speeds", type=float, nargs="+", default=[1.0, 1.3], help="m/s")
     parser.add_argument("--eval_widths", type=float, nargs="+", default=[0.25, 0.30], help="random courses, m")
-    parser.add_argument("--eval_on", nargs="+", default=["authors", "random"], choices=("authors", "random"),
-                        help="courses to score on (default both)")
+    parser.add_argument("--eval_on", nargs="+", default=["authors", "random"], choices=tuple(EVAL_COURSES),
+                        help="courses to score every variant on (default authors random): " + "; ".join(
+                            f"{name}: {text}" for name, text in EVAL_COURSES.items()))
     parser.add_argument("--rescore", action="store_true",
                         help="score again every variant, also those whose saved score (evaluations/<variant>.json) "
                              "matches its policy, these evaluation settings and the code")
@@ -314,15 +315,35 @@ def policy_path(out: pathlib.Path, variant: str) -> pathlib.Path:
     return mlp_policy.DEEPTRANSITION_POLICY if is_published(variant) else run_dir(out, variant) / "policy"
 
 
+EVAL_COURSES = {
+    "authors": "the authors' course, 12 gaps, 20 s",
+    "random": "our random courses (8 gaps, landings 0.15-1.0 m) of each --eval_widths width, 12 s",
+    "grouped": "random courses shaped like the authors' (grouped_courses': groups of 3 gaps, 2-4 m between) of each "
+               "--eval_widths width, 20 s",
+}
+"""The courses a variant is scored on, the same for every variant whatever it trained on."""
+
+
+def eval_course_config(course: str):
+    """The ``GapCourseConfig`` of an ``EVAL_COURSES`` name (random ones take their widths from the evaluation)."""
+    from cpgrl_jax.analysis.gaps import eval_course  # pylint: disable=import-outside-toplevel
+    from cpgrl_jax.terrain import gaps
+
+    if course not in EVAL_COURSES:
+        raise ValueError(f"course must be one of {sorted(EVAL_COURSES)}, got {course!r}")
+    if course == "grouped":
+        return gaps.grouped_random_course()
+    return eval_course(gaps.GapCourseConfig(), course)
+
+
 def load_variant(out: pathlib.Path, variant: str, course: str):
-    """(env, policy, policy path) of a variant, its env set to evaluate on ``course`` with its curriculum off and,
-    as in the authors' play script, friction still drawn but the base mass nominal."""
+    """(env, policy, policy path) of a variant, its env set to evaluate on ``course`` (``EVAL_COURSES``) with its
+    curriculum off and, as in the authors' play script, friction still drawn but the base mass nominal."""
     from cpgrl_jax import envs  # pylint: disable=import-outside-toplevel
-    from cpgrl_jax.analysis.gaps import eval_course
     from cpgrl_jax.training import mlp_policy
     from cpgrl_jax.training.policy import load_policy
 
-    overrides = {"curriculum": {"enabled": False}, "course": functools.partial(eval_course, course=course),
+    overrides = {"curriculum": {"enabled": False}, "course": eval_course_config(course),
                  "randomization": {"added_mass_range": None}}
     path = policy_path(out, variant)
     if is_published(variant):
@@ -338,7 +359,7 @@ def study_config(args: argparse.Namespace, course: str):
 
     authors = course == "authors"
     courses = 2 if args.quick else args.eval_courses
-    seconds = (2.0 if args.quick else (20.0 if authors else gaps.GapEvalConfig.seconds))
+    seconds = (2.0 if args.quick else (20.0 if course in ("authors", "grouped") else gaps.GapEvalConfig.seconds))
     evaluation = gaps.GapEvalConfig(widths=() if authors else tuple(args.eval_widths), speeds=tuple(args.eval_speeds),
                                     courses=courses, seconds=seconds, warmup_s=0.3 if args.quick else 1.0)
     gaits = gaps.GapGaitConfig(window_s=0.3) if args.quick else gaps.GapGaitConfig()

@@ -466,6 +466,24 @@ def test_ideas_grouped_courses_and_smooth_actions(monkeypatch, tmp_path):
     assert argv[argv.index("--seed") + 1] == "3" and argv[argv.index("--out") + 1].endswith("train_" + seeded)
 
 
+def test_ablation_scores_every_variant_on_the_same_courses(tmp_path):
+    from experiments import transition_ablation as ta
+
+    assert ta.eval_course_config("random") == gaps.GapCourseConfig()  # not the course a variant trained on
+    assert ta.eval_course_config("grouped") == gaps.grouped_random_course()
+    authors = ta.eval_course_config("authors")
+    assert authors.repeat_unit == gaps.AUTHORS_COURSE_UNIT and authors.num_gaps == 12
+    with pytest.raises(ValueError, match="course must be one of"):
+        ta.eval_course_config("mixed")
+    args = ta.parse_args(["--variants", "with_grouped_courses", "--out", str(tmp_path), "--evaluate", "--eval_on",
+                          "random", "grouped"])
+    random, grouped = (ta.study_config(args, c).evaluation for c in args.eval_on)
+    assert random.widths == grouped.widths == (0.25, 0.30) and (random.seconds, grouped.seconds) == (12.0, 20.0)
+    assert ta.study_config(args, "authors").evaluation.widths == ()
+    with pytest.raises(SystemExit):
+        ta.parse_args(["--variants", "authors", "--eval_on", "mixed"])
+
+
 def test_train_gap_setup_flags():
     from experiments import common, train_gap
 
