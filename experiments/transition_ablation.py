@@ -89,12 +89,15 @@ QUICK_PPO = ["--num_envs", "16", "--num_timesteps", "3072", "--num_evals", "2", 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Bar:
-    """The issue's bar for "the transition emerges" (fractions)."""
+    """The issue's bar for "the transition emerges" (fractions): the gait part (``verdict``) and the courses the
+    policy must still cross (``course_verdict``), success at every scored speed."""
 
     trot_away: float = 0.5
     pronk_near: float = 0.3
     ratio: float = 3.0
     max_saturation: float = 0.2
+    authors_success: float = 0.9
+    random_success: tuple[tuple[float, float], ...] = ((0.25, 0.9), (0.30, 0.7))  # (gap width m, least success)
 
 
 VIABILITY = "_viability_"
@@ -386,6 +389,24 @@ def verdict(near: dict[str, Any], away: dict[str, Any], saturation: float, bar: 
             "transition": bool(ok)}
 
 
+def course_verdict(rows: Sequence[dict[str, Any]], bar: Bar) -> dict[str, Any]:
+    """The course part of the bar from one variant's ablation rows: the least success over the speeds on the
+    authors' course (``success_authors``) and on random courses of each bar width (``success_random_<width>``), and
+    ``courses`` (all of them met; None where one of them was not scored)."""
+    def least(course: str, width: float | None = None) -> float:
+        values = [float(r["success"]) for r in rows if r["course"] == course
+                  and (width is None or abs(float(r["width"]) - width) < 1e-6)]
+        return min(values) if values else math.nan
+
+    out = {"success_authors": least("authors")}
+    needs = [(out["success_authors"], bar.authors_success)]
+    for width, need in bar.random_success:
+        out[f"success_random_{width:g}"] = value = least("random", width)
+        needs.append((value, need))
+    out["courses"] = None if any(math.isnan(v) for v, _ in needs) else all(v >= need for v, need in needs)
+    return out
+
+
 def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, bar: Bar):
     """Both courses of one variant: (ablation rows, gait rows, verdict row)."""
     from experiments import gap_study  # pylint: disable=import-outside-toplevel
@@ -483,8 +504,9 @@ def write_report(out: pathlib.Path, command: str, verdicts: list[dict], bar: Bar
     from experiments import gap_study  # pylint: disable=import-outside-toplevel
 
     shown = [v for v in verdicts if v["transition"]]
-    answer = ("Variants meeting the bar: " + ", ".join(v["variant"] for v in shown) + ".") if shown else \
-        "No variant meets the bar."
+    whole = [v["variant"] for v in shown if v.get("courses")]
+    answer = ("Variants meeting the gait bar: " + ", ".join(v["variant"] for v in shown) + "; of them, also the "
+              "courses: " + (", ".join(whole) if whole else "none") + ".") if shown else "No variant meets the gait bar."
     text = ["# Trot -> pronk at gaps: the authors' setup and its ablation", "", f"Command: `{command}`",
             f"Device: {gap_study.device_line()}", ""]
     if quick:
@@ -492,7 +514,10 @@ def write_report(out: pathlib.Path, command: str, verdicts: list[dict], bar: Bar
     text += [f"Bar (per variant, windows pooled over both courses and speeds): trot in >= {bar.trot_away:.0%} of "
              f"the windows away from gaps (footfalls or CPG phases), pronk or an all-four-feet flight >= 50 ms in >= "
              f"{bar.pronk_near:.0%} of the windows ending at gap crossings and >= {bar.ratio:g}x as often as away, "
-             f"<= {bar.max_saturation:.0%} of the steps saturated.", "", answer, "",
+             f"<= {bar.max_saturation:.0%} of the steps saturated (`transition`); and, at every speed, all gaps of "
+             f"the authors' course in >= {bar.authors_success:.0%} of the episodes and of random courses in "
+             + ", ".join(f">= {need:.0%} at {width:g} m" for width, need in bar.random_success)
+             + " (`courses`).", "", answer, "",
              *((out / f"{name}.md").read_text() for name in ("verdicts", "ablation"))]
     (out / "report.md").write_text("\n".join(text) + "\n")
 
@@ -503,6 +528,7 @@ def evaluate(args: argparse.Namespace, variants: list[str], command: str) -> lis
     for variant in variants:
         t0 = time.monotonic()
         r, g, v = scored_variant(args, variant, out, bar)
+        v = {**v, **course_verdict(r, bar)}
         rows, gait_rows, verdicts = rows + r, gait_rows + g, verdicts + [v]
         _LOG.info("%s scored (%.0f s): transition %s (trot away %.2f, pronk/flight near %.2f vs away %.2f, "
                   "saturation %.2f)", variant, time.monotonic() - t0, v["transition"], v["trot_away"],

@@ -484,6 +484,24 @@ def test_ablation_scores_every_variant_on_the_same_courses(tmp_path):
         ta.parse_args(["--variants", "authors", "--eval_on", "mixed"])
 
 
+def test_course_verdict_is_the_least_success_over_speeds():
+    from experiments import transition_ablation as ta
+
+    def row(course, width, speed, success):
+        return {"course": course, "width": width, "speed": speed, "success": success}
+
+    rows = [row("authors", math.nan, 1.0, 1.0), row("authors", math.nan, 1.3, 0.9),
+            row("random", 0.25, 1.0, 0.95), row("random", 0.25, 1.3, 0.92),
+            row("random", 0.3, 1.0, 0.70), row("random", 0.3, 1.3, 0.81)]
+    bar = ta.Bar()
+    assert ta.course_verdict(rows, bar) == {"success_authors": 0.9, "success_random_0.25": 0.92,
+                                            "success_random_0.3": 0.70, "courses": True}
+    rows[5]["success"] = 0.69  # one speed below 70% at 0.30 m fails it
+    assert ta.course_verdict(rows, bar)["courses"] is False
+    only_authors = ta.course_verdict(rows[:2], bar)
+    assert only_authors["courses"] is None and math.isnan(only_authors["success_random_0.25"])
+
+
 def test_train_gap_setup_flags():
     from experiments import common, train_gap
 
@@ -621,6 +639,7 @@ def test_transition_ablation_quick_trains_evaluates_and_reports(tmp_path, monkey
     with open(tmp_path / "verdicts.csv") as f:
         verdicts = {r["variant"]: r for r in csv.DictReader(f)}
     assert set(verdicts) == {"authors", "deeptransition"} and verdicts["authors"]["transition"] in ("True", "False")
+    assert verdicts["authors"]["courses"] in ("True", "False") and 0.0 <= float(verdicts["authors"]["success_authors"]) <= 1
     for r in rows:  # the gait change measure: NaN (a quick run's 2 s may hold no crossing window) or in [0, 0.5]
         low, shift, high = (float(r[k]) for k in ("phase_shift_low", "phase_shift", "phase_shift_high"))
         assert (np.isnan(shift) and np.isnan(low)) or 0.0 <= low <= high <= 0.5
