@@ -13,9 +13,10 @@ every variant, whatever it trained on; ``--eval_on grouped`` adds random courses
 
 Variants ``with_<idea>[+<idea>]`` add ideas of ours to the authors' setup instead (``train_gap --with``;
 ``setups.GAP_IDEAS``: ``grouped_courses``, random courses shaped like theirs; ``mixed_courses``, their course in half
-the episodes and those in the other half; ``smooth_actions``, penalties on bang-bang CPG inputs), for when no switch of theirs shows the transition; ``with_<idea>_without_<switch>[+<switch>]``
-keeps the idea and turns switches back (the ablation of a setup that needs an idea of ours). Any trained variant
-takes a ``_viability_<level>`` suffix (the viability sweep) and then a ``_seed_<n>`` suffix (another PPO seed).
+the episodes and those in the other half; ``smooth_actions``, penalties on bang-bang CPG inputs), for when no switch
+of theirs shows the transition; ``with_<idea>_without_<switch>[+<switch>]`` keeps the idea and turns switches back
+(the ablation of a setup that needs an idea of ours). Any trained variant takes a ``_viability_<level>`` suffix (the
+viability sweep) and then a ``_seed_<n>`` suffix (another PPO seed).
 
 ``transition`` (the issue's bar, computed per variant over both courses and speeds): trot in at least half of the
 windows away from gaps (either classifier), pronk or a flight in at least 30% of the windows at gap crossings and at
@@ -506,7 +507,8 @@ def write_report(out: pathlib.Path, command: str, verdicts: list[dict], bar: Bar
     shown = [v for v in verdicts if v["transition"]]
     whole = [v["variant"] for v in shown if v.get("courses")]
     answer = ("Variants meeting the gait bar: " + ", ".join(v["variant"] for v in shown) + "; of them, also the "
-              "courses: " + (", ".join(whole) if whole else "none") + ".") if shown else "No variant meets the gait bar."
+              "courses: " + (", ".join(whole) if whole else "none") + ".") if shown else \
+        "No variant meets the gait bar."
     text = ["# Trot -> pronk at gaps: the authors' setup and its ablation", "", f"Command: `{command}`",
             f"Device: {gap_study.device_line()}", ""]
     if quick:

@@ -639,7 +639,8 @@ def test_transition_ablation_quick_trains_evaluates_and_reports(tmp_path, monkey
     with open(tmp_path / "verdicts.csv") as f:
         verdicts = {r["variant"]: r for r in csv.DictReader(f)}
     assert set(verdicts) == {"authors", "deeptransition"} and verdicts["authors"]["transition"] in ("True", "False")
-    assert verdicts["authors"]["courses"] in ("True", "False") and 0.0 <= float(verdicts["authors"]["success_authors"]) <= 1
+    assert verdicts["authors"]["courses"] in ("True", "False")
+    assert 0.0 <= float(verdicts["authors"]["success_authors"]) <= 1.0
     for r in rows:  # the gait change measure: NaN (a quick run's 2 s may hold no crossing window) or in [0, 0.5]
         low, shift, high = (float(r[k]) for k in ("phase_shift_low", "phase_shift", "phase_shift_high"))
         assert (np.isnan(shift) and np.isnan(low)) or 0.0 <= low <= high <= 0.5
