@@ -263,9 +263,10 @@ MIXED_COURSE_SHARE = 0.5
 
 
 def _with_mixed_courses(env: GapEnvConfig, ppo: PPOOverrides):
-    course = dataclasses.replace(gaps.grouped_random_course(), fixed_course=gaps.AUTHORS_COURSE_UNIT,
+    env, ppo = _with_grouped_courses(env, ppo)
+    course = dataclasses.replace(env.course, fixed_course=gaps.AUTHORS_COURSE_UNIT,
                                  fixed_course_share=MIXED_COURSE_SHARE)
-    return dataclasses.replace(env, course=course, curriculum=GapCurriculumConfig(enabled=False)), ppo
+    return dataclasses.replace(env, course=course), ppo
 
 
 def _with_smooth_actions(env: GapEnvConfig, ppo: PPOOverrides):
