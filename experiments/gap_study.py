@@ -357,22 +357,28 @@ def gait_row(head: dict[str, Any], where: str, counts: np.ndarray, airborne: int
     return row
 
 
-def gait_tables(head: dict[str, Any], g: gaps.GapGaits, blocks) -> tuple[list[dict], dict[str, dict]]:
-    """gap_gaits rows per (width, speed) block and near/away, and the rows pooled over all blocks."""
+def gait_tables(head: dict[str, Any], g: gaps.GapGaits, blocks,
+                wide_gap: float = gaps.GapGaitConfig.wide_gap) -> tuple[list[dict], dict[str, dict]]:
+    """gap_gaits rows per (width, speed) block and near/away, and the rows pooled over all blocks, with a third
+    pooled row, ``near_wide_gaps``: the crossings of gaps at least ``wide_gap`` wide (m; its airborne share is not
+    split by width, so NaN over 0 samples)."""
+    wide = g.near_valid & (g.near_width >= wide_gap - 1e-6)
+    sides = {"near_gaps": (g.near_class, g.near_valid, g.near_features, g.airborne_near, g.samples_near,
+                           g.near_phase_class, g.near_flight),
+             "away": (g.away_class, g.away_valid, g.away_features, g.airborne_away, g.samples_away,
+                      g.away_phase_class, g.away_flight)}
 
-    def rows(sl: slice, extra: dict) -> dict[str, dict]:
+    def rows(sl: slice, extra: dict, sides: dict) -> dict[str, dict]:
         return {where: gait_row({**head, **extra}, where, np.asarray(gaps.gait_counts(cls[sl], valid[sl])),
                                 int(np.sum(air[sl])), int(np.sum(num[sl])),
                                 gaps.pooled_footfalls(jax.tree.map(lambda x: x[sl], feats), valid[sl]),
                                 np.asarray(gaps.gait_counts(cpg[sl], valid[sl])), int(np.sum(fly[sl] & valid[sl])))
-                for where, cls, valid, feats, air, num, cpg, fly in (
-                    ("near_gaps", g.near_class, g.near_valid, g.near_features, g.airborne_near, g.samples_near,
-                     g.near_phase_class, g.near_flight),
-                    ("away", g.away_class, g.away_valid, g.away_features, g.airborne_away, g.samples_away,
-                     g.away_phase_class, g.away_flight))}
+                for where, (cls, valid, feats, air, num, cpg, fly) in sides.items()}
 
-    table = [row for width, speed, sl in blocks for row in rows(sl, {"width": width, "speed": speed}).values()]
-    return table, rows(slice(None), {})
+    table = [row for width, speed, sl in blocks for row in rows(sl, {"width": width, "speed": speed}, sides).values()]
+    zeros = np.zeros_like(g.samples_near)
+    wide_side = (g.near_class, wide, g.near_features, zeros, zeros, g.near_phase_class, g.near_flight)
+    return table, rows(slice(None), {}, {**sides, "near_wide_gaps": wide_side})
 
 
 PHASE_SHIFT_COLUMNS = ("phase_shift", "phase_shift_low", "phase_shift_high")
@@ -421,7 +427,7 @@ def evaluate_policy(env: GapEnv, policy: gaps.Policy, head: dict[str, Any], cfg:
                    "fall_rate": r["fall_rate"], **{k: r[k] for k in gaps.SMOOTHNESS_COLUMNS}}
                   for r, c in zip(rows, cot)]
     blocks = gaps.eval_blocks(eval_cfg)
-    gait_rows, pooled = gait_tables(head, gait, blocks)
+    gait_rows, pooled = gait_tables(head, gait, blocks, cfg.gaits.wide_gap)
     for r, (_, _, episodes) in zip(study_rows, blocks):
         r.update(phase_shift_columns(gait, episodes))
     fall_rows = [{**head, **r} for r in gaps.fall_hazard_table(record, layouts, eval_cfg,
@@ -449,7 +455,8 @@ def pronk_switch(near: dict[str, Any], away: dict[str, Any], margin: float) -> b
 
 
 def summarize(head: dict[str, Any], study_rows: list[dict], pooled: dict[str, dict], margin: float) -> dict[str, Any]:
-    """One gap_summary row (``head`` in front): means over the widths and speeds, gaits pooled over all windows."""
+    """One gap_summary row (``head`` in front): means over the widths and speeds, gaits pooled over all windows;
+    ``near``, ``away`` and ``near_wide`` (None where ``pooled`` has no ``near_wide_gaps``) are the pooled rows."""
     near, away = pooled["near_gaps"], pooled["away"]
 
     def mean(key: str) -> float:
@@ -466,7 +473,8 @@ def summarize(head: dict[str, Any], study_rows: list[dict], pooled: dict[str, di
             "flight_near": near["flight"], "flight_away": away["flight"],
             **{f"{col}_{side}": row[col] for col in ("cpg_trot", "cpg_pronk", "cpg_other")
                for side, row in (("near", near), ("away", away))},
-            **{k: mean(k) for k in gaps.SMOOTHNESS_COLUMNS}, "near": near, "away": away}
+            **{k: mean(k) for k in gaps.SMOOTHNESS_COLUMNS}, "near": near, "away": away,
+            "near_wide": pooled.get("near_wide_gaps")}
 
 
 # ----- the answer ----------------------------------------------------------------------------------
@@ -693,7 +701,8 @@ def run(args: argparse.Namespace, command: str) -> dict | None:
         for r in rows:
             _LOG.info("%s width %.2f m, v_max %.2f m/s: success %.0f%%, %.2f gaps, CoT %.2f", setting.slug, r["width"],
                       r["speed"], 100 * r["success"], r["gaps_crossed"], r["cot"])
-    table = [{k: v for k, v in s.items() if k not in ("near", "away", "example_course")} for s in summaries]
+    table = [{k: v for k, v in s.items() if k not in ("near", "away", "near_wide", "example_course")}
+             for s in summaries]
     common.write_rows(study_rows, out, "gap_study", "Gap crossing per setting, width and v_max")
     common.write_rows(gait_rows, out, "gap_gaits", "Gaits near gaps (windows ending at gap crossings) and away "
                                                    "from gaps: airborne fraction and gait shares")

@@ -94,7 +94,7 @@ class Bar:
     policy must still cross (``course_verdict``), success at every scored speed."""
 
     trot_away: float = 0.5
-    pronk_near: float = 0.3
+    pronk_near: float = 0.3  # of the crossings of gaps >= GapGaitConfig.wide_gap (0.30 m): the 0.30-0.35 m ones
     ratio: float = 3.0
     max_saturation: float = 0.2
     authors_success: float = 0.9
@@ -381,13 +381,16 @@ def _trot(row: dict[str, Any]) -> float:
     return max(values) if values else math.nan
 
 
-def verdict(near: dict[str, Any], away: dict[str, Any], saturation: float, bar: Bar) -> dict[str, Any]:
-    """The transition columns of one pooled (near, away) pair of gait rows."""
-    p_near, p_away, t_away = _pronk_or_flight(near), _pronk_or_flight(away), _trot(away)
-    ok = (t_away >= bar.trot_away and p_near >= bar.pronk_near and p_near >= bar.ratio * p_away
+def verdict(near: dict[str, Any], near_wide: dict[str, Any], away: dict[str, Any], saturation: float,
+            bar: Bar) -> dict[str, Any]:
+    """The transition columns of one variant's pooled gait rows: at all crossings (``near``, reported), at the
+    crossings of wide gaps (``near_wide``, which the pronk part of the bar counts) and away."""
+    p_near, p_wide, p_away, t_away = (_pronk_or_flight(near), _pronk_or_flight(near_wide), _pronk_or_flight(away),
+                                      _trot(away))
+    ok = (t_away >= bar.trot_away and p_wide >= bar.pronk_near and p_wide >= bar.ratio * p_away
           and saturation <= bar.max_saturation)
-    return {"trot_away": t_away, "pronk_or_flight_near": p_near, "pronk_or_flight_away": p_away,
-            "transition": bool(ok)}
+    return {"trot_away": t_away, "pronk_or_flight_near": p_near, "pronk_or_flight_near_wide": p_wide,
+            "pronk_or_flight_away": p_away, "transition": bool(ok)}
 
 
 def course_verdict(rows: Sequence[dict[str, Any]], bar: Bar) -> dict[str, Any]:
@@ -430,17 +433,16 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
                          "flight_away": away["flight"], **{k: r[k] for k in gap_study.PHASE_SHIFT_COLUMNS},
                          "windows_near": near["windows"], "windows_away": away["windows"]})
         gait_rows += g_rows
-        pooled.append((summary["near"], summary["away"], summary["action_saturation"], path))
+        pooled.append((summary["near"], summary["away"], summary["action_saturation"], path, summary["near_wide"]))
         shifts[f"phase_shift_{course}"] = summary["phase_shift"]
     saturation = float(np.nanmean([p[2] for p in pooled]))
-    near = _pool([p[0] for p in pooled])
-    away = _pool([p[1] for p in pooled])
+    near, away, near_wide = (_pool([p[i] for p in pooled]) for i in (0, 1, 4))
     switches = " ".join(variant_switches(variant))
     verdict_row = {"variant": variant, "switches_off": f"(published policy) {switches}".strip()
                    if is_published(variant) else switches, "ideas_added": " ".join(variant_ideas(variant)),
                    "viability": split_viability(variant)[1],
                    "samples": "" if is_published(variant) else train_summary(out, variant).get("num_samples", ""),
-                   **verdict(near, away, saturation, bar), "action_saturation": saturation, **shifts,
+                   **verdict(near, near_wide, away, saturation, bar), "action_saturation": saturation, **shifts,
                    "policy": pooled[0][3]}
     return rows, gait_rows, verdict_row
 
@@ -502,7 +504,8 @@ def _pool(rows: list[dict[str, Any]]) -> dict[str, float]:
 
 
 def write_report(out: pathlib.Path, command: str, verdicts: list[dict], bar: Bar, quick: bool) -> None:
-    from experiments import gap_study  # pylint: disable=import-outside-toplevel
+    from cpgrl_jax.analysis import gaps  # pylint: disable=import-outside-toplevel
+    from experiments import gap_study
 
     shown = [v for v in verdicts if v["transition"]]
     whole = [v["variant"] for v in shown if v.get("courses")]
@@ -515,7 +518,8 @@ def write_report(out: pathlib.Path, command: str, verdicts: list[dict], bar: Bar
         text += ["**--quick run: tiny, untrained policies; the numbers below are meaningless.**", ""]
     text += [f"Bar (per variant, windows pooled over both courses and speeds): trot in >= {bar.trot_away:.0%} of "
              f"the windows away from gaps (footfalls or CPG phases), pronk or an all-four-feet flight >= 50 ms in >= "
-             f"{bar.pronk_near:.0%} of the windows ending at gap crossings and >= {bar.ratio:g}x as often as away, "
+             f"{bar.pronk_near:.0%} of the windows ending at crossings of gaps >= {gaps.GapGaitConfig.wide_gap:g} m "
+             f"and >= {bar.ratio:g}x as often as away, "
              f"<= {bar.max_saturation:.0%} of the steps saturated (`transition`); and, at every speed, all gaps of "
              f"the authors' course in >= {bar.authors_success:.0%} of the episodes and of random courses in "
              + ", ".join(f">= {need:.0%} at {width:g} m" for width, need in bar.random_success)
@@ -532,9 +536,10 @@ def evaluate(args: argparse.Namespace, variants: list[str], command: str) -> lis
         r, g, v = scored_variant(args, variant, out, bar)
         v = {**v, **course_verdict(r, bar)}
         rows, gait_rows, verdicts = rows + r, gait_rows + g, verdicts + [v]
-        _LOG.info("%s scored (%.0f s): transition %s (trot away %.2f, pronk/flight near %.2f vs away %.2f, "
-                  "saturation %.2f)", variant, time.monotonic() - t0, v["transition"], v["trot_away"],
-                  v["pronk_or_flight_near"], v["pronk_or_flight_away"], v["action_saturation"])
+        _LOG.info("%s scored (%.0f s): transition %s (trot away %.2f, pronk/flight near %.2f, near wide gaps %.2f, "
+                  "away %.2f, saturation %.2f)", variant, time.monotonic() - t0, v["transition"], v["trot_away"],
+                  v["pronk_or_flight_near"], v["pronk_or_flight_near_wide"], v["pronk_or_flight_away"],
+                  v["action_saturation"])
     common.write_rows(rows, out, "ablation", "Per variant, course, width (NaN: the authors' course) and speed")
     common.write_rows(gait_rows, out, "gaits", "Gait windows near gaps and away, per variant and block")
     common.write_rows(verdicts, out, "verdicts", "Does the transition emerge? (windows pooled per variant)")

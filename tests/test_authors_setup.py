@@ -502,6 +502,23 @@ def test_course_verdict_is_the_least_success_over_speeds():
     assert only_authors["courses"] is None and math.isnan(only_authors["success_random_0.25"])
 
 
+def test_gait_verdict_counts_the_leap_at_wide_gaps():
+    from experiments import transition_ablation as ta
+
+    def row(trot=0.0, pronk=0.0, flight=0.0, cpg_trot=math.nan, cpg_pronk=math.nan):
+        return {"trot": trot, "pronk": pronk, "flight": flight, "cpg_trot": cpg_trot, "cpg_pronk": cpg_pronk}
+
+    bar, away = ta.Bar(), row(trot=0.2, cpg_trot=0.9, flight=0.05)
+    # A leap at most crossings, but at only 20% of the wide ones: the bar (30% there) is not met.
+    v = ta.verdict(row(flight=0.6), row(flight=0.2), away, 0.05, bar)
+    assert (v["trot_away"], v["pronk_or_flight_near"], v["pronk_or_flight_near_wide"]) == (0.9, 0.6, 0.2)
+    assert v["transition"] is False
+    assert ta.verdict(row(flight=0.2), row(cpg_pronk=0.4), away, 0.05, bar)["transition"] is True
+    assert ta.verdict(row(), row(flight=0.14), away, 0.05, bar)["transition"] is False  # under 3x the 5% away
+    assert ta.verdict(row(), row(flight=0.4), away, 0.25, bar)["transition"] is False  # saturated
+    assert ta.verdict(row(), row(flight=math.nan), away, 0.05, bar)["transition"] is False  # no wide crossing
+
+
 def test_train_gap_setup_flags():
     from experiments import common, train_gap
 

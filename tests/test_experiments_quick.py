@@ -464,6 +464,16 @@ def test_gap_gaits_windows_near_and_away_from_gaps():
     assert pooled["near_gaps"]["flight"] == 0.0
     short_rows, _ = gap_study.gait_tables({}, jax.tree.map(np.asarray, short), gaps.eval_blocks(eval_cfg))
     assert [r["flight"] for r in short_rows] == [1.0, 0.0]
+    # Crossings of wide gaps pooled apart: both gaps are 0.2 m, so none is at least 0.30 m wide; call the second
+    # 0.35 m wide and give only its window a flight, and the wide row holds that one window.
+    np.testing.assert_allclose(g.near_width, [[0.2, 0.2]])
+    assert pooled["near_wide_gaps"]["windows"] == 0
+    mixed = g.replace(near_width=np.array([[0.2, 0.35]]), near_flight=np.array([[False, True]]))
+    _, mixed_pooled = gap_study.gait_tables({}, mixed, gaps.eval_blocks(eval_cfg), wide_gap=0.30)
+    assert (mixed_pooled["near_gaps"]["windows"], mixed_pooled["near_gaps"]["flight"]) == (2, 0.5)
+    assert (mixed_pooled["near_wide_gaps"]["windows"], mixed_pooled["near_wide_gaps"]["flight"]) == (1, 1.0)
+    _, all_wide = gap_study.gait_tables({}, mixed, gaps.eval_blocks(eval_cfg), wide_gap=0.2)
+    assert all_wide["near_wide_gaps"]["windows"] == 2
     assert [pooled["away"][f"phase_{leg}"] for leg in ("FR", "HL", "HR")] == pytest.approx([0.5, 0.5, 0.0], abs=1e-5)
     assert "FR 0.50 / HL 0.50 / HR 0.00 cycles (consistency 1.00 / 1.00 / 1.00)" in gap_study.footfalls_text(
         pooled["away"])

@@ -565,6 +565,8 @@ class GapGaitConfig:
       debounce: debounce radius of the windows' footfalls (samples, ``gait.debounce_contacts``).
       min_flight_s: shortest all-four-feet flight that makes a flight event (s, ``gait.flight_mask``).
       phases: rules of the gait class from the CPG phases (``gait.classify_phases``).
+      wide_gap: crossings of gaps at least this wide (m) are also pooled on their own (``gap_study``'s
+        ``near_wide_gaps``): issue 51's pronk bar counts the 0.30-0.35 m crossings.
     """
 
     window_s: float = 0.4
@@ -573,11 +575,12 @@ class GapGaitConfig:
     debounce: int = DEBOUNCE
     min_flight_s: float = MIN_FLIGHT_S
     phases: PhaseGaitConfig = dataclasses.field(default_factory=PhaseGaitConfig)
+    wide_gap: float = 0.30
 
     def __post_init__(self):
         validation.require_finite(self, "GapGaitConfig")
-        if self.window_s <= 0.0 or self.hop_s <= 0.0 or self.away_distance < 0.0:
-            raise ValueError(f"window_s and hop_s must be > 0 s and away_distance >= 0 m, got {self}")
+        if self.window_s <= 0.0 or self.hop_s <= 0.0 or self.away_distance < 0.0 or self.wide_gap < 0.0:
+            raise ValueError(f"window_s and hop_s must be > 0 s, away_distance and wide_gap >= 0 m, got {self}")
         validation.require_count("debounce (samples)", self.debounce, least=0)
         if not self.min_flight_s > 0.0:
             raise ValueError(f"min_flight_s must be a positive duration (s), got {self.min_flight_s}")
@@ -591,6 +594,7 @@ class GapGaits:
       near_class: (N, G) int32 gait (index into ``gait.GAITS``) of the window ending where the base
         crosses each gap (its far edge).
       near_valid: (N, G) bool, the base crossed that gap while live, a full window after t = 0.
+      near_width: (N, G) width of each of those gaps (m).
       away_class: (N, W) int32 gait of windows starting every hop.
       away_valid: (N, W) bool, every sample of the window is live, after the warm-up and farther
         than ``away_distance`` from every gap.
@@ -609,6 +613,7 @@ class GapGaits:
 
     near_class: jax.Array
     near_valid: jax.Array
+    near_width: jax.Array
     away_class: jax.Array
     away_valid: jax.Array
     near_features: GaitFeatures
@@ -820,7 +825,8 @@ def gap_gaits(record: GapRecord, layouts: GapLayout, eval_cfg: GapEvalConfig, ga
     away_of = lambda x: x[:, layouts.num_gaps:]  # noqa: E731
     classes = classes_of(features)
     count = lambda mask: jnp.sum(mask, axis=0).astype(jnp.int32)  # noqa: E731
-    return GapGaits(near_class=near_of(classes), near_valid=near_valid, away_class=away_of(classes),
+    return GapGaits(near_class=near_of(classes), near_valid=near_valid,
+                    near_width=jnp.broadcast_to(layouts.gap_width, near_valid.shape), away_class=away_of(classes),
                     away_valid=away_valid, near_features=jax.tree.map(near_of, features),
                     away_features=jax.tree.map(away_of, features), near_phase_class=near_of(phase_classes),
                     away_phase_class=away_of(phase_classes), near_flight=near_of(flights),
