@@ -456,7 +456,7 @@ def pronk_switch(near: dict[str, Any], away: dict[str, Any], margin: float) -> b
 
 def summarize(head: dict[str, Any], study_rows: list[dict], pooled: dict[str, dict], margin: float) -> dict[str, Any]:
     """One gap_summary row (``head`` in front): means over the widths and speeds, gaits pooled over all windows;
-    ``near``, ``away`` and ``near_wide`` (None where ``pooled`` has no ``near_wide_gaps``) are the pooled rows."""
+    ``near``, ``away`` and ``near_wide`` are ``gait_tables``' pooled rows."""
     near, away = pooled["near_gaps"], pooled["away"]
 
     def mean(key: str) -> float:
@@ -474,7 +474,7 @@ def summarize(head: dict[str, Any], study_rows: list[dict], pooled: dict[str, di
             **{f"{col}_{side}": row[col] for col in ("cpg_trot", "cpg_pronk", "cpg_other")
                for side, row in (("near", near), ("away", away))},
             **{k: mean(k) for k in gaps.SMOOTHNESS_COLUMNS}, "near": near, "away": away,
-            "near_wide": pooled.get("near_wide_gaps")}
+            "near_wide": pooled["near_wide_gaps"]}
 
 
 # ----- the answer ----------------------------------------------------------------------------------
