@@ -412,10 +412,11 @@ def course_verdict(rows: Sequence[dict[str, Any]], bar: Bar) -> dict[str, Any]:
 
 
 def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, bar: Bar):
-    """Both courses of one variant: (ablation rows, gait rows, verdict row)."""
+    """Both courses of one variant: (ablation rows, gait rows, verdict row; per course the latter has
+    ``phase_shift_<course>`` and ``leap_wide_<course>``, the leap share at its crossings of gaps >= ``wide_gap``)."""
     from experiments import gap_study  # pylint: disable=import-outside-toplevel
 
-    rows, gait_rows, pooled, shifts = [], [], [], {}
+    rows, gait_rows, pooled, per_course = [], [], [], {}
     for course in args.eval_on:
         env, policy, path = load_variant(out, variant, course)
         cfg = study_config(args, course)
@@ -434,7 +435,8 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
                          "windows_near": near["windows"], "windows_away": away["windows"]})
         gait_rows += g_rows
         pooled.append((summary["near"], summary["away"], summary["action_saturation"], path, summary["near_wide"]))
-        shifts[f"phase_shift_{course}"] = summary["phase_shift"]
+        per_course[f"phase_shift_{course}"] = summary["phase_shift"]
+        per_course[f"leap_wide_{course}"] = _pronk_or_flight(summary["near_wide"])  # NaN: no gap >= wide_gap there
     saturation = float(np.nanmean([p[2] for p in pooled]))
     near, away, near_wide = (_pool([p[i] for p in pooled]) for i in (0, 1, 4))
     switches = " ".join(variant_switches(variant))
@@ -442,7 +444,7 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
                    if is_published(variant) else switches, "ideas_added": " ".join(variant_ideas(variant)),
                    "viability": split_viability(variant)[1],
                    "samples": "" if is_published(variant) else train_summary(out, variant).get("num_samples", ""),
-                   **verdict(near, near_wide, away, saturation, bar), "action_saturation": saturation, **shifts,
+                   **verdict(near, near_wide, away, saturation, bar), "action_saturation": saturation, **per_course,
                    "policy": pooled[0][3]}
     return rows, gait_rows, verdict_row
 

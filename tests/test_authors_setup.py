@@ -662,6 +662,10 @@ def test_transition_ablation_quick_trains_evaluates_and_reports(tmp_path, monkey
         low, shift, high = (float(r[k]) for k in ("phase_shift_low", "phase_shift", "phase_shift_high"))
         assert (np.isnan(shift) and np.isnan(low)) or 0.0 <= low <= high <= 0.5
     assert {"phase_shift_authors", "phase_shift_random"} <= set(verdicts["deeptransition"])
+    for v in verdicts.values():  # the leap at the >= 0.30 m crossings per course: NaN (no such window yet) or a share
+        for course in ("authors", "random"):
+            leap = float(v[f"leap_wide_{course}"])
+            assert np.isnan(leap) or 0.0 <= leap <= 1.0
     report = (tmp_path / "report.md").read_text()
     assert "--quick run" in report and "Bar (per variant" in report
     for name in ("course_cpg_deeptransition_authors.png", "course_footfalls_authors_random.png"):
