@@ -19,8 +19,9 @@ of theirs shows the transition; ``with_<idea>_without_<switch>[+<switch>]`` keep
 viability sweep) and then a ``_seed_<n>`` suffix (another PPO seed).
 
 ``transition`` (the issue's bar, computed per variant over both courses and speeds): trot in at least half of the
-windows away from gaps (either classifier), pronk or a flight in at least 30% of the windows at gap crossings and at
-least three times as often as away, at most 20% of the steps saturated.
+windows away from gaps (either classifier), pronk or a flight in at least 30% of the windows at crossings of gaps of
+at least 0.30 m (``GapGaitConfig.wide_gap``) and at least three times as often as away, at most 20% of the steps
+saturated.
 
 Examples:
   python -m experiments.transition_ablation --variants authors without_action_noise --out runs/abl \\
@@ -416,7 +417,7 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
     ``phase_shift_<course>`` and ``leap_wide_<course>``, the leap share at its crossings of gaps >= ``wide_gap``)."""
     from experiments import gap_study  # pylint: disable=import-outside-toplevel
 
-    rows, gait_rows, pooled, per_course = [], [], [], {}
+    rows, gait_rows, summaries, per_course, paths = [], [], [], {}, []
     for course in args.eval_on:
         env, policy, path = load_variant(out, variant, course)
         cfg = study_config(args, course)
@@ -434,18 +435,19 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
                          "flight_away": away["flight"], **{k: r[k] for k in gap_study.PHASE_SHIFT_COLUMNS},
                          "windows_near": near["windows"], "windows_away": away["windows"]})
         gait_rows += g_rows
-        pooled.append((summary["near"], summary["away"], summary["action_saturation"], path, summary["near_wide"]))
+        summaries.append(summary)
+        paths.append(path)
         per_course[f"phase_shift_{course}"] = summary["phase_shift"]
         per_course[f"leap_wide_{course}"] = _pronk_or_flight(summary["near_wide"])  # NaN: no gap >= wide_gap there
-    saturation = float(np.nanmean([p[2] for p in pooled]))
-    near, away, near_wide = (_pool([p[i] for p in pooled]) for i in (0, 1, 4))
+    saturation = float(np.nanmean([s["action_saturation"] for s in summaries]))
+    near, away, near_wide = (_pool([s[side] for s in summaries]) for side in ("near", "away", "near_wide"))
     switches = " ".join(variant_switches(variant))
     verdict_row = {"variant": variant, "switches_off": f"(published policy) {switches}".strip()
                    if is_published(variant) else switches, "ideas_added": " ".join(variant_ideas(variant)),
                    "viability": split_viability(variant)[1],
                    "samples": "" if is_published(variant) else train_summary(out, variant).get("num_samples", ""),
                    **verdict(near, near_wide, away, saturation, bar), "action_saturation": saturation, **per_course,
-                   "policy": pooled[0][3]}
+                   "policy": paths[0]}
     return rows, gait_rows, verdict_row
 
 
