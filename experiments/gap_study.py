@@ -420,7 +420,7 @@ def evaluate_policy(env: GapEnv, policy: gaps.Policy, head: dict[str, Any], cfg:
     layouts, _ = gaps.eval_courses(env.config.course, eval_cfg)
     cot = np.asarray(gaps.block_cost_of_transport(record, eval_cfg, env.mass, env.dt))
     gait = jax.tree.map(np.asarray, gaps.gap_gaits(record, layouts, eval_cfg, cfg.gaits, env.dt))
-    keys = ("width", "speed", "courses", "success", "gaps_crossed", "mean_speed", "peak_force")
+    keys = ("width", "speed", "courses", "success", "success_low", "success_high", "gaps_crossed", "mean_speed", "peak_force")
     study_rows = [{**head, **{k: r[k] for k in keys}, "cot": float(c), "airborne_near_gaps": r["airborne_near_gaps"],
                    "falls_near_gaps": r["falls_near_gaps"], "time_near_gaps": r["time_near_gaps"],
                    **{k: r[k] for k in gaps.ORIENTATION_COLUMNS},

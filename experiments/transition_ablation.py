@@ -426,8 +426,8 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
         gap_study.plot_course(out, f"{variant}_{course}", trace, summary["example_course"])
         for r, near, away in zip(study_rows, g_rows[0::2], g_rows[1::2]):  # per block: near, then away
             rows.append({**{k: r[k] for k in ("variant", "course", "width", "speed", "courses", "success",
-                                              "gaps_crossed", "fall_rate", "mean_speed", "cot", "action_saturation",
-                                              "action_jump")},
+                                              "success_low", "success_high", "gaps_crossed", "fall_rate",
+                                              "mean_speed", "cot", "action_saturation", "action_jump")},
                          "trot_near": near["trot"], "trot_away": away["trot"], "pronk_near": near["pronk"],
                          "pronk_away": away["pronk"], "cpg_trot_near": near["cpg_trot"],
                          "cpg_trot_away": away["cpg_trot"], "cpg_pronk_near": near["cpg_pronk"],

@@ -484,6 +484,9 @@ def test_crossing_table_from_a_hand_made_record():
     assert [(r["width"], r["speed"]) for r in rows] == [(0.2, 1.0), (0.3, 1.0)]
     assert rows[0]["success"] == 0.5 and rows[0]["fall_rate"] == 0.5 and rows[0]["gaps_crossed"] == 1.5
     assert rows[1]["success"] == 0.5 and rows[1]["gaps_crossed"] == 2.0
+    from cpgrl_jax.analysis.stats import wilson_interval  # 1 of 2 episodes in each block
+    assert all((r["success_low"], r["success_high"]) == tuple(map(float, wilson_interval(1, 2))) for r in rows)
+    assert 0.0 < rows[0]["success_low"] < 0.5 < rows[0]["success_high"] < 1.0
     assert rows[0]["mean_speed"] == pytest.approx(1.2)
     assert rows[0]["peak_force"] == pytest.approx((16 + 9) / 2)  # episode 1's peak is its last live step
     assert rows[1]["airborne_near_gaps"] == 0.0

@@ -6,7 +6,8 @@ fixed seed (so every width and speed sees the same landings), and v_max is set t
 override ``command``. One row per (width, speed):
 
   * ``success``: fraction of episodes whose base crossed every gap without falling (reaching the
-    finish line ends an episode without a fall);
+    finish line ends an episode without a fall); ``success_low`` / ``success_high``, its Wilson 95% interval
+    over the block's episodes (``stats.wilson_interval``);
   * ``gaps_crossed``: mean number of gaps the base crossed before the episode ended;
   * ``mean_speed``: mean forward (world x) base speed over the live samples after ``warmup_s`` (m/s);
   * ``peak_force``: mean over the episodes of the largest foot normal force of the episode (N);
@@ -65,6 +66,7 @@ from cpgrl_jax.analysis.gait import (DEBOUNCE, GAITS, MIN_FLIGHT_S, GaitFeatures
                                      flight_mask, gait_features, phase_distance)
 from cpgrl_jax.analysis.rollout import Policy, as_argument
 from cpgrl_jax.analysis.smoothness import SmoothnessConfig, action_smoothness
+from cpgrl_jax.analysis.stats import wilson_interval
 from cpgrl_jax.cpg import pattern
 from cpgrl_jax import validation
 from cpgrl_jax.terrain.gaps import (MAX_GAP_WIDTH, GapCourseConfig, GapLayout, authors_course, fixed_layout,
@@ -465,6 +467,8 @@ def crossing_table(record: GapRecord, layouts: GapLayout, cfg: GapEvalConfig, nu
         rows.append({
             "width": width, "speed": speed, "courses": cfg.courses,
             "success": float(np.mean(stats["success"][sl])),
+            **dict(zip(("success_low", "success_high"),
+                       map(float, wilson_interval(np.sum(stats["success"][sl]), stats["success"][sl].size)))),
             "gaps_crossed": float(np.mean(stats["crossed"][sl])),
             "mean_speed": float(np.mean(stats["mean_speed"][sl])),
             "peak_force": float(np.mean(stats["peak_force"][sl])),
