@@ -161,9 +161,10 @@ def main(argv=None) -> int:
     common.write_json({"arguments": arguments, "policy": str(policy_path.resolve()), "policy_step": meta.step,
                        "policy_params_sha256": meta.params_sha256}, out / f"{name}.json")
     for r in rows:
-        _LOG.info("width %.2f m, v_max %.2f m/s: success %.1f%%, %.2f gaps, %.2f m/s, peak %.0f N, airborne %.2f, "
-                  "return %.3f, falls %.0f%% (%.0f%% of them at a gap, %.0f%% of the time there)",
-                  r["width"], r["speed"], 100 * r["success"], r["gaps_crossed"], r["mean_speed"], r["peak_force"],
+        _LOG.info("width %.2f m, v_max %.2f m/s: success %.1f%% (95%%: %.1f-%.1f%%), %.2f gaps, %.2f m/s, peak %.0f N, "
+                  "airborne %.2f, return %.3f, falls %.0f%% (%.0f%% of them at a gap, %.0f%% of the time there)",
+                  r["width"], r["speed"], 100 * r["success"], 100 * r["success_low"], 100 * r["success_high"],
+                  r["gaps_crossed"], r["mean_speed"], r["peak_force"],
                   r["airborne_near_gaps"], r["episode_return"], 100 * r["fall_rate"], 100 * r["falls_near_gaps"],
                   100 * r["time_near_gaps"])
     _LOG.info("table at %s", path)

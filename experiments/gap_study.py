@@ -31,8 +31,9 @@ Examples:
   python -m experiments.gap_study --quick --train --out /tmp/gap_quick   # CPU smoke run, a few minutes
 
 Writes into --out (default results/gap_study): gap_study.csv/.md (one row per setting x width x
-speed, with the CPG-input smoothness ``action_saturation`` and ``action_jump`` and the gait change at the gaps
-``phase_shift`` with its 95% interval, ``gaps.phase_shift``), gap_gaits.csv/.md (one
+speed, success with its Wilson 95% interval ``success_low`` / ``success_high``, the CPG-input smoothness
+``action_saturation`` and ``action_jump`` and the gait change at the gaps ``phase_shift`` with its 95% interval,
+``gaps.phase_shift``), gap_gaits.csv/.md (one
 row per setting x width x speed x near_gaps/away: airborne fraction, gait shares, and the windows'
 footfalls pooled: mean duty factor, each leg's touchdown phase after FL, its consistency across windows
 and the windows it rests on, ``gaps.pooled_footfalls``; then the share of windows with a flight event,
@@ -62,6 +63,7 @@ import numpy as np
 from cpgrl_jax import rewards, validation
 from cpgrl_jax.analysis import gaps, smoothness
 from cpgrl_jax.analysis.gait import GAITS
+from cpgrl_jax.analysis.stats import bootstrap_share_interval
 from cpgrl_jax.envs.gap import OBSERVATIONS, GapEnv, GapEnvConfig
 from cpgrl_jax.robots.spec import LEG_NAMES
 from cpgrl_jax.training import presets
@@ -357,11 +359,37 @@ def gait_row(head: dict[str, Any], where: str, counts: np.ndarray, airborne: int
     return row
 
 
-def gait_tables(head: dict[str, Any], g: gaps.GapGaits, blocks,
-                wide_gap: float = gaps.GapGaitConfig.wide_gap) -> tuple[list[dict], dict[str, dict]]:
-    """gap_gaits rows per (width, speed) block and near/away, and the rows pooled over all blocks, with a third
+SHARE_COLUMNS = ("trot", "pronk", "cpg_trot", "cpg_pronk", "flight")
+"""The gait shares of a pooled gap_gaits row that get a 95% interval over episodes (``<share>_low`` / ``_high``)."""
+
+
+def episode_counts(classes, valid, cpg_classes, flights) -> dict[str, np.ndarray]:
+    """Per episode (N,): its valid windows (``windows``) and, of them, those of each ``SHARE_COLUMNS`` kind
+    (footfall and CPG-phase trot / pronk, flight events); arguments (N, K) as in ``gaps.GapGaits``."""
+    valid = np.asarray(valid)
+    of = lambda mask: np.sum(np.asarray(mask) & valid, axis=1)  # noqa: E731
+    return {"windows": np.sum(valid, axis=1), "trot": of(np.asarray(classes) == GAITS.index("trot")),
+            "pronk": of(np.asarray(classes) == GAITS.index("pronk")),
+            "cpg_trot": of(np.asarray(cpg_classes) == GAITS.index("trot")),
+            "cpg_pronk": of(np.asarray(cpg_classes) == GAITS.index("pronk")), "flight": of(flights)}
+
+
+def share_intervals(counts: dict[str, np.ndarray]) -> dict[str, float]:
+    """``<share>_low`` / ``<share>_high`` of each ``SHARE_COLUMNS`` share of ``episode_counts``' windows, a 95%
+    bootstrap interval over the episodes (``stats.bootstrap_share_interval``, a fixed key: the same counts, the
+    same interval); NaN without windows."""
+    hits = np.stack([counts[k] for k in SHARE_COLUMNS], axis=1)
+    low, high = (np.asarray(x) for x in bootstrap_share_interval(hits, counts["windows"], jax.random.PRNGKey(0)))
+    return {f"{k}_{end}": float(v[i]) for i, k in enumerate(SHARE_COLUMNS) for end, v in (("low", low),
+                                                                                           ("high", high))}
+
+
+def gait_tables(head: dict[str, Any], g: gaps.GapGaits, blocks, wide_gap: float = gaps.GapGaitConfig.wide_gap
+                ) -> tuple[list[dict], dict[str, dict], dict[str, dict[str, np.ndarray]]]:
+    """gap_gaits rows per (width, speed) block and near/away; the rows pooled over all blocks, with a third
     pooled row, ``near_wide_gaps``: the crossings of gaps at least ``wide_gap`` wide (m; its airborne share is not
-    split by width, so NaN over 0 samples)."""
+    split by width, so NaN over 0 samples), each with ``share_intervals``; and per pooled row its
+    ``episode_counts`` (to pool with other evaluations)."""
     wide = g.near_valid & (g.near_width >= wide_gap - 1e-6)
     sides = {"near_gaps": (g.near_class, g.near_valid, g.near_features, g.airborne_near, g.samples_near,
                            g.near_phase_class, g.near_flight),
@@ -378,7 +406,12 @@ def gait_tables(head: dict[str, Any], g: gaps.GapGaits, blocks,
     table = [row for width, speed, sl in blocks for row in rows(sl, {"width": width, "speed": speed}, sides).values()]
     zeros = np.zeros_like(g.samples_near)
     wide_side = (g.near_class, wide, g.near_features, zeros, zeros, g.near_phase_class, g.near_flight)
-    return table, rows(slice(None), {}, {**sides, "near_wide_gaps": wide_side})
+    every = {**sides, "near_wide_gaps": wide_side}
+    pooled = rows(slice(None), {}, every)
+    counts = {where: episode_counts(cls, valid, cpg, fly) for where, (cls, valid, _, _, _, cpg, fly) in every.items()}
+    for where, row in pooled.items():
+        row.update(share_intervals(counts[where]))
+    return table, pooled, counts
 
 
 PHASE_SHIFT_COLUMNS = ("phase_shift", "phase_shift_low", "phase_shift_high")
@@ -420,19 +453,21 @@ def evaluate_policy(env: GapEnv, policy: gaps.Policy, head: dict[str, Any], cfg:
     layouts, _ = gaps.eval_courses(env.config.course, eval_cfg)
     cot = np.asarray(gaps.block_cost_of_transport(record, eval_cfg, env.mass, env.dt))
     gait = jax.tree.map(np.asarray, gaps.gap_gaits(record, layouts, eval_cfg, cfg.gaits, env.dt))
-    keys = ("width", "speed", "courses", "success", "success_low", "success_high", "gaps_crossed", "mean_speed", "peak_force")
+    keys = ("width", "speed", "courses", "success", "success_low", "success_high", "gaps_crossed", "mean_speed",
+            "peak_force")
     study_rows = [{**head, **{k: r[k] for k in keys}, "cot": float(c), "airborne_near_gaps": r["airborne_near_gaps"],
                    "falls_near_gaps": r["falls_near_gaps"], "time_near_gaps": r["time_near_gaps"],
                    **{k: r[k] for k in gaps.ORIENTATION_COLUMNS},
                    "fall_rate": r["fall_rate"], **{k: r[k] for k in gaps.SMOOTHNESS_COLUMNS}}
                   for r, c in zip(rows, cot)]
     blocks = gaps.eval_blocks(eval_cfg)
-    gait_rows, pooled = gait_tables(head, gait, blocks, cfg.gaits.wide_gap)
+    gait_rows, pooled, counts = gait_tables(head, gait, blocks, cfg.gaits.wide_gap)
     for r, (_, _, episodes) in zip(study_rows, blocks):
         r.update(phase_shift_columns(gait, episodes))
     fall_rows = [{**head, **r} for r in gaps.fall_hazard_table(record, layouts, eval_cfg,
                                                               env.config.course.landing_length_range)]
-    summary = {**summarize(head, study_rows, pooled, cfg.switch_margin), **phase_shift_columns(gait, slice(None))}
+    summary = {**summarize(head, study_rows, pooled, cfg.switch_margin), **phase_shift_columns(gait, slice(None)),
+               "episode_counts": counts}
     width, speed, episode = example_course(eval_cfg)
     trace = gaps.course_trace(record, layouts, episode, env.dt)
     summary["example_course"] = {"width": width, "speed": speed, "episode": episode,
@@ -701,7 +736,7 @@ def run(args: argparse.Namespace, command: str) -> dict | None:
         for r in rows:
             _LOG.info("%s width %.2f m, v_max %.2f m/s: success %.0f%%, %.2f gaps, CoT %.2f", setting.slug, r["width"],
                       r["speed"], 100 * r["success"], r["gaps_crossed"], r["cot"])
-    table = [{k: v for k, v in s.items() if k not in ("near", "away", "near_wide", "example_course")}
+    table = [{k: v for k, v in s.items() if k not in ("near", "away", "near_wide", "example_course", "episode_counts")}
              for s in summaries]
     common.write_rows(study_rows, out, "gap_study", "Gap crossing per setting, width and v_max")
     common.write_rows(gait_rows, out, "gap_gaits", "Gaits near gaps (windows ending at gap crossings) and away "

@@ -6,7 +6,7 @@ scores every policy, and the authors' own published policy (variant ``deeptransi
 (its first 12 gaps, 20 s) and on random courses of 0.25 and 0.30 m gaps, at 1.0 and 1.3 m/s (the same courses for
 every variant, whatever it trained on; ``--eval_on grouped`` adds random courses shaped like theirs):
 
-* success, gaps crossed, falls, cost of transport;
+* success (with its Wilson 95% interval over the episodes), gaps crossed, falls, cost of transport;
 * gaits in 0.4 s windows ending at gap crossings vs windows away from gaps, by the footfall classifier and by the
   CPG phases (``gait.classify_phases``), and all-four-feet flights of at least 50 ms near vs away;
 * the CPG inputs' smoothness (share of steps with |a| >= 0.99, mean |a_t - a_t-1|).
@@ -21,7 +21,8 @@ viability sweep) and then a ``_seed_<n>`` suffix (another PPO seed).
 ``transition`` (the issue's bar, computed per variant over both courses and speeds): trot in at least half of the
 windows away from gaps (either classifier), pronk or a flight in at least 30% of the windows at crossings of gaps of
 at least 0.30 m (``GapGaitConfig.wide_gap``) and at least three times as often as away, at most 20% of the steps
-saturated.
+saturated. The verdicts give the trot away and the leap at wide crossings with a 95% interval over the episodes
+their windows come from (bootstrap: one episode's windows are not independent), as ``<column>_low`` / ``_high``.
 
 Examples:
   python -m experiments.transition_ablation --variants authors without_action_noise --out runs/abl \\
@@ -371,27 +372,45 @@ def study_config(args: argparse.Namespace, course: str):
     return gap_study.StudyConfig(evaluation=evaluation, speeds=tuple(args.eval_speeds), gaits=gaits)
 
 
+LEAP_COLUMNS, TROT_COLUMNS = ("pronk", "cpg_pronk", "flight"), ("trot", "cpg_trot")
+"""A gait row's shares that count as a leap (footfall pronk, CPG-phase pronk, flight event) and as a trot."""
+
+
+def _largest(row: dict[str, Any], columns: Sequence[str]) -> str | None:
+    """The column of ``row`` with the largest finite share of ``columns``; None if none is finite."""
+    finite = [k for k in columns if np.isfinite(row[k])]
+    return max(finite, key=lambda k: row[k]) if finite else None
+
+
 def _pronk_or_flight(row: dict[str, Any]) -> float:
     """The larger of the footfall pronk, CPG-phase pronk and flight-event shares of a gait row."""
-    values = [row[k] for k in ("pronk", "cpg_pronk", "flight") if np.isfinite(row[k])]
-    return max(values) if values else math.nan
+    column = _largest(row, LEAP_COLUMNS)
+    return row[column] if column else math.nan
 
 
-def _trot(row: dict[str, Any]) -> float:
-    values = [row[k] for k in ("trot", "cpg_trot") if np.isfinite(row[k])]
-    return max(values) if values else math.nan
+def _with_interval(name: str, row: dict[str, Any], columns: Sequence[str]) -> dict[str, float]:
+    """``name`` and, where ``row`` has them, ``name_low`` / ``name_high``: the largest share of ``columns`` and the
+    95% interval of that same share."""
+    column = _largest(row, columns)
+    if column is None:
+        return {name: math.nan, f"{name}_low": math.nan, f"{name}_high": math.nan}
+    return {name: row[column], f"{name}_low": row.get(f"{column}_low", math.nan),
+            f"{name}_high": row.get(f"{column}_high", math.nan)}
 
 
 def verdict(near: dict[str, Any], near_wide: dict[str, Any], away: dict[str, Any], saturation: float,
             bar: Bar) -> dict[str, Any]:
     """The transition columns of one variant's pooled gait rows: at all crossings (``near``, reported), at the
-    crossings of wide gaps (``near_wide``, which the pronk part of the bar counts) and away."""
-    p_near, p_wide, p_away, t_away = (_pronk_or_flight(near), _pronk_or_flight(near_wide), _pronk_or_flight(away),
-                                      _trot(away))
+    crossings of wide gaps (``near_wide``, which the pronk part of the bar counts) and away; the trot away and the
+    leap at wide crossings with the 95% interval over episodes of the share they are (``_low`` / ``_high``), where
+    the rows have one."""
+    trot, wide = _with_interval("trot_away", away, TROT_COLUMNS), _with_interval("pronk_or_flight_near_wide",
+                                                                                 near_wide, LEAP_COLUMNS)
+    p_near, p_wide, p_away, t_away = (_pronk_or_flight(near), wide["pronk_or_flight_near_wide"],
+                                      _pronk_or_flight(away), trot["trot_away"])
     ok = (t_away >= bar.trot_away and p_wide >= bar.pronk_near and p_wide >= bar.ratio * p_away
           and saturation <= bar.max_saturation)
-    return {"trot_away": t_away, "pronk_or_flight_near": p_near, "pronk_or_flight_near_wide": p_wide,
-            "pronk_or_flight_away": p_away, "transition": bool(ok)}
+    return {**trot, "pronk_or_flight_near": p_near, **wide, "pronk_or_flight_away": p_away, "transition": bool(ok)}
 
 
 def course_verdict(rows: Sequence[dict[str, Any]], bar: Bar) -> dict[str, Any]:
@@ -438,9 +457,11 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
         summaries.append(summary)
         paths.append(path)
         per_course[f"phase_shift_{course}"] = summary["phase_shift"]
-        per_course[f"leap_wide_{course}"] = _pronk_or_flight(summary["near_wide"])  # NaN: no gap >= wide_gap there
+        per_course.update(_with_interval(f"leap_wide_{course}", summary["near_wide"], LEAP_COLUMNS))  # NaN: no gap
+        # >= wide_gap on that course
     saturation = float(np.nanmean([s["action_saturation"] for s in summaries]))
-    near, away, near_wide = (_pool([s[side] for s in summaries]) for side in ("near", "away", "near_wide"))
+    near, away, near_wide = (_pool([s["episode_counts"][side] for s in summaries])
+                             for side in ("near_gaps", "away", "near_wide_gaps"))
     switches = " ".join(variant_switches(variant))
     verdict_row = {"variant": variant, "switches_off": f"(published policy) {switches}".strip()
                    if is_published(variant) else switches, "ideas_added": " ".join(variant_ideas(variant)),
@@ -495,16 +516,15 @@ def _json_value(value: Any) -> Any:
     return value.item() if isinstance(value, np.generic) else str(value)
 
 
-def _pool(rows: list[dict[str, Any]]) -> dict[str, float]:
-    """Window-weighted means of the gait shares of rows (the two courses' pooled rows)."""
-    keys = ("trot", "pronk", "cpg_trot", "cpg_pronk", "flight")
-    weights = np.asarray([r["windows"] for r in rows], float)
-    out = {}
-    for k in keys:
-        values = np.asarray([r[k] for r in rows], float)
-        ok = np.isfinite(values) & (weights > 0)
-        out[k] = float(np.sum(values[ok] * weights[ok]) / np.sum(weights[ok])) if ok.any() else math.nan
-    return out
+def _pool(counts: list[dict[str, np.ndarray]]) -> dict[str, float]:
+    """The gait shares of the windows of every episode of several evaluations (``gap_study.episode_counts``, e.g.
+    both courses'), with their 95% intervals over those episodes (``gap_study.share_intervals``)."""
+    from experiments import gap_study  # pylint: disable=import-outside-toplevel
+
+    pooled = {k: np.concatenate([c[k] for c in counts]) for k in counts[0]}
+    windows = int(np.sum(pooled["windows"]))
+    return {"windows": windows, **{k: float(np.sum(pooled[k])) / windows if windows else math.nan
+                                   for k in gap_study.SHARE_COLUMNS}, **gap_study.share_intervals(pooled)}
 
 
 def write_report(out: pathlib.Path, command: str, verdicts: list[dict], bar: Bar, quick: bool) -> None:
@@ -527,7 +547,8 @@ def write_report(out: pathlib.Path, command: str, verdicts: list[dict], bar: Bar
              f"<= {bar.max_saturation:.0%} of the steps saturated (`transition`); and, at every speed, all gaps of "
              f"the authors' course in >= {bar.authors_success:.0%} of the episodes and of random courses in "
              + ", ".join(f">= {need:.0%} at {width:g} m" for width, need in bar.random_success)
-             + " (`courses`).", "", answer, "",
+             + " (`courses`).", "", "`_low` / `_high` columns: 95% intervals, of a row's success over its episodes "
+             "(Wilson) and of a gait share over the episodes its windows come from (bootstrap).", "", answer, "",
              *((out / f"{name}.md").read_text() for name in ("verdicts", "ablation"))]
     (out / "report.md").write_text("\n".join(text) + "\n")
 

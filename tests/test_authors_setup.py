@@ -517,6 +517,30 @@ def test_gait_verdict_counts_the_leap_at_wide_gaps():
     assert ta.verdict(row(), row(flight=0.14), away, 0.05, bar)["transition"] is False  # under 3x the 5% away
     assert ta.verdict(row(), row(flight=0.4), away, 0.25, bar)["transition"] is False  # saturated
     assert ta.verdict(row(), row(flight=math.nan), away, 0.05, bar)["transition"] is False  # no wide crossing
+    # The intervals are those of the share that counts: the CPG trot away, the flight at wide crossings.
+    interval = ta.verdict(row(), {**row(flight=0.4, pronk=0.1), "flight_low": 0.3, "flight_high": 0.5},
+                          {**away, "cpg_trot_low": 0.8, "cpg_trot_high": 0.95, "trot_low": 0.0}, 0.05, bar)
+    assert [interval[k] for k in ("trot_away_low", "trot_away_high", "pronk_or_flight_near_wide_low",
+                                  "pronk_or_flight_near_wide_high")] == [0.8, 0.95, 0.3, 0.5]
+    assert math.isnan(v["trot_away_low"])  # rows without intervals
+
+
+def test_gait_shares_pooled_over_the_episodes_of_both_courses():
+    import numpy as np
+
+    from experiments import transition_ablation as ta
+
+    def counts(windows, flight):
+        zeros = np.zeros(len(windows), int)
+        return {"windows": np.asarray(windows), "trot": zeros, "pronk": zeros, "cpg_trot": np.asarray(windows),
+                "cpg_pronk": zeros, "flight": np.asarray(flight)}
+
+    # Their course: 2 episodes of 12 crossings, a flight at all; ours: 4 episodes of 2, a flight at none.
+    pooled = ta._pool([counts([12, 12], [12, 12]), counts([2, 2, 2, 2], [0, 0, 0, 0])])
+    assert pooled["windows"] == 32 and pooled["flight"] == pytest.approx(24 / 32) and pooled["cpg_trot"] == 1.0
+    assert pooled["flight_low"] < 24 / 32 < pooled["flight_high"]  # episodes differ: a spread
+    assert pooled["cpg_trot_low"] == pooled["cpg_trot_high"] == 1.0  # every window: none
+    assert math.isnan(ta._pool([counts([0], [0])])["flight"])
 
 
 def test_train_gap_setup_flags():

@@ -3,6 +3,7 @@
 import csv
 import dataclasses
 import json
+import math
 import pathlib
 import subprocess
 import sys
@@ -457,23 +458,30 @@ def test_gap_gaits_windows_near_and_away_from_gaps():
     np.testing.assert_allclose(away_phase, [0.0, 0.5, 0.5, 0.0], atol=1e-5)
     np.testing.assert_allclose(np.r_[near_consistency, away_consistency], 1.0, atol=1e-5)
     assert near_duty == pytest.approx(0.5, abs=0.05) and away_duty == pytest.approx(0.5, abs=0.05)
-    rows, pooled = gap_study.gait_tables(gap_study._head(gap_study.Setting()), g, gaps.eval_blocks(eval_cfg))
+    rows, pooled, counts = gap_study.gait_tables(gap_study._head(gap_study.Setting()), g, gaps.eval_blocks(eval_cfg))
     assert [r["where"] for r in rows] == ["near_gaps", "away"] and pooled["near_gaps"]["pronk"] == 1.0
     assert (pooled["near_gaps"]["cpg_pronk"], pooled["away"]["cpg_trot"]) == (1.0, 1.0)
     assert pooled["away"]["cpg_other"] == 0.0
     assert pooled["near_gaps"]["flight"] == 0.0
-    short_rows, _ = gap_study.gait_tables({}, jax.tree.map(np.asarray, short), gaps.eval_blocks(eval_cfg))
+    short_rows, _, _ = gap_study.gait_tables({}, jax.tree.map(np.asarray, short), gaps.eval_blocks(eval_cfg))
     assert [r["flight"] for r in short_rows] == [1.0, 0.0]
     # Crossings of wide gaps pooled apart: both gaps are 0.2 m, so none is at least 0.30 m wide; call the second
     # 0.35 m wide and give only its window a flight, and the wide row holds that one window.
     np.testing.assert_allclose(g.near_width, [[0.2, 0.2]])
     assert pooled["near_wide_gaps"]["windows"] == 0
     mixed = g.replace(near_width=np.array([[0.2, 0.35]]), near_flight=np.array([[False, True]]))
-    _, mixed_pooled = gap_study.gait_tables({}, mixed, gaps.eval_blocks(eval_cfg), wide_gap=0.30)
+    _, mixed_pooled, mixed_counts = gap_study.gait_tables({}, mixed, gaps.eval_blocks(eval_cfg), wide_gap=0.30)
     assert (mixed_pooled["near_gaps"]["windows"], mixed_pooled["near_gaps"]["flight"]) == (2, 0.5)
     assert (mixed_pooled["near_wide_gaps"]["windows"], mixed_pooled["near_wide_gaps"]["flight"]) == (1, 1.0)
-    _, all_wide = gap_study.gait_tables({}, mixed, gaps.eval_blocks(eval_cfg), wide_gap=0.2)
+    _, all_wide, _ = gap_study.gait_tables({}, mixed, gaps.eval_blocks(eval_cfg), wide_gap=0.2)
     assert all_wide["near_wide_gaps"]["windows"] == 2
+    # Per episode counts (one episode here) and the intervals over episodes: one episode, no spread.
+    assert {k: v.tolist() for k, v in mixed_counts["near_gaps"].items()} == {
+        "windows": [2], "trot": [0], "pronk": [2], "cpg_trot": [0], "cpg_pronk": [2], "flight": [1]}
+    assert counts["away"]["windows"].tolist() == [9] and counts["near_wide_gaps"]["windows"].tolist() == [0]
+    assert (mixed_pooled["near_gaps"]["flight_low"], mixed_pooled["near_gaps"]["flight_high"]) == (0.5, 0.5)
+    assert pooled["away"]["cpg_trot_low"] == pooled["away"]["cpg_trot_high"] == 1.0
+    assert math.isnan(pooled["near_wide_gaps"]["flight_low"])  # no window
     assert [pooled["away"][f"phase_{leg}"] for leg in ("FR", "HL", "HR")] == pytest.approx([0.5, 0.5, 0.0], abs=1e-5)
     assert "FR 0.50 / HL 0.50 / HR 0.00 cycles (consistency 1.00 / 1.00 / 1.00)" in gap_study.footfalls_text(
         pooled["away"])

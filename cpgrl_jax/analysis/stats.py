@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import functools
+
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 Z_95 = 1.959963984540054
@@ -37,3 +41,40 @@ def wilson_interval(successes, trials, z: float = Z_95) -> tuple[np.ndarray, np.
     half = z / (1 + z2 / n) * np.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
     low = np.where(k == 0, 0.0, np.clip(centre - half, 0.0, 1.0))  # exact at the ends, not off by rounding
     return low, np.where(k == n, 1.0, np.clip(centre + half, 0.0, 1.0))
+
+
+@functools.partial(jax.jit, static_argnames=("resamples", "level"))
+def bootstrap_share_interval(hits, totals, key: jax.Array, resamples: int = 1000,
+                             level: float = 0.95) -> tuple[jax.Array, jax.Array]:
+    """Percentile bootstrap interval of pooled shares sum(hits) / sum(totals), resampling whole units (episodes).
+
+    A gait share pools windows, but the windows of one episode are not independent of each other (a policy that
+    leaps at one of its crossings tends to leap at all of them): resampling episodes, not windows, keeps that.
+
+    Args:
+      hits: (N, K) per unit, the count of each of K kinds of event.
+      totals: (N,) per unit, the count the shares are of (each kind's hits <= totals).
+      key: PRNG key of the resamples.
+      resamples: number of bootstrap resamples (static).
+      level: coverage of the interval (static), in (0, 1).
+
+    Returns:
+      (low, high): (K,) percentiles (1 - level) / 2 and (1 + level) / 2 of the resampled shares, leaving out
+      resamples with no total; NaN where sum(totals) is 0.
+
+    Raises:
+      ValueError: resamples below 1, level outside (0, 1), or hits not (N, K) over totals (N,).
+    """
+    if resamples < 1 or not 0.0 < level < 1.0:
+        raise ValueError(f"resamples must be >= 1 and level in (0, 1), got {resamples!r} and {level!r}")
+    if jnp.ndim(hits) != 2 or jnp.ndim(totals) != 1 or jnp.shape(hits)[0] != jnp.shape(totals)[0]:
+        raise ValueError(f"hits must be (N, K) and totals (N,), got {jnp.shape(hits)} and {jnp.shape(totals)}")
+    hits, totals = jnp.asarray(hits, jnp.float32), jnp.asarray(totals, jnp.float32)
+    n = totals.shape[0]
+    picks = jax.random.randint(key, (resamples, n), 0, n)
+    weights = jax.vmap(lambda p: jnp.bincount(p, length=n))(picks).astype(jnp.float32)  # (B, N)
+    denominator = (weights @ totals)[:, None]
+    shares = jnp.where(denominator > 0, (weights @ hits) / jnp.where(denominator > 0, denominator, 1.0), jnp.nan)
+    low, high = jnp.nanpercentile(shares, jnp.array([50.0 * (1.0 - level), 50.0 * (1.0 + level)]), axis=0)
+    none = jnp.sum(totals) <= 0
+    return jnp.where(none, jnp.nan, low), jnp.where(none, jnp.nan, high)
