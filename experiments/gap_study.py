@@ -736,8 +736,8 @@ def run(args: argparse.Namespace, command: str) -> dict | None:
         for r in rows:
             _LOG.info("%s width %.2f m, v_max %.2f m/s: success %.0f%%, %.2f gaps, CoT %.2f", setting.slug, r["width"],
                       r["speed"], 100 * r["success"], r["gaps_crossed"], r["cot"])
-    table = [{k: v for k, v in s.items() if k not in ("near", "away", "near_wide", "example_course", "episode_counts")}
-             for s in summaries]
+    kept_apart = ("near", "away", "near_wide", "example_course", "episode_counts")  # not columns of the summary
+    table = [{k: v for k, v in s.items() if k not in kept_apart} for s in summaries]
     common.write_rows(study_rows, out, "gap_study", "Gap crossing per setting, width and v_max")
     common.write_rows(gait_rows, out, "gap_gaits", "Gaits near gaps (windows ending at gap crossings) and away "
                                                    "from gaps: airborne fraction and gait shares")

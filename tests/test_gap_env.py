@@ -371,7 +371,8 @@ def test_train_gap_and_eval_gap_cli(tmp_path, capsys):
         rows = list(csv.DictReader(f))
     assert [float(r["width"]) for r in rows] == [0.15, 0.30]
     assert set(rows[0]) == {"width", "speed", "courses", "success", "success_low", "success_high", "gaps_crossed",
-                            "mean_speed", "peak_force", "airborne_near_gaps", "falls_near_gaps", "time_near_gaps", "episode_return", "fall_rate",
+                            "mean_speed", "peak_force", "airborne_near_gaps", "falls_near_gaps", "time_near_gaps",
+                            "episode_return", "fall_rate",
                             "pitch_over_gaps", "pitch_elsewhere", "roll_over_gaps", "roll_elsewhere",
                             "action_saturation", "action_jump"}
     assert all(float(r["episode_return"]) >= 0.0 for r in rows)  # r2 clipped at 0 from below

@@ -93,8 +93,8 @@ def test_bootstrap_no_windows_is_nan_and_is_deterministic():
     np.testing.assert_equal(_bootstrap(hits, totals, seed=3), _bootstrap(hits, totals, seed=3))
 
 
-@pytest.mark.parametrize("shape, kw, match", [((5, 1), {"level": 1.0}, "level"), ((5, 1), {"resamples": 0}, "resamples"),
-                                              ((5,), {}, "hits must be")])
+@pytest.mark.parametrize("shape, kw, match", [((5, 1), {"level": 1.0}, "level"),
+                                              ((5, 1), {"resamples": 0}, "resamples"), ((5,), {}, "hits must be")])
 def test_bootstrap_bad_input_names_the_problem(shape, kw, match):
     with pytest.raises(ValueError, match=match):
         _bootstrap(np.zeros(shape), np.ones(5), **kw)
