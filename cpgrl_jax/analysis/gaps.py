@@ -66,7 +66,7 @@ from cpgrl_jax.analysis.gait import (DEBOUNCE, GAITS, MIN_FLIGHT_S, GaitFeatures
                                      flight_mask, gait_features, phase_distance)
 from cpgrl_jax.analysis.rollout import Policy, as_argument
 from cpgrl_jax.analysis.smoothness import SmoothnessConfig, action_smoothness
-from cpgrl_jax.analysis.stats import wilson_interval
+from cpgrl_jax.analysis.stats import resample_weights, wilson_interval
 from cpgrl_jax.cpg import pattern
 from cpgrl_jax import validation
 from cpgrl_jax.terrain.gaps import (MAX_GAP_WIDTH, GapCourseConfig, GapLayout, authors_course, fixed_layout,
@@ -784,8 +784,7 @@ def phase_shift(near: GaitFeatures, near_valid: jax.Array, away: GaitFeatures, a
 
     episodes = jnp.asarray(near_valid).shape[0]
     shift = shift_of(jnp.ones(episodes))
-    picks = jax.random.randint(key, (resamples, episodes), 0, episodes)
-    counts = jax.vmap(lambda p: jnp.bincount(p, length=episodes))(picks).astype(jnp.float32)  # (B, N)
+    counts = resample_weights(key, resamples, episodes)  # (B, N)
     means = jnp.mean(jax.vmap(shift_of)(counts)[:, 1:], axis=-1)
     mean = jnp.mean(shift[1:])
     low, high = jnp.nanpercentile(means, jnp.array([2.5, 97.5]))

@@ -43,6 +43,13 @@ def wilson_interval(successes, trials, z: float = Z_95) -> tuple[np.ndarray, np.
     return low, np.where(k == n, 1.0, np.clip(centre + half, 0.0, 1.0))
 
 
+def resample_weights(key: jax.Array, resamples: int, units: int) -> jax.Array:
+    """(resamples, units) float32: how often each unit is drawn in each bootstrap resample of ``units`` units with
+    replacement (a statistic over units takes these as weights)."""
+    picks = jax.random.randint(key, (resamples, units), 0, units)
+    return jax.vmap(lambda p: jnp.bincount(p, length=units))(picks).astype(jnp.float32)
+
+
 @functools.partial(jax.jit, static_argnames=("resamples", "level"))
 def bootstrap_share_interval(hits, totals, key: jax.Array, resamples: int = 1000,
                              level: float = 0.95) -> tuple[jax.Array, jax.Array]:
@@ -70,9 +77,7 @@ def bootstrap_share_interval(hits, totals, key: jax.Array, resamples: int = 1000
     if jnp.ndim(hits) != 2 or jnp.ndim(totals) != 1 or jnp.shape(hits)[0] != jnp.shape(totals)[0]:
         raise ValueError(f"hits must be (N, K) and totals (N,), got {jnp.shape(hits)} and {jnp.shape(totals)}")
     hits, totals = jnp.asarray(hits, jnp.float32), jnp.asarray(totals, jnp.float32)
-    n = totals.shape[0]
-    picks = jax.random.randint(key, (resamples, n), 0, n)
-    weights = jax.vmap(lambda p: jnp.bincount(p, length=n))(picks).astype(jnp.float32)  # (B, N)
+    weights = resample_weights(key, resamples, totals.shape[0])  # (B, N)
     denominator = (weights @ totals)[:, None]
     shares = jnp.where(denominator > 0, (weights @ hits) / jnp.where(denominator > 0, denominator, 1.0), jnp.nan)
     low, high = jnp.nanpercentile(shares, jnp.array([50.0 * (1.0 - level), 50.0 * (1.0 + level)]), axis=0)
