@@ -128,6 +128,9 @@ def add_training_args(parser: argparse.ArgumentParser, default_preset: str,
     parser.add_argument("--checkpoint_minutes", type=float, default=default.checkpoint_s / 60.0, metavar="MINUTES",
                         help="wall time between checkpoints (default %(default)g; 0: at every report); the last "
                              "report and a --time_limit stop always save one")
+    parser.add_argument("--snapshot_samples", type=float, default=0, metavar="SAMPLES",
+                        help="keep the policy every this many samples in <out>/snapshots/<step>/ (never deleted; to "
+                             "score the run along its training); default 0: none")
     parser.add_argument("--final_eval", action="store_true",
                         help="also run brax's evaluation at the end of training (the script evaluates the final "
                              "policy itself)")
@@ -180,12 +183,14 @@ def is_main_process() -> bool:
 
 
 def cadence_from_args(args: argparse.Namespace) -> Cadence:
-    """The training cadence of --eval_share, --checkpoint_minutes and --final_eval (``training.cadence``); --eval_share
-    1 evaluates at every report, the untrained policy's included (brax's cadence)."""
+    """The training cadence of --eval_share, --checkpoint_minutes, --final_eval and --snapshot_samples
+    (``training.cadence``); --eval_share 1 evaluates at every report, the untrained policy's included (brax's
+    cadence)."""
     minutes = validation.require_float("--checkpoint_minutes", args.checkpoint_minutes, low=0.0)
     share = validation.require_float("--eval_share", args.eval_share, low=0.0, high=1.0)
+    snapshots = validation.count_from_float("--snapshot_samples", args.snapshot_samples, least=0)
     return Cadence(eval_share=share, checkpoint_s=60.0 * minutes, initial_eval=share >= 1.0,
-                   final_eval=args.final_eval)
+                   final_eval=args.final_eval, snapshot_samples=snapshots)
 
 
 OWN_FLAGS = frozenset({"seed", "episode_length", "distribution", "num_timesteps", "num_evals", "num_envs"})

@@ -16,7 +16,9 @@ Variants ``with_<idea>[+<idea>]`` add ideas of ours to the authors' setup instea
 the episodes and those in the other half; ``smooth_actions``, penalties on bang-bang CPG inputs), for when no switch
 of theirs shows the transition; ``with_<idea>_without_<switch>[+<switch>]`` keeps the idea and turns switches back
 (the ablation of a setup that needs an idea of ours). Any trained variant takes a ``_viability_<level>`` suffix (the
-viability sweep) and then a ``_seed_<n>`` suffix (another PPO seed).
+viability sweep) and then a ``_seed_<n>`` suffix (another PPO seed). Training keeps the policy every
+``--snapshot_samples`` (500 updates by default) in ``train_<variant>/snapshots/<samples>/``; with ``--evaluate``,
+``<variant>@<samples>`` scores that snapshot (the gait along training: a gait can come and go).
 
 ``transition`` (the issue's bar, computed per variant over both courses and speeds): trot in at least half of the
 windows away from gaps (either classifier), pronk or a flight in at least 30% of the windows at crossings of gaps of
@@ -34,6 +36,8 @@ Examples:
   python -m experiments.transition_ablation --variants with_grouped_courses with_smooth_actions --out runs/abl --resume
   python -m experiments.transition_ablation --variants with_smooth_actions_without_reward \
       with_smooth_actions_viability_low --out runs/abl --resume
+  python -m experiments.transition_ablation --evaluate --variants with_smooth_actions@73728000 \
+      with_smooth_actions --out runs/abl     # its snapshot at 1500 updates beside its final policy
   python -m experiments.transition_ablation --quick --variants authors deeptransition --out /tmp/ablation
 
 Training is resumable: repeat the command with --resume until every variant is trained (``--time_limit`` ends a
@@ -88,6 +92,8 @@ QUICK_PPO = ["--num_envs", "16", "--num_timesteps", "3072", "--num_evals", "2", 
              "num_minibatches=4", "unroll_length=8", "num_eval_envs=4", "policy_hidden_layer_sizes=32",
              "value_hidden_layer_sizes=32"]
 """--quick training sizes (CPU smoke test; the policies learn nothing)."""
+QUICK_SNAPSHOTS = "1536"
+"""--quick runs' snapshot interval: one snapshot at the first of their two reports."""
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -108,17 +114,40 @@ VIABILITY = "_viability_"
 that Table 4 share of the setup's (``train_gap --viability``)."""
 
 
+AT = "@"
+"""Variant-name suffix, after any other: ``<variant>@<samples>`` is the policy snapshot its run kept at that step
+(``--snapshot_samples``), scored with ``--evaluate``."""
+
+SNAPSHOT_UPDATES = 500
+"""PPO updates between a training run's policy snapshots, by default (6 in the authors' 3000)."""
+
+
+def split_step(name: str) -> tuple[str, int | None]:
+    """(variant without the ``@<samples>`` suffix, the snapshot's step or None) of a variant name.
+
+    Raises:
+      ValueError: a step that is not a non-negative integer.
+    """
+    base, sep, step = name.rpartition(AT)
+    if not sep:
+        return name, None
+    if not step.isdigit():
+        raise ValueError(f"variant {name!r}: after {AT} comes the sample count of a policy snapshot, got {step!r}")
+    return base, int(step)
+
+
 SEED = "_seed_"
 """Variant-name suffix, after any other: ``<variant>_seed_<n>`` trains it with PPO seed n (default ``--seed``), in its
 own run directory, so that seeds of one variant train side by side."""
 
 
 def split_seed(name: str) -> tuple[str, str | None]:
-    """(variant without the suffix, its seed or None) of a variant name.
+    """(variant without the suffix and any ``@<samples>``, its seed or None) of a variant name.
 
     Raises:
-      ValueError: a seed that is not a non-negative integer.
+      ValueError: a seed that is not a non-negative integer (or a bad ``@<samples>`` suffix).
     """
+    name = split_step(name)[0]
     base, sep, seed = name.rpartition(SEED)
     if not sep:
         return name, None
@@ -179,8 +208,8 @@ def variant_switches(name: str) -> list[str]:
     Raises:
       ValueError: an unknown variant or switch name, or a switch the published policy cannot run without.
     """
-    if is_published(name) and split_seed(name)[1] is not None:
-        raise ValueError(f"the published policy ({DEEPTRANSITION}) is only evaluated: it has no seed")
+    if is_published(name) and (split_seed(name)[1] is not None or split_step(name)[1] is not None):
+        raise ValueError(f"the published policy ({DEEPTRANSITION}) is only evaluated: it has no seed or snapshots")
     name, level = split_viability(name)
     if is_published(name) and level != rewards.DEFAULT_LEVELS["viability"]:
         raise ValueError(f"the published policy ({DEEPTRANSITION}) is only evaluated: it has no viability level")
@@ -223,6 +252,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--num_evals", default="40", help="progress reports per training run (where a --time_limit "
                         "can stop it; evaluations follow --eval_share)")
     parser.add_argument("--seed", default="0")
+    parser.add_argument("--snapshot_samples", default=None, metavar="SAMPLES",
+                        help=f"keep each run's policy every this many samples (default: every {SNAPSHOT_UPDATES} "
+                             "updates; 0: none), to score as <variant>@<samples>")
     parser.add_argument("--resume", action="store_true", help="continue the runs in --out")
     parser.add_argument("--time_limit", type=float, default=None, metavar="SECONDS",
                         help="stop training at the last checkpoint that fits (rerun with --resume)")
@@ -248,6 +280,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         parser.error("--train_only and --evaluate exclude each other")
     if args.unfinished and not args.evaluate:
         parser.error("--unfinished scores runs that are not done training: it needs --evaluate")
+    snapshots = [name for name in args.variants if AT in name]
+    if snapshots and not args.evaluate:
+        parser.error(f"{snapshots[0]} is a policy snapshot, scored only: it needs --evaluate")
     for name in args.variants:
         try:
             variant_switches(name)
@@ -258,12 +293,13 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 def is_published(variant: str) -> bool:
     """Whether the variant runs the authors' published policy (no training)."""
-    return variant.split("_")[0] == DEEPTRANSITION
+    return split_step(variant)[0].split("_")[0] == DEEPTRANSITION
 
 
 # ----- training -----------------------------------------------------------------------------------------------
 def run_dir(out: pathlib.Path, variant: str) -> pathlib.Path:
-    return out / f"train_{variant}"
+    """A trained variant's run directory (that of the run a ``<variant>@<samples>`` snapshot comes from)."""
+    return out / f"train_{split_step(variant)[0]}"
 
 
 def train_summary(out: pathlib.Path, variant: str) -> dict[str, Any]:
@@ -273,7 +309,10 @@ def train_summary(out: pathlib.Path, variant: str) -> dict[str, Any]:
 
 
 def trained(out: pathlib.Path, variant: str) -> bool:
-    """Whether the variant's run finished (its train_summary.json says complete)."""
+    """Whether the variant's run finished (its train_summary.json says complete); for ``<variant>@<samples>``,
+    whether that snapshot is there."""
+    if split_step(variant)[1] is not None:
+        return policy_path(out, variant).is_dir()
     return bool(train_summary(out, variant).get("complete"))
 
 
@@ -297,11 +336,14 @@ def train_variant(args: argparse.Namespace, variant: str, time_left: float | Non
     ideas = variant_ideas(variant)
     argv += ["--with", *ideas] if ideas else []
     if args.quick:
-        argv += QUICK_PPO
+        argv += QUICK_PPO + ["--snapshot_samples", args.snapshot_samples or QUICK_SNAPSHOTS]
     else:
         num_envs = args.num_envs if args.num_envs is not None else presets.AUTHORS_NUM_ENVS
         samples = args.num_timesteps or str(presets.AUTHORS_ITERATIONS * num_envs * presets.PRESETS["authors"].unroll_length)
-        argv += ["--num_envs", str(num_envs), "--num_timesteps", samples, "--num_evals", args.num_evals]
+        per_update = num_envs * presets.PRESETS["authors"].unroll_length
+        snapshots = args.snapshot_samples or str(SNAPSHOT_UPDATES * per_update)
+        argv += ["--num_envs", str(num_envs), "--num_timesteps", samples, "--num_evals", args.num_evals,
+                 "--snapshot_samples", snapshots]
     argv += ["--resume"] if args.resume or args.quick else []
     argv += ["--time_limit", f"{time_left:.0f}"] if time_left is not None else []
     _LOG.info("train_gap %s", shlex.join(argv))
@@ -315,10 +357,14 @@ def train_variant(args: argparse.Namespace, variant: str, time_left: float | Non
 
 # ----- evaluation ---------------------------------------------------------------------------------------------
 def policy_path(out: pathlib.Path, variant: str) -> pathlib.Path:
-    """The policy a variant scores: the authors' published weights (a file) or its run's ``policy/`` directory."""
-    from cpgrl_jax.training import mlp_policy  # pylint: disable=import-outside-toplevel
+    """The policy a variant scores: the authors' published weights (a file), its run's ``policy/`` directory or, for
+    ``<variant>@<samples>``, its snapshot ``snapshots/<samples>/``."""
+    from cpgrl_jax.training import checkpoint, mlp_policy  # pylint: disable=import-outside-toplevel
 
-    return mlp_policy.DEEPTRANSITION_POLICY if is_published(variant) else run_dir(out, variant) / "policy"
+    if is_published(variant):
+        return mlp_policy.DEEPTRANSITION_POLICY
+    step = split_step(variant)[1]
+    return run_dir(out, variant) / (checkpoint.POLICY_DIR if step is None else f"{checkpoint.SNAPSHOTS_DIR}/{step}")
 
 
 EVAL_COURSES = {
@@ -466,7 +512,8 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
     verdict_row = {"variant": variant, "switches_off": f"(published policy) {switches}".strip()
                    if is_published(variant) else switches, "ideas_added": " ".join(variant_ideas(variant)),
                    "viability": split_viability(variant)[1],
-                   "samples": "" if is_published(variant) else train_summary(out, variant).get("num_samples", ""),
+                   "samples": "" if is_published(variant) else split_step(variant)[1] or train_summary(
+                       out, variant).get("num_samples", ""),
                    **verdict(near, near_wide, away, saturation, bar), "action_saturation": saturation, **per_course,
                    "policy": paths[0]}
     return rows, gait_rows, verdict_row

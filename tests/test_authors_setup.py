@@ -669,6 +669,17 @@ def test_transition_ablation_quick_trains_evaluates_and_reports(tmp_path, monkey
                                      str(tmp_path)]) == 0
     summary = json.loads((tmp_path / "train_authors" / "train_summary.json").read_text())
     assert summary["complete"] and summary["num_samples"] >= 3072
+    # the run kept its policy at its first report past 1536 samples (QUICK_SNAPSHOTS), scored as authors@<samples>
+    from cpgrl_jax.training import checkpoint
+    from cpgrl_jax.training.policy import load_policy
+
+    kept = checkpoint.list_snapshots(tmp_path / "train_authors")
+    assert [p.name for p in kept] == [str(summary["num_samples"])]  # a quick run reports once, at its end
+    at = f"authors@{kept[0].name}"
+    assert transition_ablation.policy_path(tmp_path, at) == kept[0] and transition_ablation.trained(tmp_path, at)
+    assert transition_ablation.run_dir(tmp_path, at) == tmp_path / "train_authors"
+    assert load_policy(kept[0])[1].step == summary["num_samples"] and not transition_ablation.trained(tmp_path,
+                                                                                                      "authors@7")
     with open(tmp_path / "ablation.csv") as f:
         rows = list(csv.DictReader(f))
     # per variant: the authors' course at 2 speeds, then random courses of 2 widths at 2 speeds
@@ -746,6 +757,25 @@ def test_transition_ablation_train_only_never_evaluates(tmp_path, monkeypatch):
     assert transition_ablation.main(["--variants", "authors", "--out", str(tmp_path), "--train_only"]) == 0
     with pytest.raises(SystemExit):
         transition_ablation.parse_args(["--train_only", "--evaluate"])
+
+
+def test_snapshot_variant_names():
+    from experiments import transition_ablation as ta
+
+    name = "with_mixed_courses+smooth_actions_viability_low_seed_1@98402304"
+    assert ta.split_step(name) == (name.split("@")[0], 98402304) and ta.split_step("authors") == ("authors", None)
+    assert ta.split_seed(name) == ("with_mixed_courses+smooth_actions_viability_low", "1")
+    assert ta.split_viability(name) == ("with_mixed_courses+smooth_actions", "low")
+    assert ta.variant_ideas(name) == ["mixed_courses", "smooth_actions"] and ta.variant_switches(name) == []
+    assert ta.variant_switches("without_reward@5") == ["reward"]
+    with pytest.raises(ValueError, match="sample count of a policy snapshot, got 'x'"):
+        ta.split_step("authors@x")
+    with pytest.raises(ValueError, match="no seed or snapshots"):
+        ta.variant_switches("deeptransition@5")
+    for argv in (["--variants", "authors@5"], ["--variants", "authors@-1", "--evaluate"]):
+        with pytest.raises(SystemExit):  # a snapshot is only scored; a bad step is named
+            ta.parse_args(argv)
+    assert ta.parse_args(["--variants", "authors@5", "authors", "--evaluate"]).variants == ["authors@5", "authors"]
 
 
 def test_transition_ablation_evaluate_never_trains(tmp_path, monkeypatch):

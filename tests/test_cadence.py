@@ -59,7 +59,8 @@ def _simulate(cadence, *, reports, epoch_s=(3.0, 3.0), eval_s=(50.0, 4.0), ckpt_
 
 def test_cadence_fields_are_checked():
     for bad in ({"eval_share": 1.5}, {"eval_share": -0.1}, {"eval_share": math.nan}, {"checkpoint_s": -1.0},
-                {"checkpoint_s": math.inf}, {"final_eval": 1}, {"initial_eval": "no"}):
+                {"checkpoint_s": math.inf}, {"final_eval": 1}, {"initial_eval": "no"},
+                {"snapshot_samples": -1}, {"snapshot_samples": 1.5}, {"snapshot_samples": True}):
         with pytest.raises(ValueError, match=next(iter(bad))):
             Cadence(**bad)
 

@@ -23,6 +23,7 @@ from brax import envs as brax_envs
 
 from cpgrl_jax.training import checkpoint as ckpt
 from cpgrl_jax.training import presets
+from cpgrl_jax.training.cadence import EVERY_REPORT
 from cpgrl_jax.training.policy import load_policy
 from cpgrl_jax.training.train import _EVAL_TIME_KEY, RESET_RNG_KEY, train, wrap_for_training
 from toy_env import TINY, PointMass  # noqa: F401  (also imported from here by subprocesses)
@@ -344,7 +345,9 @@ def test_gaussian_policy_trains_and_reloads(tmp_path):
 def test_time_limit_stops_at_a_checkpoint_and_resume_finishes(tmp_path):
     run_dir = tmp_path / "run"
     # Any interval is longer than 1 ms: the call stops right after the first checkpoint.
-    first = train(PointMass(), TINY, run_dir, progress=False, env_name="point_mass", time_limit_s=1e-3)
+    snapshots = dataclasses.replace(EVERY_REPORT, snapshot_samples=300)  # brax's cadence, and policy snapshots
+    first = train(PointMass(), TINY, run_dir, progress=False, env_name="point_mass", time_limit_s=1e-3,
+                  cadence=snapshots)
     assert not first.complete and first.num_samples == 320
     assert 0 < first.first_interval_s <= first.wall_time_s  # setup, compilation and the one interval
     assert [p.name for p in first.checkpoint_paths] == ["320"]
@@ -359,8 +362,14 @@ def test_time_limit_stops_at_a_checkpoint_and_resume_finishes(tmp_path):
     again = load_policy(first.policy_path)[0](obs, jax.random.PRNGKey(0))
     np.testing.assert_allclose(action, again, atol=1e-6)  # policy/ holds the params it returned
     rest = train(PointMass(), TINY, run_dir, resume=True, progress=False, env_name="point_mass",
-                 time_limit_s=3600.0)
+                 time_limit_s=3600.0, cadence=snapshots)
     assert rest.complete and rest.start_step == 320 and rest.num_samples == 640
+    # a snapshot at the first report past each multiple of 300 samples, the resumed call's included, none twice
+    kept = ckpt.list_snapshots(run_dir)
+    assert [p.name for p in kept] == ["320", "640"] and ckpt.list_checkpoints(run_dir, ckpt.SNAPSHOTS_DIR) == kept
+    assert ckpt.load_checkpoint(kept[0])[1].step == 320 and not (kept[0] / ckpt.OPTIMIZER_DIR).exists()
+    np.testing.assert_allclose(load_policy(kept[0])[0](obs, jax.random.PRNGKey(0)), again, atol=1e-6)
+    assert ckpt.load_metadata(kept[1]).params_sha256 == ckpt.load_metadata(rest.policy_path).params_sha256
     with pytest.raises(ValueError, match="time_limit_s"):
         train(PointMass(), TINY, tmp_path / "bad", progress=False, time_limit_s=0.0)
 

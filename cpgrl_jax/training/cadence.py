@@ -45,16 +45,21 @@ class Cadence:
         which puts the evaluator's compilation before training starts).
       final_eval: also evaluate at the run's last report, and at the report a time limit stops a call at,
         whatever `eval_share` says. Off by default: the training scripts evaluate the final policy themselves.
+      snapshot_samples: keep the policy of the first report at or past every multiple of this many samples in
+        `<run>/snapshots/<step>/` (`checkpoint.save_snapshot`: no optimizer state, never deleted), to score a run
+        along its training (a gait that comes and goes). 0: none.
     """
 
     eval_share: float = 0.03
     checkpoint_s: float = 300.0
     initial_eval: bool = False
     final_eval: bool = False
+    snapshot_samples: int = 0
 
     def __post_init__(self):
         validation.require_float("eval_share", self.eval_share, low=0.0, high=1.0)
         validation.require_float("checkpoint_s", self.checkpoint_s, low=0.0)
+        validation.require_count("snapshot_samples", self.snapshot_samples, least=0)
         for name in ("initial_eval", "final_eval"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")

@@ -56,6 +56,7 @@ METADATA_FILE = "metadata.json"
 NETWORK_CONFIG_FILE = "ppo_network_config.json"
 CHECKPOINTS_DIR = "checkpoints"
 POLICY_DIR = "policy"  # a run's final policy, beside CHECKPOINTS_DIR
+SNAPSHOTS_DIR = "snapshots"  # snapshots/<step>/: policies kept along a run (Cadence.snapshot_samples), beside it
 OPTIMIZER_DIR = "optimizer_state"  # inside a training checkpoint
 LOCK_FILE = ".lock"  # in a run directory while a process trains into it
 BROKEN_PREFIX = "broken-"  # checkpoints/broken-<step>-<time>: set aside by a resume that could not load them
@@ -428,9 +429,23 @@ def save_step(run_dir: str | os.PathLike, params: Params,
     return path
 
 
-def list_checkpoints(run_dir: str | os.PathLike) -> tuple[pathlib.Path, ...]:
-    """Complete checkpoints of a run, oldest (smallest step) first."""
-    root = pathlib.Path(run_dir) / CHECKPOINTS_DIR
+def save_snapshot(run_dir: str | os.PathLike, params: Params, metadata: CheckpointMetadata) -> pathlib.Path:
+    """Saves `<run_dir>/snapshots/<metadata.step>/`: the policy at that step, loadable as a `policy/` is (no
+    optimizer state, so not a point to resume from), kept for the run's life. Returns its directory."""
+    path = save_checkpoint(pathlib.Path(run_dir) / SNAPSHOTS_DIR / str(metadata.step), params, metadata)
+    _LOG.info("saved policy snapshot %s", path)
+    return path
+
+
+def list_snapshots(run_dir: str | os.PathLike) -> tuple[pathlib.Path, ...]:
+    """A run's complete policy snapshots (`save_snapshot`), oldest first."""
+    return list_checkpoints(run_dir, SNAPSHOTS_DIR)
+
+
+def list_checkpoints(run_dir: str | os.PathLike, kind: str = CHECKPOINTS_DIR) -> tuple[pathlib.Path, ...]:
+    """Complete checkpoints of a run (those under `kind`: CHECKPOINTS_DIR or SNAPSHOTS_DIR), oldest (smallest
+    step) first."""
+    root = pathlib.Path(run_dir) / kind
     if not root.is_dir():
         return ()
     found = [p for p in root.iterdir()

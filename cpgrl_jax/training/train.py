@@ -320,6 +320,8 @@ class _Session:
         self.t0 = time.monotonic()
         self.time_limit_s = time_limit_s
         self.schedule = Schedule(cadence, self.t0, time_limit_s, eval_epochs=eval_epochs)
+        self.snapshot_samples = cadence.snapshot_samples
+        self.last_snapshot = start.step  # a resume does not save again what the call before it saved
         self.planned_steps = planned_steps  # brax's num_timesteps of this call: its last report's step
         self.stop_params: ckpt.Params | None = None  # set when the time limit ends this call
         self.last_step = start.step
@@ -360,6 +362,10 @@ class _Session:
                 self.schedule.checkpointed(t_save, time.monotonic())
             else:
                 ckpt.check_finite_params(params, f"parameters at step {self.last_step}")
+            if self.snapshot_samples and (self.last_step // self.snapshot_samples
+                                          > self.last_snapshot // self.snapshot_samples):
+                ckpt.save_snapshot(self.run_dir, params, self.metadata(self.last_step, params))
+                self.last_snapshot = self.last_step
         except ckpt.NonFiniteParametersError as err:
             latest = ckpt.latest_checkpoint(self.run_dir)
             raise ckpt.NonFiniteParametersError(
