@@ -414,6 +414,7 @@ def test_ideas_grouped_courses_and_smooth_actions(monkeypatch, tmp_path):
     assert float(terms["reward/action_rate"]) == pytest.approx(setups.SMOOTH_ACTION_RATE * rate, rel=1e-5)
     assert float(terms["reward/action_bound"]) == pytest.approx(setups.SMOOTH_ACTION_BOUND * bound, rel=1e-5)
     # the flags and the ablation's variant names
+    from experiments import ablation_variants as av
     from experiments import train_gap
     from experiments import transition_ablation as ta
 
@@ -426,11 +427,11 @@ def test_ideas_grouped_courses_and_smooth_actions(monkeypatch, tmp_path):
     for bad in (["--with", "grouped_courses"], ["--setup", "authors", "--with", "curiosity"]):
         with pytest.raises(SystemExit):
             train_gap.parse_args(bad)
-    assert ta.variant_ideas("with_grouped_courses+smooth_actions_viability_zero") == ["grouped_courses",
+    assert av.variant_ideas("with_grouped_courses+smooth_actions_viability_zero") == ["grouped_courses",
                                                                                       "smooth_actions"]
-    assert ta.variant_switches("with_smooth_actions") == [] and ta.variant_ideas("without_reward") == []
+    assert av.variant_switches("with_smooth_actions") == [] and av.variant_ideas("without_reward") == []
     with pytest.raises(ValueError, match="unknown idea"):
-        ta.variant_switches("with_curiosity")
+        av.variant_switches("with_curiosity")
     seen = []
     monkeypatch.setattr(train_gap, "main", lambda argv: seen.append(argv) or 0)
     variant = "with_grouped_courses+smooth_actions"
@@ -441,14 +442,14 @@ def test_ideas_grouped_courses_and_smooth_actions(monkeypatch, tmp_path):
     assert "--without" not in argv and argv[argv.index("--viability") + 1] == "high"
     # an idea kept and switches turned back (the ablation of a setup that needs the idea), with a viability level
     variant = "with_smooth_actions_without_reward+action_noise_viability_low"
-    assert ta.split_ideas("with_smooth_actions_without_reward") == ("with_smooth_actions", "without_reward")
-    assert ta.split_ideas("without_reward") == ("", "without_reward")
-    assert ta.variant_ideas(variant) == ["smooth_actions"] and ta.variant_switches(variant) == ["reward", "action_noise"]
-    assert ta.variant_switches("with_grouped_courses+smooth_actions") == []
+    assert av.split_ideas("with_smooth_actions_without_reward") == ("with_smooth_actions", "without_reward")
+    assert av.split_ideas("without_reward") == ("", "without_reward")
+    assert av.variant_ideas(variant) == ["smooth_actions"] and av.variant_switches(variant) == ["reward", "action_noise"]
+    assert av.variant_switches("with_grouped_courses+smooth_actions") == []
     for bad, match in (("with_smooth_actions_without_rewards", "unknown switch"),
                        ("with_smoothness_without_reward", "unknown idea")):
         with pytest.raises(ValueError, match=match):
-            ta.variant_switches(bad)
+            av.variant_switches(bad)
     assert ta.train_variant(ta.parse_args(["--variants", variant, "--out", str(tmp_path), "--train_only"]), variant,
                             None)
     argv = seen[1]
@@ -622,25 +623,26 @@ def test_viability_share_and_sweep_variants(monkeypatch, tmp_path):
     with pytest.raises(ValueError, match="viability must be one of"):
         rewards.with_viability_share(authors, "half")
 
+    from experiments import ablation_variants as av
     from experiments import transition_ablation as ta
 
-    assert ta.split_viability("authors") == ("authors", "high")
-    assert ta.split_seed("with_smooth_actions_viability_low_seed_1") == ("with_smooth_actions_viability_low", "1")
-    assert ta.split_seed("authors") == ("authors", None)
-    assert ta.split_viability("with_smooth_actions_viability_low_seed_1") == ("with_smooth_actions", "low")
-    assert ta.variant_ideas("with_smooth_actions_seed_2") == ["smooth_actions"]
-    assert ta.variant_switches("without_reward_seed_2") == ["reward"]
+    assert av.split_viability("authors") == ("authors", "high")
+    assert av.split_seed("with_smooth_actions_viability_low_seed_1") == ("with_smooth_actions_viability_low", "1")
+    assert av.split_seed("authors") == ("authors", None)
+    assert av.split_viability("with_smooth_actions_viability_low_seed_1") == ("with_smooth_actions", "low")
+    assert av.variant_ideas("with_smooth_actions_seed_2") == ["smooth_actions"]
+    assert av.variant_switches("without_reward_seed_2") == ["reward"]
     for bad, match in (("authors_seed_x", "non-negative integer"), ("deeptransition_seed_1", "no seed")):
         with pytest.raises(ValueError, match=match):
-            ta.variant_switches(bad)
-    assert ta.split_viability("without_action_noise+reward_viability_zero") == ("without_action_noise+reward", "zero")
-    assert ta.variant_switches("without_action_noise_viability_low") == ["action_noise"]
-    assert ta.variant_switches("authors_viability_medium") == []
+            av.variant_switches(bad)
+    assert av.split_viability("without_action_noise+reward_viability_zero") == ("without_action_noise+reward", "zero")
+    assert av.variant_switches("without_action_noise_viability_low") == ["action_noise"]
+    assert av.variant_switches("authors_viability_medium") == []
     for bad, match in (("authors_viability_half", "viability level"), ("deeptransition_viability_low", "only evaluated"),
                        ("deeptransition_without_contacts_viability_low", "only evaluated"),
                        ("without_course_viability_", "viability level")):
         with pytest.raises(ValueError, match=match):
-            ta.variant_switches(bad)
+            av.variant_switches(bad)
     seen = []
 
     def fake_train(argv):
@@ -760,18 +762,19 @@ def test_transition_ablation_train_only_never_evaluates(tmp_path, monkeypatch):
 
 
 def test_snapshot_variant_names():
+    from experiments import ablation_variants as av
     from experiments import transition_ablation as ta
 
     name = "with_mixed_courses+smooth_actions_viability_low_seed_1@98402304"
-    assert ta.split_step(name) == (name.split("@")[0], 98402304) and ta.split_step("authors") == ("authors", None)
-    assert ta.split_seed(name) == ("with_mixed_courses+smooth_actions_viability_low", "1")
-    assert ta.split_viability(name) == ("with_mixed_courses+smooth_actions", "low")
-    assert ta.variant_ideas(name) == ["mixed_courses", "smooth_actions"] and ta.variant_switches(name) == []
-    assert ta.variant_switches("without_reward@5") == ["reward"]
+    assert av.split_step(name) == (name.split("@")[0], 98402304) and av.split_step("authors") == ("authors", None)
+    assert av.split_seed(name) == ("with_mixed_courses+smooth_actions_viability_low", "1")
+    assert av.split_viability(name) == ("with_mixed_courses+smooth_actions", "low")
+    assert av.variant_ideas(name) == ["mixed_courses", "smooth_actions"] and av.variant_switches(name) == []
+    assert av.variant_switches("without_reward@5") == ["reward"]
     with pytest.raises(ValueError, match="sample count of a policy snapshot, got 'x'"):
-        ta.split_step("authors@x")
+        av.split_step("authors@x")
     with pytest.raises(ValueError, match="no seed or snapshots"):
-        ta.variant_switches("deeptransition@5")
+        av.variant_switches("deeptransition@5")
     for argv in (["--variants", "authors@5"], ["--variants", "authors@-1", "--evaluate"]):
         with pytest.raises(SystemExit):  # a snapshot is only scored; a bad step is named
             ta.parse_args(argv)
