@@ -200,8 +200,8 @@ def train_variant(args: argparse.Namespace, variant: str, time_left: float | Non
         argv += QUICK_PPO + ["--snapshot_samples", args.snapshot_samples or QUICK_SNAPSHOTS]
     else:
         num_envs = args.num_envs if args.num_envs is not None else presets.AUTHORS_NUM_ENVS
-        samples = args.num_timesteps or str(presets.AUTHORS_ITERATIONS * num_envs * presets.PRESETS["authors"].unroll_length)
         per_update = num_envs * presets.PRESETS["authors"].unroll_length
+        samples = args.num_timesteps or str(presets.AUTHORS_ITERATIONS * per_update)
         snapshots = args.snapshot_samples or str(SNAPSHOT_UPDATES * per_update)
         argv += ["--num_envs", str(num_envs), "--num_timesteps", samples, "--num_evals", args.num_evals,
                  "--snapshot_samples", snapshots]
