@@ -628,6 +628,13 @@ def plot_all(out: pathlib.Path, study_rows: list[dict], summaries: list[dict]) -
                            out / "gait_shares.png")
 
 
+def course_title(slug: str, example: dict[str, Any], gaps_crossed: int, fell: bool) -> str:
+    """The course plots' title: the example's gap width (NaN for the authors' fixed course), v_max, the outcome."""
+    course = "the authors' course" if math.isnan(example["width"]) else f"{example['width']:g} m gaps"
+    return (f"{slug}: {course}, v_max {example['speed']:g} m/s, {gaps_crossed} gap{'' if gaps_crossed == 1 else 's'} "
+            f"crossed, {'fell' if fell else 'did not fall'}")
+
+
 def plot_course(out: pathlib.Path, slug: str, trace: gaps.CourseTrace, example: dict[str, Any]) -> None:
     """course_cpg_<slug>.png (CPG inputs per leg, shaded while that foot is over a gap; Supplementary Fig. 8),
     course_footfalls_<slug>.png (stance bars) and course_orientation_<slug>.png (body roll and pitch; Supplementary
@@ -635,9 +642,7 @@ def plot_course(out: pathlib.Path, slug: str, trace: gaps.CourseTrace, example: 
     if trace.t.size < 2:
         _LOG.warning("%s: the example course ended after %d step(s); no course plots", slug, trace.t.size)
         return
-    ending = "fell" if trace.fell else "did not fall"
-    title = (f"{slug}: {example['width']:g} m gaps, v_max {example['speed']:g} m/s, "
-             f"{trace.gaps_crossed} gap{'' if trace.gaps_crossed == 1 else 's'} crossed, {ending}")
+    title = course_title(slug, example, trace.gaps_crossed, trace.fell)
     plots.plot_cpg_commands(trace.t, trace.cpg_freq, trace.cpg_amp, trace.foot_offset, out / f"course_cpg_{slug}.png",
                             shade=trace.feet_over_gap, title=title)
     plots.plot_gait_diagram(trace.contact, trace.dt, out / f"course_footfalls_{slug}.png",

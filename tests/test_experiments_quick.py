@@ -376,6 +376,13 @@ def test_gap_study_example_course_is_the_first_of_the_widest_width_at_the_first_
     assert gap_study.example_course(cfg) == (0.3, 1.0, 8)  # blocks (0.1, 1.0), (0.1, 1.3), then (0.3, 1.0)
 
 
+def test_course_plot_titles_name_the_course():
+    random = gap_study.course_title("heightmap", {"width": 0.3, "speed": 1.3}, 8, False)
+    assert random == "heightmap: 0.3 m gaps, v_max 1.3 m/s, 8 gaps crossed, did not fall"
+    fixed = gap_study.course_title("authors", {"width": float("nan"), "speed": 1.0}, 1, True)
+    assert fixed == "authors: the authors' course, v_max 1 m/s, 1 gap crossed, fell"
+
+
 def test_gap_study_settings_names_and_plan():
     setting = gap_study.Setting.parse("obs=lidar,v=low")
     assert setting == gap_study.Setting.parse("lidar_vlow_flow_plow") and setting.force == "low"
