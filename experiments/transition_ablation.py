@@ -36,8 +36,9 @@ Examples:
   python -m experiments.transition_ablation --variants with_grouped_courses with_smooth_actions --out runs/abl --resume
   python -m experiments.transition_ablation --variants with_smooth_actions_without_reward \
       with_smooth_actions_viability_low --out runs/abl --resume
-  python -m experiments.transition_ablation --evaluate --variants with_smooth_actions@73728000 \
-      with_smooth_actions --out runs/abl     # its snapshot at 1500 updates beside its final policy
+  python -m experiments.transition_ablation --evaluate --variants with_mixed_courses+smooth_actions@128679936 \
+      with_mixed_courses+smooth_actions --out runs/abl    # a snapshot its run kept (snapshots/128679936/: 2618
+      # updates) beside its final policy
   python -m experiments.transition_ablation --quick --variants authors deeptransition --out /tmp/ablation
 
 Training is resumable: repeat the command with --resume until every variant is trained (``--time_limit`` ends a
