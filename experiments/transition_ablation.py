@@ -72,7 +72,7 @@ import numpy as np
 from cpgrl_jax import setups
 from cpgrl_jax.training import presets
 from experiments import common
-from experiments.ablation_variants import (AT, DEEPTRANSITION, VIABILITY, WITHOUT, is_published, split_seed,
+from experiments.ablation_variants import (DEEPTRANSITION, VIABILITY, WITHOUT, is_published, split_seed,
                                            split_step, split_viability, variant_ideas, variant_switches)
 
 _LOG = logging.getLogger("transition_ablation")
@@ -147,12 +147,11 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         parser.error("--train_only and --evaluate exclude each other")
     if args.unfinished and not args.evaluate:
         parser.error("--unfinished scores runs that are not done training: it needs --evaluate")
-    snapshots = [name for name in args.variants if AT in name]
-    if snapshots and not args.evaluate:
-        parser.error(f"{snapshots[0]} is a policy snapshot, scored only: it needs --evaluate")
     for name in args.variants:
         try:
             variant_switches(name)
+            if split_step(name)[1] is not None and not args.evaluate:
+                parser.error(f"{name} is a policy snapshot, scored only: it needs --evaluate")
         except ValueError as err:
             parser.error(str(err))
     return args

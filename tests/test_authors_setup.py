@@ -761,7 +761,7 @@ def test_transition_ablation_train_only_never_evaluates(tmp_path, monkeypatch):
         transition_ablation.parse_args(["--train_only", "--evaluate"])
 
 
-def test_snapshot_variant_names():
+def test_snapshot_variant_names(capsys):
     from experiments import ablation_variants as av
     from experiments import transition_ablation as ta
 
@@ -775,9 +775,11 @@ def test_snapshot_variant_names():
         av.split_step("authors@x")
     with pytest.raises(ValueError, match="no seed or snapshots"):
         av.variant_switches("deeptransition@5")
-    for argv in (["--variants", "authors@5"], ["--variants", "authors@-1", "--evaluate"]):
-        with pytest.raises(SystemExit):  # a snapshot is only scored; a bad step is named
+    for argv, message in ((["--variants", "authors@5"], "authors@5 is a policy snapshot, scored only"),
+                          (["--variants", "authors@-1", "--evaluate"], "sample count of a policy snapshot, got '-1'")):
+        with pytest.raises(SystemExit):
             ta.parse_args(argv)
+        assert message in capsys.readouterr().err
     assert ta.parse_args(["--variants", "authors@5", "authors", "--evaluate"]).variants == ["authors@5", "authors"]
 
 

@@ -14,7 +14,7 @@ from brax.training import acting
 
 from cpgrl_jax.training import checkpoint as ckpt
 from cpgrl_jax.training import compat
-from cpgrl_jax.training.cadence import EVERY_REPORT, Cadence, Schedule, evaluations_on_request
+from cpgrl_jax.training.cadence import EVERY_REPORT, Cadence, Schedule, evaluations_on_request, snapshot_due
 from cpgrl_jax.training.train import train, wrap_for_training
 from experiments import common, quickstart, train_flat, train_gap
 from toy_env import TINY, PointMass
@@ -63,6 +63,14 @@ def test_cadence_fields_are_checked():
                 {"snapshot_samples": -1}, {"snapshot_samples": 1.5}, {"snapshot_samples": True}):
         with pytest.raises(ValueError, match=next(iter(bad))):
             Cadence(**bad)
+
+
+def test_snapshot_due_at_the_first_report_past_each_multiple():
+    assert snapshot_due(320, 0, 300) and snapshot_due(640, 320, 300) and snapshot_due(1000, 0, 1000)
+    assert not snapshot_due(999, 0, 1000) and not snapshot_due(5000, 0, 0)  # 0: no snapshots
+    # a call stopped at 1280 after keeping 1000; resumed, its first report (1600) is in the same interval: none
+    assert not snapshot_due(1600, 1280, 1000) and snapshot_due(2080, 1280, 1000)
+    assert snapshot_due(1600, 0, 1000)  # what counting from 0 again would keep: a second snapshot of [1000, 2000)
 
 
 def test_every_report_is_braxs_own_cadence():

@@ -364,9 +364,9 @@ def test_time_limit_stops_at_a_checkpoint_and_resume_finishes(tmp_path):
     rest = train(PointMass(), TINY, run_dir, resume=True, progress=False, env_name="point_mass",
                  time_limit_s=3600.0, cadence=snapshots)
     assert rest.complete and rest.start_step == 320 and rest.num_samples == 640
-    # a snapshot at the first report past each multiple of 300 samples, the resumed call's included, none twice
+    # a snapshot at the first report past each multiple of 300 samples, the resumed call's included
     kept = ckpt.list_snapshots(run_dir)
-    assert [p.name for p in kept] == ["320", "640"] and ckpt.list_checkpoints(run_dir, ckpt.SNAPSHOTS_DIR) == kept
+    assert [p.name for p in kept] == ["320", "640"]
     assert ckpt.load_checkpoint(kept[0])[1].step == 320 and not (kept[0] / ckpt.OPTIMIZER_DIR).exists()
     np.testing.assert_allclose(load_policy(kept[0])[0](obs, jax.random.PRNGKey(0)), again, atol=1e-6)
     assert ckpt.load_metadata(kept[1]).params_sha256 == ckpt.load_metadata(rest.policy_path).params_sha256

@@ -65,6 +65,14 @@ class Cadence:
                 raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
 
 
+def snapshot_due(step: int, last: int, every: int) -> bool:
+    """Whether a report at ``step`` keeps a policy snapshot (`Cadence.snapshot_samples` = ``every``): a multiple of
+    ``every`` lies in (``last``, ``step``], ``last`` being the step of the previous snapshot or, before one, of the
+    call's start (so a resumed call keeps none in an interval whose snapshot the call before it kept). Never for
+    ``every`` 0."""
+    return every > 0 and step // every > last // every
+
+
 EVERY_REPORT = Cadence(eval_share=1.0, checkpoint_s=0.0, initial_eval=True, final_eval=True)
 """brax's own cadence: an evaluation at every report and at step 0, a checkpoint at every report (what
 `train` does unless given another cadence)."""

@@ -61,7 +61,7 @@ from cpgrl_jax import validation
 from cpgrl_jax.training import checkpoint as ckpt
 from cpgrl_jax.training import compat
 from cpgrl_jax.training.autoreset import RESET_RNG_KEY, wrap_for_training
-from cpgrl_jax.training.cadence import EVERY_REPORT, Cadence, Schedule, evaluations_on_request
+from cpgrl_jax.training.cadence import EVERY_REPORT, Cadence, Schedule, evaluations_on_request, snapshot_due
 from cpgrl_jax.training import policy as policy_lib
 from cpgrl_jax.training.presets import PPOConfig
 
@@ -320,8 +320,7 @@ class _Session:
         self.t0 = time.monotonic()
         self.time_limit_s = time_limit_s
         self.schedule = Schedule(cadence, self.t0, time_limit_s, eval_epochs=eval_epochs)
-        self.snapshot_samples = cadence.snapshot_samples
-        self.last_snapshot = start.step  # a resume does not save again what the call before it saved
+        self.last_snapshot = start.step  # cadence.snapshot_due's `last` until this call keeps one
         self.planned_steps = planned_steps  # brax's num_timesteps of this call: its last report's step
         self.stop_params: ckpt.Params | None = None  # set when the time limit ends this call
         self.last_step = start.step
@@ -362,8 +361,7 @@ class _Session:
                 self.schedule.checkpointed(t_save, time.monotonic())
             else:
                 ckpt.check_finite_params(params, f"parameters at step {self.last_step}")
-            if self.snapshot_samples and (self.last_step // self.snapshot_samples
-                                          > self.last_snapshot // self.snapshot_samples):
+            if snapshot_due(self.last_step, self.last_snapshot, self.schedule.cadence.snapshot_samples):
                 ckpt.save_snapshot(self.run_dir, params, self.metadata(self.last_step, params))
                 self.last_snapshot = self.last_step
         except ckpt.NonFiniteParametersError as err:
