@@ -138,6 +138,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--eval_on", nargs="+", default=["authors", "random"], choices=tuple(EVAL_COURSES),
                         help="courses to score every variant on (default authors random): " + "; ".join(
                             f"{name}: {text}" for name, text in EVAL_COURSES.items()))
+    parser.add_argument("--sampled", action="store_true",
+                        help="with --evaluate: act with actions sampled from the policy's distribution (as in "
+                             "training) instead of its mean (the authors' play script; the default)")
     parser.add_argument("--rescore", action="store_true",
                         help="score again every variant, also those whose saved score (evaluations/<variant>.json) "
                              "matches its policy, these evaluation settings and the code")
@@ -147,6 +150,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         parser.error("--train_only and --evaluate exclude each other")
     if args.unfinished and not args.evaluate:
         parser.error("--unfinished scores runs that are not done training: it needs --evaluate")
+    if args.sampled and not args.evaluate:
+        parser.error("--sampled sets how policies act when scored: it needs --evaluate")
     for name in args.variants:
         try:
             variant_switches(name)
@@ -154,6 +159,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                 parser.error(f"{name} is a policy snapshot, scored only: it needs --evaluate")
         except ValueError as err:
             parser.error(str(err))
+        if args.sampled and is_published(name):
+            parser.error(f"{name} is published as its mean action only: --sampled scores trained variants")
     return args
 
 
@@ -249,9 +256,10 @@ def eval_course_config(course: str):
     return eval_course(gaps.GapCourseConfig(), course)
 
 
-def load_variant(out: pathlib.Path, variant: str, course: str):
+def load_variant(out: pathlib.Path, variant: str, course: str, sampled: bool = False):
     """(env, policy, policy path) of a variant, its env set to evaluate on ``course`` (``EVAL_COURSES``) with its
-    curriculum off and, as in the authors' play script, friction still drawn but the base mass nominal."""
+    curriculum off and, as in the authors' play script, friction still drawn but the base mass nominal; the policy
+    acts with its mean or, ``sampled``, with draws from its action distribution (a trained variant's only)."""
     from cpgrl_jax import envs  # pylint: disable=import-outside-toplevel
     from cpgrl_jax.training import mlp_policy
     from cpgrl_jax.training.policy import load_policy
@@ -262,7 +270,7 @@ def load_variant(out: pathlib.Path, variant: str, course: str):
     if is_published(variant):
         env_cfg, _ = setups.revert(setups.authors_gap_config(), {}, variant_switches(variant))
         return envs.make("gap", env_cfg, **overrides), mlp_policy.deeptransition_policy(path), str(path)
-    policy, meta = load_policy(path)
+    policy, meta = load_policy(path, deterministic=not sampled)
     return envs.from_checkpoint(path, metadata=meta, task="gap", **overrides), policy, str(path)
 
 
@@ -345,7 +353,7 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
 
     rows, gait_rows, summaries, per_course, paths = [], [], [], {}, []
     for course in args.eval_on:
-        env, policy, path = load_variant(out, variant, course)
+        env, policy, path = load_variant(out, variant, course, args.sampled)
         cfg = study_config(args, course)
         head = {"variant": variant, "course": course}
         study_rows, g_rows, _, summary, trace = gap_study.evaluate_policy(env, policy, head, cfg)
@@ -375,6 +383,7 @@ def evaluate_variant(args: argparse.Namespace, variant: str, out: pathlib.Path, 
                    "viability": split_viability(variant)[1],
                    "samples": "" if is_published(variant) else split_step(variant)[1] or train_summary(
                        out, variant).get("num_samples", ""),
+                   "actions": "sampled" if args.sampled else "mean",
                    **verdict(near, near_wide, away, saturation, bar), "action_saturation": saturation, **per_course,
                    "policy": paths[0]}
     return rows, gait_rows, verdict_row
@@ -389,7 +398,7 @@ def evaluation_key(args: argparse.Namespace, out: pathlib.Path, variant: str) ->
     files = [path] if path.is_file() else sorted(f for f in path.rglob("*") if f.is_file()
                                                   and f.name != "_CHECKPOINT_METADATA")  # that one holds a time
     code = pathlib.Path(cpgrl_jax.__file__).parent, pathlib.Path(__file__).parent
-    digest = hashlib.sha256(f"{variant}|{args.quick}".encode())
+    digest = hashlib.sha256(f"{variant}|{args.quick}|{args.sampled}".encode())
     for f in files + sorted(f for root in code for f in root.rglob("*.py")):
         digest.update(f.name.encode())
         digest.update(f.read_bytes())
@@ -435,7 +444,8 @@ def _pool(counts: list[dict[str, np.ndarray]]) -> dict[str, float]:
                                    for k in gap_study.SHARE_COLUMNS}, **gap_study.share_intervals(pooled)}
 
 
-def write_report(out: pathlib.Path, command: str, verdicts: list[dict], bar: Bar, quick: bool) -> None:
+def write_report(out: pathlib.Path, command: str, verdicts: list[dict], bar: Bar, quick: bool,
+                 sampled: bool = False) -> None:
     from cpgrl_jax.analysis import gaps  # pylint: disable=import-outside-toplevel
     from experiments import gap_study
 
@@ -445,7 +455,9 @@ def write_report(out: pathlib.Path, command: str, verdicts: list[dict], bar: Bar
               "courses: " + (", ".join(whole) if whole else "none") + ".") if shown else \
         "No variant meets the gait bar."
     text = ["# Trot -> pronk at gaps: the authors' setup and its ablation", "", f"Command: `{command}`",
-            f"Device: {gap_study.device_line()}", ""]
+            f"Device: {gap_study.device_line()}", "",
+            "Actions: " + ("**sampled** from each policy's action distribution, as in training." if sampled else
+                           "each policy's mean (as the authors' play script acts)."), ""]
     if quick:
         text += ["**--quick run: tiny, untrained policies; the numbers below are meaningless.**", ""]
     text += [f"Bar (per variant, windows pooled over both courses and speeds): trot in >= {bar.trot_away:.0%} of "
@@ -476,7 +488,7 @@ def evaluate(args: argparse.Namespace, variants: list[str], command: str) -> lis
     common.write_rows(rows, out, "ablation", "Per variant, course, width (NaN: the authors' course) and speed")
     common.write_rows(gait_rows, out, "gaits", "Gait windows near gaps and away, per variant and block")
     common.write_rows(verdicts, out, "verdicts", "Does the transition emerge? (windows pooled per variant)")
-    write_report(out, command, verdicts, bar, args.quick)
+    write_report(out, command, verdicts, bar, args.quick, args.sampled)
     common.write_json({"command": command, "verdicts": verdicts, "bar": dataclasses.asdict(bar)},
                       out / "summary.json")
     return verdicts

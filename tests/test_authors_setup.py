@@ -721,6 +721,16 @@ def test_transition_ablation_quick_trains_evaluates_and_reports(tmp_path, monkey
         transition_ablation.main(argv + ["--rescore"])
     with pytest.raises(AssertionError, match="authors scored again"):
         transition_ablation.main(argv + ["--eval_speeds", "1.0"])  # other settings: another key
+    with pytest.raises(AssertionError, match="authors scored again"):
+        transition_ablation.main(["--quick", "--variants", "authors", "--out", str(tmp_path), "--evaluate",
+                                  "--sampled"])  # sampled actions: another key
+    import jax
+
+    for sampled in (False, True):  # the mean acts the same whatever the key; a sampled action does not
+        env, policy, _ = transition_ablation.load_variant(tmp_path, "authors", "random", sampled)
+        obs = env.reset(jax.random.PRNGKey(0)).obs
+        first, second = policy(obs, jax.random.PRNGKey(1)), policy(obs, jax.random.PRNGKey(2))
+        assert bool(np.allclose(first, second)) is not sampled
 
 
 def test_transition_ablation_time_limit_stop_is_incomplete(tmp_path, monkeypatch):
@@ -776,7 +786,10 @@ def test_snapshot_variant_names(capsys):
     with pytest.raises(ValueError, match="no seed or snapshots"):
         av.variant_switches("deeptransition@5")
     for argv, message in ((["--variants", "authors@5"], "authors@5 is a policy snapshot, scored only"),
-                          (["--variants", "authors@-1", "--evaluate"], "sample count of a policy snapshot, got '-1'")):
+                          (["--variants", "authors@-1", "--evaluate"], "sample count of a policy snapshot, got '-1'"),
+                          (["--variants", "authors", "--sampled"], "--sampled sets how policies act when scored"),
+                          (["--variants", "deeptransition", "--evaluate", "--sampled"],
+                           "deeptransition is published as its mean action only")):
         with pytest.raises(SystemExit):
             ta.parse_args(argv)
         assert message in capsys.readouterr().err
