@@ -18,7 +18,9 @@ of theirs shows the transition; ``with_<idea>_without_<switch>[+<switch>]`` keep
 (the ablation of a setup that needs an idea of ours). Any trained variant takes a ``_viability_<level>`` suffix (the
 viability sweep) and then a ``_seed_<n>`` suffix (another PPO seed). Training keeps the policy every
 ``--snapshot_samples`` (500 updates by default) in ``train_<variant>/snapshots/<samples>/``; with ``--evaluate``,
-``<variant>@<samples>`` scores that snapshot (the gait along training: a gait can come and go).
+``<variant>@<samples>`` scores that snapshot (the gait along training: a gait can come and go). Policies act with
+their mean action, as in the authors' play script; ``--sampled`` scores them acting with sampled actions, as in
+training.
 
 ``transition`` (the issue's bar, computed per variant over both courses and speeds): trot in at least half of the
 windows away from gaps (either classifier), pronk or a flight in at least 30% of the windows at crossings of gaps of
